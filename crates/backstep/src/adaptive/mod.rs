@@ -1,0 +1,1 @@
+//! Swapping filters and projected update laws (SPEC §3).

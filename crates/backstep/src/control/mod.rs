@@ -1,0 +1,81 @@
+//! The control law and the seam where gain sources meet.
+//!
+//! The closed loop asks a [`GainSource`] for α(1,·), β(1,·) from the current parameter
+//! estimate and applies [`backstepping_u`]. It does not know whether the gains come from the
+//! numerical solver ([`NumericalGains`]) or a trained operator.
+
+use crate::error::{Error, Result};
+use crate::kernel::{Gains, KernelSolver};
+use crate::plant::PlantParams;
+
+/// Anything that maps a coupling estimate m̂ to the gains α(1,·), β(1,·) on an N-interval grid.
+pub trait GainSource {
+    /// Intervals N of the grid the gains are produced on.
+    fn n(&self) -> usize;
+    /// Write the gains for m̂ into `out` (length N+1 each). Must not allocate in steady state.
+    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()>;
+    /// Short name for reports (`numerical`, `neural`, …).
+    fn name(&self) -> &str;
+}
+
+/// Gains from the marching kernel solver, for the known λ, μ, q.
+#[derive(Debug, Clone)]
+pub struct NumericalGains {
+    plant: PlantParams,
+    solver: KernelSolver,
+}
+
+impl NumericalGains {
+    /// Solver for the plant's λ, μ, q on N intervals (the plant's m is ignored).
+    pub fn new(plant: &PlantParams, n: usize) -> Result<Self> {
+        Ok(Self {
+            plant: plant.check()?,
+            solver: KernelSolver::new(n)?,
+        })
+    }
+}
+
+impl GainSource for NumericalGains {
+    fn n(&self) -> usize {
+        self.solver.n()
+    }
+
+    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+        let p = self.plant.with_m(*m_hat)?;
+        self.solver.gains(&p, out)
+    }
+
+    fn name(&self) -> &str {
+        "numerical"
+    }
+}
+
+/// U = ∫₀¹ α(1,ξ) ψ(ξ) dξ + ∫₀¹ β(1,ξ) φ(ξ) dξ with φ(1) = U (SPEC §2, §3).
+///
+/// The trapezoidal rule on the state grid includes the endpoint ξ = 1, where φ(1) = U, so the
+/// law is implicit in U; it is solved exactly:
+/// `U = [Σ_j w_j α_j ψ_j + Σ_{j<N} w_j β_j φ_j] / (1 − h/2 β(1,1))`. `phi[N]` is ignored.
+pub fn backstepping_u(g: &Gains, psi: &[f64], phi: &[f64]) -> Result<f64> {
+    let n = g.n();
+    for (what, v) in [("psi", psi), ("phi", phi)] {
+        if v.len() != n + 1 {
+            return Err(Error::LengthMismatch {
+                what,
+                expected: n + 1,
+                got: v.len(),
+            });
+        }
+    }
+    let h = 1.0 / n as f64;
+    let mut acc = 0.5 * (g.alpha[0] * psi[0] + g.beta[0] * phi[0]) + 0.5 * g.alpha[n] * psi[n];
+    for j in 1..n {
+        acc += g.alpha[j] * psi[j] + g.beta[j] * phi[j];
+    }
+    let den = 1.0 - 0.5 * h * g.beta[n];
+    if den.abs() < 1e-9 {
+        return Err(Error::Breakdown(
+            "control law: 1 − h β(1,1)/2 vanishes; refine the grid".into(),
+        ));
+    }
+    Ok(h * acc / den)
+}

@@ -1,0 +1,30 @@
+//! # backstep — backstepping boundary control of 2×2 linear hyperbolic PDEs
+//!
+//! ```text
+//! ψ_t + λ ψ_x = m1 ψ + m2 φ,   ψ(0,t) = q φ(0,t)
+//! φ_t − μ φ_x = m3 ψ + m4 φ,   φ(1,t) = U(t)
+//! ```
+//!
+//! Modules, in the order a reader meets them:
+//!
+//! * [`plant`] — [`PlantParams`] (λ, μ, q, m) and the prior bounds [`ParamBounds`], validated.
+//! * [`grid`] — the uniform line and kernel-triangle grids, trapezoidal quadrature.
+//! * [`kernel`] — the Goursat solver for α, β (marching, O(N²)), inverse kernels, closed forms.
+//! * [`transport`] — time stepping of transport equations (characteristic shift, upwind).
+//! * [`control`] — the [`GainSource`] seam and the backstepping law U = ∫α ψ + ∫β φ.
+//! * [`adaptive`] — swapping filters and projected gradient update laws for m̂.
+//! * [`sim`] — the closed-loop driver and its records.
+
+pub mod adaptive;
+pub mod control;
+pub mod error;
+pub mod grid;
+pub mod kernel;
+pub mod plant;
+pub mod sim;
+pub mod transport;
+
+pub use control::{backstepping_u, GainSource, NumericalGains};
+pub use error::{Error, Result};
+pub use kernel::{solve_gains, solve_kernels, Gains, KernelSolver, Kernels};
+pub use plant::{ParamBounds, PlantParams};

@@ -1,0 +1,118 @@
+//! Plant parameters of the 2×2 hyperbolic system
+//!
+//! ```text
+//! ψ_t + λ ψ_x = m1 ψ + m2 φ,   ψ(0,t) = q φ(0,t)
+//! φ_t − μ φ_x = m3 ψ + m4 φ,   φ(1,t) = U(t)
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{finite, positive, Result};
+
+/// Transport speeds λ, μ, boundary reflection q and couplings m = (m1, m2, m3, m4).
+///
+/// Construct with [`PlantParams::new`] (validated) or [`PlantParams::paper`]; a value read
+/// from a file must go through [`PlantParams::check`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantParams {
+    /// Speed of ψ (rightwards), λ > 0. Default 1.
+    pub lambda: f64,
+    /// Speed of φ (leftwards), μ > 0. Default 1.
+    pub mu: f64,
+    /// Reflection at x = 0, finite. Default 1.
+    pub q: f64,
+    /// In-domain couplings (m1, m2, m3, m4), finite. Default (0.4, 0.6, 1.0, 0.8).
+    pub m: [f64; 4],
+}
+
+impl Default for PlantParams {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl PlantParams {
+    /// The paper's case: λ = μ = 1, q = 1, m = (0.4, 0.6, 1.0, 0.8) (SPEC §5).
+    pub fn paper() -> Self {
+        Self {
+            lambda: 1.0,
+            mu: 1.0,
+            q: 1.0,
+            m: [0.4, 0.6, 1.0, 0.8],
+        }
+    }
+
+    /// Validated constructor: λ > 0, μ > 0, q and m finite.
+    pub fn new(lambda: f64, mu: f64, q: f64, m: [f64; 4]) -> Result<Self> {
+        Self { lambda, mu, q, m }.check()
+    }
+
+    /// Validate a value built field by field (e.g. deserialised).
+    pub fn check(self) -> Result<Self> {
+        positive("lambda", self.lambda)?;
+        positive("mu", self.mu)?;
+        finite("q", self.q)?;
+        for (i, &mi) in self.m.iter().enumerate() {
+            finite(&format!("m{}", i + 1), mi)?;
+        }
+        Ok(self)
+    }
+
+    /// The same known plant data (λ, μ, q) with other couplings, e.g. an estimate m̂.
+    pub fn with_m(self, m: [f64; 4]) -> Result<Self> {
+        Self { m, ..self }.check()
+    }
+}
+
+/// Prior bounds |m_i| ≤ m̄_i of the unknown couplings, each m̄_i > 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ParamBounds {
+    /// m̄ = (m̄1, m̄2, m̄3, m̄4). Default 4 each (SPEC §5).
+    pub m_bar: [f64; 4],
+}
+
+impl Default for ParamBounds {
+    fn default() -> Self {
+        Self { m_bar: [4.0; 4] }
+    }
+}
+
+impl ParamBounds {
+    /// Validated constructor: every m̄_i finite and > 0.
+    pub fn new(m_bar: [f64; 4]) -> Result<Self> {
+        Self { m_bar }.check()
+    }
+
+    /// Validate a value built field by field.
+    pub fn check(self) -> Result<Self> {
+        for (i, &b) in self.m_bar.iter().enumerate() {
+            positive(&format!("m_bar{}", i + 1), b)?;
+        }
+        Ok(self)
+    }
+
+    /// Whether every |m_i| ≤ m̄_i.
+    pub fn contains(&self, m: &[f64; 4]) -> bool {
+        m.iter().zip(&self.m_bar).all(|(v, b)| v.abs() <= *b)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Error;
+
+    #[test]
+    fn rejects_non_positive_speeds_and_non_finite_couplings() {
+        let e = PlantParams::new(1.0, 0.0, 1.0, [0.0; 4]).unwrap_err();
+        assert!(matches!(e, Error::InvalidParameter { ref name, .. } if name == "mu"));
+        assert!(e.to_string().contains("mu = 0"));
+        assert!(PlantParams::new(-1.0, 1.0, 1.0, [0.0; 4]).is_err());
+        let e = PlantParams::new(1.0, 1.0, 1.0, [0.0, f64::NAN, 0.0, 0.0]).unwrap_err();
+        assert!(e.to_string().contains("m2"));
+        assert!(PlantParams::new(1.0, 1.0, f64::INFINITY, [0.0; 4]).is_err());
+        assert!(ParamBounds::new([4.0, 4.0, 0.0, 4.0]).is_err());
+        assert!(PlantParams::paper().check().is_ok());
+    }
+}

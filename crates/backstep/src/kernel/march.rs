@@ -5,7 +5,8 @@
 //! * β follows the diagonal direction: from (x_{i−1}, ξ_{j−1}) to (x_i, ξ_j),
 //!   `β_ij = β_{i−1,j−1} + h m2/(2μ) (α_ij + α_{i−1,j−1})` (trapezoid), and `β_i0 = qλ/μ α_i0`.
 //! * α follows (μ, −λ): traced back by s = h/μ it lands on row i−1 at ξ_j + (λ/μ) h, where it
-//!   is interpolated quadratically; near the diagonal it lands on ξ = x instead, where
+//!   is interpolated quadratically; near the diagonal (and on rows 1, 2) it is traced to ξ = x
+//!   instead, where
 //!   α = −m3/(λ+μ) and β is known in closed form ([`beta_diagonal`]). The trapezoid rule along
 //!   the characteristic, `α_ij = α_f + s/2 [(m1−m4)(α_ij + α_f) + m3 (β_ij + β_f)]`, couples α_ij
 //!   and β_ij; the 2×2 local system is solved in closed form.
@@ -55,7 +56,11 @@ struct Coeffs {
 /// Lagrange weights on nodes 0, 1, 2 at t.
 #[inline]
 fn quad_weights(t: f64) -> [f64; 3] {
-    [0.5 * (t - 1.0) * (t - 2.0), -t * (t - 2.0), 0.5 * t * (t - 1.0)]
+    [
+        0.5 * (t - 1.0) * (t - 2.0),
+        -t * (t - 2.0),
+        0.5 * t * (t - 1.0),
+    ]
 }
 
 impl Coeffs {
@@ -120,21 +125,10 @@ impl Coeffs {
     fn foot(&self, i: usize, j: usize, pa: &[f64], pb: &[f64]) -> (f64, f64, f64) {
         let p = j as f64 + self.kappa;
         let last = i - 1;
-        if p <= last as f64 + 1e-9 {
+        // Rows 1 and 2 have too few points for a quadratic stencil; there the diagonal is
+        // at most 2h/(λ+μ) away, so trace straight to it.
+        if last >= 2 && p <= last as f64 + 1e-9 {
             let s = self.h / self.params.mu;
-            if last < 2 {
-                // Row 0 or 1: linear interpolation (a few points only).
-                let k = (p.floor() as usize).min(last.saturating_sub(1));
-                let t = p - k as f64;
-                if last == 0 {
-                    return (s, pa[0], pb[0]);
-                }
-                return (
-                    s,
-                    (1.0 - t) * pa[k] + t * pa[k + 1],
-                    (1.0 - t) * pb[k] + t * pb[k + 1],
-                );
-            }
             let k = (p.floor() as usize).min(last - 2);
             let w = quad_weights(p - k as f64);
             let af = w[0] * pa[k] + w[1] * pa[k + 1] + w[2] * pa[k + 2];

@@ -1,1 +1,146 @@
-//! Transport schemes.
+//! Time stepping of one transport equation with a source,
+//!
+//! ```text
+//! u_t + c u_x = s(x, t),   u = g(t) on the inflow boundary (x = 0 if c > 0, x = 1 if c < 0),
+//! ```
+//!
+//! on the uniform grid x_j = j/N with step dt. Two schemes:
+//!
+//! * [`Scheme::Characteristic`] (default): semi-Lagrangian. The characteristic through x_j at
+//!   t + dt is traced back to x_j − c dt, where u and s are interpolated by 4-point (cubic)
+//!   Lagrange; the source is integrated by the trapezoidal rule along the characteristic.
+//!   Characteristics that enter through the boundary start from g, linear in time over the step.
+//!   Stable for any |c| dt/dx, exact for u ≡ polynomial of degree ≤ 3 and s = 0.
+//! * [`Scheme::Upwind`]: first-order upwind differences with an explicit Euler source, as in
+//!   the finite-difference method of the literature; requires |c| dt/dx ≤ 1.
+
+mod characteristic;
+mod upwind;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{positive, Error, Result};
+
+/// Which transport scheme to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// Semi-Lagrangian characteristic shift with cubic interpolation (default).
+    #[default]
+    Characteristic,
+    /// First-order upwind finite differences (needs CFL ≤ 1).
+    Upwind,
+}
+
+impl std::str::FromStr for Scheme {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "characteristic" => Ok(Self::Characteristic),
+            "upwind" => Ok(Self::Upwind),
+            _ => Err(format!(
+                "unknown scheme '{s}' (expected characteristic or upwind)"
+            )),
+        }
+    }
+}
+
+/// Where the characteristic through a grid point at t + dt comes from.
+#[derive(Debug, Clone, Copy)]
+enum Foot {
+    /// Inside the domain at t: cubic interpolation on nodes `start..start + 4`.
+    Interior { start: usize, w: [f64; 4] },
+    /// Through the inflow boundary, a time `tau ∈ [0, dt)` before t + dt.
+    Inflow { tau: f64 },
+}
+
+/// One transport operator `u_t + c u_x = s` on a fixed grid and time step.
+#[derive(Debug, Clone)]
+pub struct Advection {
+    n: usize,
+    speed: f64,
+    dt: f64,
+    scheme: Scheme,
+    feet: Vec<Foot>,
+}
+
+impl Advection {
+    /// Operator for signed speed `c` (c > 0: rightwards, inflow at x = 0; c < 0: leftwards,
+    /// inflow at x = 1) on N intervals with step dt. Errors for c = 0, dt ≤ 0, N < 4 for the
+    /// characteristic scheme, or CFL > 1 for the upwind scheme.
+    pub fn new(speed: f64, n: usize, dt: f64, scheme: Scheme) -> Result<Self> {
+        if !(speed.is_finite() && speed != 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "speed".into(),
+                value: speed,
+                reason: "must be finite and non-zero",
+            });
+        }
+        positive("dt", dt)?;
+        if n < 4 {
+            return Err(Error::InvalidGrid {
+                name: "n",
+                value: n,
+                reason: "the transport schemes need at least 4 intervals",
+            });
+        }
+        let dx = 1.0 / n as f64;
+        let cfl = speed.abs() * dt / dx;
+        if scheme == Scheme::Upwind && cfl > 1.0 + 1e-12 {
+            return Err(Error::UnstableTimeStep {
+                cfl,
+                speed: speed.abs(),
+                dx,
+                dt,
+            });
+        }
+        let feet = (0..=n)
+            .map(|j| characteristic::foot(j, n, speed, dt))
+            .collect();
+        Ok(Self {
+            n,
+            speed,
+            dt,
+            scheme,
+            feet,
+        })
+    }
+
+    /// Index of the inflow boundary node.
+    pub fn inflow_node(&self) -> usize {
+        if self.speed > 0.0 {
+            0
+        } else {
+            self.n
+        }
+    }
+
+    /// Advance one step: `u_old` at t → `out` at t + dt.
+    ///
+    /// `s_old`, `s_new`: source on the grid at t and t + dt (the upwind scheme uses `s_old`
+    /// only); `g_old`, `g_new`: inflow boundary values at t and t + dt.
+    pub fn step(
+        &self,
+        u_old: &[f64],
+        s_old: &[f64],
+        s_new: &[f64],
+        g_old: f64,
+        g_new: f64,
+        out: &mut [f64],
+    ) {
+        let len = self.n + 1;
+        assert!(
+            u_old.len() == len && s_old.len() == len && s_new.len() == len && out.len() == len,
+            "transport buffers must have N + 1 entries"
+        );
+        match self.scheme {
+            Scheme::Characteristic => {
+                characteristic::step(self, u_old, s_old, s_new, g_old, g_new, out)
+            }
+            Scheme::Upwind => upwind::step(self, u_old, s_old, g_new, out),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

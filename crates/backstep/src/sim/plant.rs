@@ -1,0 +1,165 @@
+//! Time stepping of the plant
+//!
+//! ```text
+//! ψ_t + λ ψ_x = m1 ψ + m2 φ,   ψ(0,t) = q φ(0,t)
+//! φ_t − μ φ_x = m3 ψ + m4 φ,   φ(1,t) = U(t)   (held constant over a step)
+//! ```
+//!
+//! With the characteristic scheme the coupling sources are treated by Heun's predictor–corrector
+//! along the characteristics (second order in time); with the upwind scheme by explicit Euler.
+
+use crate::error::{Error, Result};
+use crate::grid::l2_norm;
+use crate::plant::PlantParams;
+use crate::transport::{Advection, Scheme};
+
+/// The plant state on the grid x_j = j/N.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantState {
+    /// ψ(x_j).
+    pub psi: Vec<f64>,
+    /// φ(x_j).
+    pub phi: Vec<f64>,
+}
+
+impl PlantState {
+    /// ‖ψ‖ + ‖φ‖ (L² norms, trapezoidal rule).
+    pub fn norm(&self) -> f64 {
+        l2_norm(&self.psi) + l2_norm(&self.phi)
+    }
+
+    /// Whether every value is finite.
+    pub fn is_finite(&self) -> bool {
+        self.psi.iter().chain(&self.phi).all(|v| v.is_finite())
+    }
+}
+
+/// Stepper for the plant on a fixed grid and time step; owns its scratch buffers.
+#[derive(Debug, Clone)]
+pub struct PlantSim {
+    params: PlantParams,
+    scheme: Scheme,
+    psi_adv: Advection,
+    phi_adv: Advection,
+    s_psi: Vec<f64>,
+    s_phi: Vec<f64>,
+    s_psi_pred: Vec<f64>,
+    s_phi_pred: Vec<f64>,
+    psi_pred: Vec<f64>,
+    phi_pred: Vec<f64>,
+    old: PlantState,
+}
+
+/// Reject a time step that makes the explicit coupling unstable: dt · max_i Σ_k |M_ik| < 1.
+pub fn check_coupling_step(m: &[f64; 4], dt: f64) -> Result<()> {
+    let rate = (m[0].abs() + m[1].abs()).max(m[2].abs() + m[3].abs());
+    if dt * rate >= 1.0 {
+        return Err(Error::InvalidParameter {
+            name: "dt".into(),
+            value: dt,
+            reason: "too large for the in-domain coupling: need dt · max(|m1|+|m2|, |m3|+|m4|) < 1",
+        });
+    }
+    Ok(())
+}
+
+impl PlantSim {
+    /// Stepper for `params` on N intervals with step dt.
+    pub fn new(params: &PlantParams, n: usize, dt: f64, scheme: Scheme) -> Result<Self> {
+        let params = params.check()?;
+        let psi_adv = Advection::new(params.lambda, n, dt, scheme)?;
+        let phi_adv = Advection::new(-params.mu, n, dt, scheme)?;
+        check_coupling_step(&params.m, dt)?;
+        let z = vec![0.0; n + 1];
+        Ok(Self {
+            params,
+            scheme,
+            psi_adv,
+            phi_adv,
+            s_psi: z.clone(),
+            s_phi: z.clone(),
+            s_psi_pred: z.clone(),
+            s_phi_pred: z.clone(),
+            psi_pred: z.clone(),
+            phi_pred: z.clone(),
+            old: PlantState {
+                psi: z.clone(),
+                phi: z,
+            },
+        })
+    }
+
+    /// The state before the last [`PlantSim::step`].
+    pub fn previous(&self) -> &PlantState {
+        &self.old
+    }
+
+    fn sources(m: &[f64; 4], psi: &[f64], phi: &[f64], s_psi: &mut [f64], s_phi: &mut [f64]) {
+        for j in 0..psi.len() {
+            s_psi[j] = m[0] * psi[j] + m[1] * phi[j];
+            s_phi[j] = m[2] * psi[j] + m[3] * phi[j];
+        }
+    }
+
+    /// Advance `state` by dt with the boundary input U held at `u`. No allocation.
+    pub fn step(&mut self, state: &mut PlantState, u: f64) {
+        let m = self.params.m;
+        let q = self.params.q;
+        self.old.psi.copy_from_slice(&state.psi);
+        self.old.phi.copy_from_slice(&state.phi);
+        let old = &self.old;
+        Self::sources(&m, &old.psi, &old.phi, &mut self.s_psi, &mut self.s_phi);
+        let g_psi_old = q * old.phi[0];
+        match self.scheme {
+            Scheme::Upwind => {
+                self.phi_adv
+                    .step(&old.phi, &self.s_phi, &self.s_phi, u, u, &mut state.phi);
+                self.psi_adv.step(
+                    &old.psi,
+                    &self.s_psi,
+                    &self.s_psi,
+                    g_psi_old,
+                    q * state.phi[0],
+                    &mut state.psi,
+                );
+            }
+            Scheme::Characteristic => {
+                // Predictor: sources frozen at t.
+                self.phi_adv
+                    .step(&old.phi, &self.s_phi, &self.s_phi, u, u, &mut self.phi_pred);
+                self.psi_adv.step(
+                    &old.psi,
+                    &self.s_psi,
+                    &self.s_psi,
+                    g_psi_old,
+                    q * self.phi_pred[0],
+                    &mut self.psi_pred,
+                );
+                Self::sources(
+                    &m,
+                    &self.psi_pred,
+                    &self.phi_pred,
+                    &mut self.s_psi_pred,
+                    &mut self.s_phi_pred,
+                );
+                // Corrector: trapezoid between the source at t and the predicted one at t + dt.
+                self.phi_adv.step(
+                    &old.phi,
+                    &self.s_phi,
+                    &self.s_phi_pred,
+                    u,
+                    u,
+                    &mut state.phi,
+                );
+                self.psi_adv.step(
+                    &old.psi,
+                    &self.s_psi,
+                    &self.s_psi_pred,
+                    g_psi_old,
+                    q * state.phi[0],
+                    &mut state.psi,
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,86 @@
+use super::*;
+
+/// Max error at t = T of the manufactured solution u = e^{−t} cos(2x) + sin(3(x − ct)),
+/// source s = u_t + c u_x = −e^{−t} cos(2x) − 2c e^{−t} sin(2x), exact inflow data.
+fn manufactured_error(speed: f64, n: usize, dt: f64, scheme: Scheme) -> f64 {
+    let exact = |x: f64, t: f64| (-t).exp() * (2.0 * x).cos() + (3.0 * (x - speed * t)).sin();
+    let source =
+        |x: f64, t: f64| -(-t).exp() * (2.0 * x).cos() - 2.0 * speed * (-t).exp() * (2.0 * x).sin();
+    let adv = Advection::new(speed, n, dt, scheme).unwrap();
+    let xb = if speed > 0.0 { 0.0 } else { 1.0 };
+    let x: Vec<f64> = (0..=n).map(|j| j as f64 / n as f64).collect();
+    let mut u: Vec<f64> = x.iter().map(|&x| exact(x, 0.0)).collect();
+    let mut out = vec![0.0; n + 1];
+    let steps = (0.5 / dt).round() as usize;
+    for k in 0..steps {
+        let (t0, t1) = (k as f64 * dt, (k + 1) as f64 * dt);
+        let s0: Vec<f64> = x.iter().map(|&x| source(x, t0)).collect();
+        let s1: Vec<f64> = x.iter().map(|&x| source(x, t1)).collect();
+        adv.step(&u, &s0, &s1, exact(xb, t0), exact(xb, t1), &mut out);
+        std::mem::swap(&mut u, &mut out);
+    }
+    let t = steps as f64 * dt;
+    x.iter()
+        .zip(&u)
+        .map(|(&x, &v)| (v - exact(x, t)).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn characteristic_scheme_is_second_order_with_sources_for_both_directions_and_any_cfl() {
+    for speed in [1.0, -1.3, 0.4] {
+        // CFL 0.25 (the paper's dx = 0.02, dt = 0.005) and CFL 2.5.
+        for cfl in [0.25, 2.5] {
+            let e: Vec<f64> = [25, 50, 100]
+                .iter()
+                .map(|&n| {
+                    manufactured_error(
+                        speed,
+                        n,
+                        cfl / (n as f64 * speed.abs()),
+                        Scheme::Characteristic,
+                    )
+                })
+                .collect();
+            let order = (e[1] / e[2]).log2();
+            eprintln!(
+                "c = {speed}, CFL {cfl}: errors {:.2e} {:.2e} {:.2e}, order {order:.2}",
+                e[0], e[1], e[2]
+            );
+            assert!(order > 1.8, "order {order}");
+            let dt = cfl / (100.0 * speed.abs());
+            assert!(e[2] < 2.0 * dt * dt, "error {} at dt = {dt}", e[2]);
+        }
+    }
+}
+
+#[test]
+fn upwind_scheme_is_first_order_and_rejects_cfl_above_one() {
+    let e: Vec<f64> = [50, 100, 200]
+        .iter()
+        .map(|&n| manufactured_error(1.0, n, 0.5 / n as f64, Scheme::Upwind))
+        .collect();
+    let order = (e[1] / e[2]).log2();
+    eprintln!("upwind errors {e:.2?}, order {order:.2}");
+    assert!((0.8..1.3).contains(&order));
+    let err = Advection::new(-2.0, 50, 0.02, Scheme::Upwind).unwrap_err();
+    assert!(matches!(err, Error::UnstableTimeStep { .. }), "{err}");
+    assert!(err.to_string().contains("CFL number 2.0000"));
+}
+
+#[test]
+fn characteristic_scheme_translates_cubics_exactly() {
+    let n = 20;
+    let adv = Advection::new(0.7, n, 0.013, Scheme::Characteristic).unwrap();
+    let f = |x: f64| 1.0 + x - 2.0 * x * x + 0.5 * x * x * x;
+    let u: Vec<f64> = (0..=n).map(|j| f(j as f64 / n as f64)).collect();
+    let z = vec![0.0; n + 1];
+    let mut out = vec![0.0; n + 1];
+    adv.step(&u, &z, &z, f(-0.7 * 0.013), f(0.0 - 0.0), &mut out);
+    for j in 1..=n {
+        let x = j as f64 / n as f64;
+        if x >= 0.7 * 0.013 {
+            assert!((out[j] - f(x - 0.7 * 0.013)).abs() < 1e-13, "j = {j}");
+        }
+    }
+}

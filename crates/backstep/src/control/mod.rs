@@ -50,12 +50,14 @@ impl GainSource for NumericalGains {
     }
 }
 
-/// U = ∫₀¹ α(1,ξ) ψ(ξ) dξ + ∫₀¹ β(1,ξ) φ(ξ) dξ with φ(1) = U (SPEC §2, §3).
+/// U = ∫₀¹ α(1,ξ) ψ(ξ) dξ + ∫₀¹ β(1,ξ) φ(ξ) dξ with φ(1) = `phi_end` + U (SPEC §2, §3).
 ///
-/// The trapezoidal rule on the state grid includes the endpoint ξ = 1, where φ(1) = U, so the
-/// law is implicit in U; it is solved exactly:
-/// `U = [Σ_j w_j α_j ψ_j + Σ_{j<N} w_j β_j φ_j] / (1 − h/2 β(1,1))`. `phi[N]` is ignored.
-pub fn backstepping_u(g: &Gains, psi: &[f64], phi: &[f64]) -> Result<f64> {
+/// The trapezoidal rule on the state grid includes the endpoint ξ = 1, where the boundary
+/// condition ties φ(1) to U, so the law is implicit in U; it is solved exactly:
+/// `U = [Σ_j w_j α_j ψ_j + Σ_{j<N} w_j β_j φ_j + w_N β_N phi_end] / (1 − w_N β_N)`, w_N = h/2.
+/// For the plant φ(1) = U (`phi_end = 0`); for the estimate φ̂(1) = m̂3 z1(1) + m̂4 z2(1) + U.
+/// `phi[N]` is not read.
+pub fn backstepping_u(g: &Gains, psi: &[f64], phi: &[f64], phi_end: f64) -> Result<f64> {
     let n = g.n();
     for (what, v) in [("psi", psi), ("phi", phi)] {
         if v.len() != n + 1 {
@@ -67,7 +69,8 @@ pub fn backstepping_u(g: &Gains, psi: &[f64], phi: &[f64]) -> Result<f64> {
         }
     }
     let h = 1.0 / n as f64;
-    let mut acc = 0.5 * (g.alpha[0] * psi[0] + g.beta[0] * phi[0]) + 0.5 * g.alpha[n] * psi[n];
+    let mut acc = 0.5 * (g.alpha[0] * psi[0] + g.beta[0] * phi[0])
+        + 0.5 * (g.alpha[n] * psi[n] + g.beta[n] * phi_end);
     for j in 1..n {
         acc += g.alpha[j] * psi[j] + g.beta[j] * phi[j];
     }

@@ -75,7 +75,7 @@ impl Controller for ExactBackstepping {
     }
     fn control(&mut self, _t: f64, state: &PlantState) -> Result<f64> {
         self.calls += 1;
-        backstepping_u(&self.gains, &state.psi, &state.phi)
+        backstepping_u(&self.gains, &state.psi, &state.phi, 0.0)
     }
     fn kernel_seconds(&self) -> f64 {
         if self.calls == 1 {

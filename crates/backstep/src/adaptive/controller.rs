@@ -1,0 +1,207 @@
+//! Certainty-equivalence adaptive backstepping:
+//! `U = ∫₀¹ α(1,ξ) ψ̂(ξ) dξ + ∫₀¹ β(1,ξ) φ̂(ξ) dξ` with the gains from m̂ at every step.
+//!
+//! φ̂(1) = m̂3 z1(1) + m̂4 z2(1) + z3(1) and z3(1) = U, so the law is implicit in U; it is
+//! solved exactly by [`backstepping_u`]. The estimates follow [`super::laws`] by explicit
+//! Euler over each control step, followed by clamping onto the box |m̂_i| ≤ m̄_i.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::filters::Filters;
+use super::laws::update_rates;
+use crate::control::{backstepping_u, GainSource};
+use crate::error::{positive, Error, Result};
+use crate::kernel::Gains;
+use crate::plant::{ParamBounds, PlantParams};
+use crate::sim::{Controller, PlantState};
+use crate::transport::Scheme;
+
+/// Settings of the adaptive controller. `Default` is the paper's case (SPEC §5).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AdaptiveConfig {
+    /// Adaptation gains ρ_i > 0. Default 40 each.
+    pub rho: [f64; 4],
+    /// Projection bounds m̄_i > 0. Default 4 each.
+    pub m_bar: [f64; 4],
+    /// Initial estimate m̂(0), inside the bounds. Default 0.4 each.
+    pub m_hat0: [f64; 4],
+    /// Initial value of all six filters. Default 2.
+    pub filter0: f64,
+}
+
+impl Default for AdaptiveConfig {
+    fn default() -> Self {
+        Self {
+            rho: [40.0; 4],
+            m_bar: [4.0; 4],
+            m_hat0: [0.4; 4],
+            filter0: 2.0,
+        }
+    }
+}
+
+impl AdaptiveConfig {
+    /// Validate: ρ_i > 0, m̄_i > 0, |m̂_i(0)| ≤ m̄_i, finite filter start.
+    pub fn check(&self) -> Result<()> {
+        for i in 0..4 {
+            positive(&format!("rho{}", i + 1), self.rho[i])?;
+        }
+        let bounds = ParamBounds::new(self.m_bar)?;
+        for i in 0..4 {
+            let v = self.m_hat0[i];
+            if !v.is_finite() || v.abs() > bounds.m_bar[i] {
+                return Err(Error::InvalidParameter {
+                    name: format!("m_hat0[{}]", i + 1),
+                    value: v,
+                    reason: "must lie within the projection bound |m̂_i(0)| ≤ m̄_i",
+                });
+            }
+        }
+        crate::error::finite("filter0", self.filter0)?;
+        Ok(())
+    }
+}
+
+/// The adaptive controller; generic over where the gains come from.
+pub struct AdaptiveController<'a> {
+    cfg: AdaptiveConfig,
+    plant: PlantParams,
+    dt: f64,
+    filters: Filters,
+    m_hat: [f64; 4],
+    source: &'a mut dyn GainSource,
+    gains: Gains,
+    psi_hat: Vec<f64>,
+    phi_hat: Vec<f64>,
+    e_hat: Vec<f64>,
+    tau_hat: Vec<f64>,
+    kernel_seconds: f64,
+}
+
+impl<'a> AdaptiveController<'a> {
+    /// Controller for a plant with known λ, μ, q (its m is not used) on N intervals with step dt.
+    pub fn new(
+        cfg: AdaptiveConfig,
+        plant: &PlantParams,
+        n: usize,
+        dt: f64,
+        scheme: Scheme,
+        source: &'a mut dyn GainSource,
+    ) -> Result<Self> {
+        cfg.check()?;
+        if source.n() != n {
+            return Err(Error::LengthMismatch {
+                what: "gain source grid",
+                expected: n,
+                got: source.n(),
+            });
+        }
+        let z = vec![0.0; n + 1];
+        Ok(Self {
+            cfg,
+            plant: plant.check()?,
+            dt,
+            filters: Filters::new(plant, n, dt, scheme, cfg.filter0)?,
+            m_hat: cfg.m_hat0,
+            source,
+            gains: Gains::zeros(n),
+            psi_hat: z.clone(),
+            phi_hat: z.clone(),
+            e_hat: z.clone(),
+            tau_hat: z,
+            kernel_seconds: 0.0,
+        })
+    }
+
+    /// The filters (for inspection and tests).
+    pub fn filters(&self) -> &Filters {
+        &self.filters
+    }
+
+    /// The gains used at the last control step.
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+
+    /// Prediction errors ê = ψ − ψ̂ and τ̂ = φ − φ̂ for the plant state and current m̂.
+    pub fn prediction_errors(&mut self, state: &PlantState) -> (&[f64], &[f64]) {
+        self.filters.estimates(
+            &self.m_hat,
+            self.plant.q,
+            &mut self.psi_hat,
+            &mut self.phi_hat,
+        );
+        for j in 0..self.e_hat.len() {
+            self.e_hat[j] = state.psi[j] - self.psi_hat[j];
+            self.tau_hat[j] = state.phi[j] - self.phi_hat[j];
+        }
+        (&self.e_hat, &self.tau_hat)
+    }
+
+    /// Freeze or set the estimate (tests of the filter identity use m̂ = m).
+    pub fn set_m_hat(&mut self, m: [f64; 4]) {
+        self.m_hat = m;
+    }
+}
+
+impl Controller for AdaptiveController<'_> {
+    fn name(&self) -> &str {
+        "adaptive"
+    }
+
+    fn control(&mut self, _t: f64, _state: &PlantState) -> Result<f64> {
+        let t0 = Instant::now();
+        self.source.gains(&self.m_hat, &mut self.gains)?;
+        self.kernel_seconds = t0.elapsed().as_secs_f64();
+        self.filters.estimates(
+            &self.m_hat,
+            self.plant.q,
+            &mut self.psi_hat,
+            &mut self.phi_hat,
+        );
+        let n = self.psi_hat.len() - 1;
+        let phi_end = self.m_hat[2] * self.filters.z1[n] + self.m_hat[3] * self.filters.z2[n];
+        backstepping_u(&self.gains, &self.psi_hat, &self.phi_hat, phi_end)
+    }
+
+    fn observe(&mut self, t: f64, old: &PlantState, new: &PlantState, u: f64) -> Result<()> {
+        // φ̂(1) includes z3(1) = U.
+        let n = self.phi_hat.len() - 1;
+        self.filters.z3[n] = u;
+        self.prediction_errors(old);
+        let rates = update_rates(
+            &self.filters,
+            &self.e_hat,
+            &self.tau_hat,
+            &self.m_hat,
+            &self.cfg.rho,
+            &self.cfg.m_bar,
+        );
+        self.filters.step(old, new, u);
+        // Euler step of the projected law, then the box projection: in discrete time an
+        // inward-pointing step from inside can still cross |m̂_i| = m̄_i, and the clamp is the
+        // exact (Euclidean) projection back onto the box.
+        for i in 0..4 {
+            let b = self.cfg.m_bar[i];
+            self.m_hat[i] = (self.m_hat[i] + self.dt * rates[i]).clamp(-b, b);
+        }
+        if self.m_hat.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Diverged {
+                time: t + self.dt,
+                what: format!("parameter estimate m̂ = {:?}", self.m_hat),
+            });
+        }
+        Ok(())
+    }
+
+    fn m_hat(&self) -> Option<[f64; 4]> {
+        Some(self.m_hat)
+    }
+
+    fn kernel_seconds(&self) -> f64 {
+        self.kernel_seconds
+    }
+}

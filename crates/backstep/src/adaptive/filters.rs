@@ -1,0 +1,90 @@
+//! Swapping filters (SPEC §3), all transport equations with the plant's speeds:
+//!
+//! ```text
+//! n1_t + λ n1_x = ψ,  n1(0) = 0        z1_t − μ z1_x = ψ,  z1(1) = 0
+//! n2_t + λ n2_x = φ,  n2(0) = 0        z2_t − μ z2_x = φ,  z2(1) = 0
+//! n3_t + λ n3_x = 0,  n3(0) = φ(0)     z3_t − μ z3_x = 0,  z3(1) = U
+//! ```
+//!
+//! so that ψ = m1 n1 + m2 n2 + q n3 after 1/λ and φ = m3 z1 + m4 z2 + z3 after 1/μ.
+
+use crate::error::Result;
+use crate::plant::PlantParams;
+use crate::sim::PlantState;
+use crate::transport::{Advection, Scheme};
+
+/// The six filter states on the grid, with their transport operators.
+#[derive(Debug, Clone)]
+pub struct Filters {
+    /// n1 (source ψ).
+    pub n1: Vec<f64>,
+    /// n2 (source φ).
+    pub n2: Vec<f64>,
+    /// n3 (inflow φ(0)).
+    pub n3: Vec<f64>,
+    /// z1 (source ψ).
+    pub z1: Vec<f64>,
+    /// z2 (source φ).
+    pub z2: Vec<f64>,
+    /// z3 (inflow U).
+    pub z3: Vec<f64>,
+    right: Advection,
+    left: Advection,
+    zero: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl Filters {
+    /// Filters for the plant's λ, μ on N intervals with step dt, all starting at `initial`.
+    pub fn new(
+        plant: &PlantParams,
+        n: usize,
+        dt: f64,
+        scheme: Scheme,
+        initial: f64,
+    ) -> Result<Self> {
+        let v = vec![initial; n + 1];
+        Ok(Self {
+            n1: v.clone(),
+            n2: v.clone(),
+            n3: v.clone(),
+            z1: v.clone(),
+            z2: v.clone(),
+            z3: v,
+            right: Advection::new(plant.lambda, n, dt, scheme)?,
+            left: Advection::new(-plant.mu, n, dt, scheme)?,
+            zero: vec![0.0; n + 1],
+            scratch: vec![0.0; n + 1],
+        })
+    }
+
+    /// Advance all six filters over one step, driven by the plant before and after it and by
+    /// U held at `u`. No allocation.
+    pub fn step(&mut self, old: &PlantState, new: &PlantState, u: f64) {
+        let (r, l, z, s) = (&self.right, &self.left, &self.zero, &mut self.scratch);
+        let adv = |op: &Advection,
+                   f: &mut Vec<f64>,
+                   s_old: &[f64],
+                   s_new: &[f64],
+                   g0: f64,
+                   g1: f64,
+                   s: &mut Vec<f64>| {
+            op.step(f, s_old, s_new, g0, g1, s);
+            std::mem::swap(f, s);
+        };
+        adv(r, &mut self.n1, &old.psi, &new.psi, 0.0, 0.0, s);
+        adv(r, &mut self.n2, &old.phi, &new.phi, 0.0, 0.0, s);
+        adv(r, &mut self.n3, z, z, old.phi[0], new.phi[0], s);
+        adv(l, &mut self.z1, &old.psi, &new.psi, 0.0, 0.0, s);
+        adv(l, &mut self.z2, &old.phi, &new.phi, 0.0, 0.0, s);
+        adv(l, &mut self.z3, z, z, u, u, s);
+    }
+
+    /// ψ̂ = m̂1 n1 + m̂2 n2 + q n3 and φ̂ = m̂3 z1 + m̂4 z2 + z3 into the given buffers.
+    pub fn estimates(&self, m_hat: &[f64; 4], q: f64, psi_hat: &mut [f64], phi_hat: &mut [f64]) {
+        for j in 0..psi_hat.len() {
+            psi_hat[j] = m_hat[0] * self.n1[j] + m_hat[1] * self.n2[j] + q * self.n3[j];
+            phi_hat[j] = m_hat[2] * self.z1[j] + m_hat[3] * self.z2[j] + self.z3[j];
+        }
+    }
+}

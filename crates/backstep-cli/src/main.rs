@@ -1,0 +1,42 @@
+//! `backstep`: kernels, closed-loop simulation, datasets and neural operators from the command line.
+
+mod experiment;
+mod kernel_cmd;
+mod output;
+mod plots;
+mod simulate_cmd;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Backstepping boundary control of 2×2 hyperbolic PDEs with numerical or neural gain kernels.
+#[derive(Debug, Parser)]
+#[command(name = "backstep", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Solve the backstepping kernels and print the gains α(1,·), β(1,·).
+    Kernel(kernel_cmd::KernelArgs),
+    /// Run the closed loop (paper's case by default) and write summary.json, trajectory.csv.
+    Simulate(simulate_cmd::SimulateArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Kernel(a) => kernel_cmd::run(a),
+        Command::Simulate(a) => simulate_cmd::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

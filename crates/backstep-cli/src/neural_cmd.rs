@@ -1,0 +1,166 @@
+//! `backstep dataset` and `backstep train`: kernel data and the DeepONet (SPEC §4).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use backstep::PlantParams;
+use backstep_neural::metrics::{evaluate, Accuracy};
+use backstep_neural::{DatasetConfig, KernelDataset, NeuralGains, TrainConfig};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Seed of the fresh accuracy test set drawn after training (never used for training data).
+pub const ACCURACY_SEED: u64 = 0xacc0_0200;
+/// Size of the fresh accuracy test set.
+pub const ACCURACY_SAMPLES: usize = 200;
+
+/// Arguments of `backstep dataset`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DatasetArgs {
+    /// Number of parameter vectors m.
+    #[arg(long, default_value_t = 2000)]
+    pub samples: usize,
+    /// Intervals N of the kernel grid.
+    #[arg(long, default_value_t = 50)]
+    pub n: usize,
+    /// Seed of the parameter draw.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output file (safetensors).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// m is drawn uniformly from [−m̄, m̄]⁴.
+    #[arg(long, default_value_t = 4.0)]
+    pub m_bar: f64,
+    /// Transport speed λ.
+    #[arg(long, default_value_t = 1.0)]
+    pub lambda: f64,
+    /// Transport speed μ.
+    #[arg(long, default_value_t = 1.0)]
+    pub mu: f64,
+    /// Boundary reflection q.
+    #[arg(long, default_value_t = 1.0)]
+    pub q: f64,
+}
+
+/// Arguments of `backstep train`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct TrainArgs {
+    /// Data set written by `backstep dataset`.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Training configuration (TOML).
+    #[arg(long, default_value = "experiments/train.toml")]
+    pub config: PathBuf,
+    /// Output model folder.
+    #[arg(long, default_value = backstep_neural::DEFAULT_MODEL_DIR)]
+    pub out: PathBuf,
+    /// Override the number of epochs of the configuration.
+    #[arg(long)]
+    pub epochs: Option<usize>,
+}
+
+fn bar(len: u64, template: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    if let Ok(style) = ProgressStyle::with_template(template) {
+        pb.set_style(style);
+    }
+    pb
+}
+
+/// Generate and save a kernel data set.
+pub fn dataset(args: &DatasetArgs) -> anyhow::Result<()> {
+    let config = DatasetConfig {
+        samples: args.samples,
+        n: args.n,
+        seed: args.seed,
+        m_bar: [args.m_bar; 4],
+        lambda: args.lambda,
+        mu: args.mu,
+        q: args.q,
+    };
+    let start = Instant::now();
+    let pb = bar(
+        args.samples as u64,
+        "kernels {bar:40} {pos}/{len} [{elapsed_precise}]",
+    );
+    let data = KernelDataset::generate_with_progress(&config, &pb)?;
+    data.save(&args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    eprintln!(
+        "wrote {} samples × {} points to {} in {:.2} s",
+        data.len(),
+        data.points(),
+        args.out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// Train the DeepONet, save it, and report its accuracy on a fresh test set.
+pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
+    let mut config = TrainConfig::from_toml_file(&args.config)
+        .with_context(|| format!("reading {}", args.config.display()))?;
+    if let Some(epochs) = args.epochs {
+        config.epochs = epochs;
+    }
+    let data = KernelDataset::load(&args.data)
+        .with_context(|| format!("reading {}", args.data.display()))?;
+    let pb = bar(
+        config.epochs as u64,
+        "epoch {bar:40} {pos}/{len} [{elapsed_precise}<{eta_precise}] {msg}",
+    );
+    let trained = backstep_neural::train::train(&data, &config, &pb)?;
+    trained.save(&args.out)?;
+    let s = &trained.info.summary;
+    eprintln!(
+        "trained {} parameters for {} epochs in {:.1} s: train loss {:.3e}, test loss {:.3e}",
+        s.parameters, s.epochs, s.seconds, s.final_train_loss, s.final_test_loss
+    );
+    let accuracy = accuracy_of(&args.out, &data.config)?;
+    let json = serde_json::to_string_pretty(&accuracy)?;
+    write_atomic(&args.out.join("accuracy.json"), json.as_bytes())?;
+    report(&accuracy);
+    eprintln!("saved model to {}", args.out.display());
+    Ok(())
+}
+
+/// Accuracy of the saved model on [`ACCURACY_SAMPLES`] fresh vectors at the data set's N.
+fn accuracy_of(dir: &Path, data: &DatasetConfig) -> anyhow::Result<Accuracy> {
+    let plant = PlantParams {
+        lambda: data.lambda,
+        mu: data.mu,
+        q: data.q,
+        m: [0.0; 4],
+    };
+    let mut neural = NeuralGains::load(dir, &plant, data.n)?;
+    Ok(evaluate(
+        &mut neural,
+        &plant,
+        data.m_bar,
+        ACCURACY_SAMPLES,
+        ACCURACY_SEED,
+    )?)
+}
+
+fn report(a: &Accuracy) {
+    eprintln!(
+        "relative L2 error on {} fresh samples (N = {}): median / p95",
+        a.samples, a.n
+    );
+    for (what, q) in [
+        ("alpha, triangle", a.alpha_triangle),
+        ("beta,  triangle", a.beta_triangle),
+        ("alpha, x = 1   ", a.alpha_gains),
+        ("beta,  x = 1   ", a.beta_gains),
+    ] {
+        eprintln!("  {what}: {:.3e} / {:.3e}", q.median, q.p95);
+    }
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}

@@ -1,0 +1,139 @@
+//! The `backstep` binary: output contracts and clear errors for bad input.
+
+use std::process::{Command, Output};
+
+fn backstep(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_backstep"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn assert_fails_with(args: &[&str], needle: &str) {
+    let out = backstep(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} should fail");
+    assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: stderr was {err}");
+    assert_eq!(
+        err.trim().lines().count(),
+        1,
+        "one readable line, got {err}"
+    );
+}
+
+#[test]
+fn kernel_prints_the_json_contract() {
+    let out = backstep(&[
+        "kernel",
+        "--lambda",
+        "1",
+        "--mu",
+        "1",
+        "--q",
+        "1",
+        "--m",
+        "0.4,0.6,1.0,0.8",
+        "--n",
+        "20",
+        "--full",
+    ]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "n",
+        "xi",
+        "alpha_row",
+        "beta_row",
+        "alpha_max_abs",
+        "beta_max_abs",
+        "solve_seconds",
+        "alpha",
+        "beta",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}");
+    }
+    assert_eq!(v["xi"].as_array().unwrap().len(), 21);
+    assert_eq!(
+        v["alpha"].as_array().unwrap()[20].as_array().unwrap().len(),
+        21
+    );
+    assert_eq!(v["alpha_row"], v["alpha"][20]);
+    // α(1,1) = −m3/(λ+μ).
+    assert_eq!(v["alpha_row"][20].as_f64().unwrap(), -0.5);
+}
+
+#[test]
+fn kernel_rejects_bad_parameters() {
+    assert_fails_with(&["kernel", "--mu", "0"], "mu = 0");
+    assert_fails_with(&["kernel", "--mu=-1"], "mu = -1");
+    assert_fails_with(&["kernel", "--m", "nan,1,1,1"], "m1 = NaN");
+    assert_fails_with(&["kernel", "--n", "1"], "n = 1");
+    assert_fails_with(&["kernel", "--m", "1,2,3"], "exactly four values");
+}
+
+#[test]
+fn simulate_rejects_bad_settings() {
+    let dir = std::env::temp_dir().join("backstep-cli-test-bad");
+    let out = dir.to_str().unwrap();
+    assert_fails_with(
+        &[
+            "simulate", "--scheme", "upwind", "--dt", "0.05", "--out", out,
+        ],
+        "unstable time step",
+    );
+    assert_fails_with(
+        &["simulate", "--config", "/nonexistent/x.toml", "--out", out],
+        "cannot read config",
+    );
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[sim]\nn = \"fifty\"\n").unwrap();
+    assert_fails_with(
+        &["simulate", "--config", bad.to_str().unwrap(), "--out", out],
+        "malformed config",
+    );
+    assert_fails_with(&["simulate", "--dt=-0.1", "--out", out], "dt = -0.1");
+}
+
+#[test]
+fn simulate_writes_summary_and_trajectory() {
+    let dir = std::env::temp_dir().join("backstep-cli-test-sim");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = backstep(&[
+        "simulate",
+        "--controller",
+        "exact",
+        "--t-final",
+        "3",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "controller",
+        "n",
+        "dt",
+        "steps",
+        "t",
+        "norm",
+        "u",
+        "kernel_seconds_total",
+        "wall_seconds",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}");
+    }
+    assert_eq!(v["controller"], "exact");
+    assert_eq!(v["steps"], 600);
+    assert_eq!(v["norm"].as_array().unwrap().len(), 601);
+    assert!(v["norm"][600].as_f64().unwrap() < 1e-2);
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    assert!(csv.starts_with("t,u,psi_norm,phi_norm,norm"));
+    assert_eq!(csv.lines().count(), 602);
+}

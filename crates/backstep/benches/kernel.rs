@@ -1,1 +1,73 @@
-fn main() {}
+//! One kernel solve (gains-only and full triangle) across grid sizes, single-threaded,
+//! and one full adaptive control step (filters + laws + kernel + U).
+//!
+//! `cargo bench -p backstep --bench kernel`
+
+use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
+use backstep::sim::{Controller, PlantSim, SimConfig};
+use backstep::{Gains, KernelSolver, Kernels, NumericalGains, PlantParams};
+use divan::{black_box, Bencher};
+
+fn main() {
+    divan::main();
+}
+
+const SIZES: [usize; 5] = [50, 100, 200, 500, 1000];
+
+#[divan::bench(args = SIZES)]
+fn gains(bencher: Bencher, n: usize) {
+    let p = PlantParams::paper();
+    let mut solver = KernelSolver::new(n).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| solver.gains(black_box(&p), &mut out).unwrap());
+}
+
+#[divan::bench(args = SIZES)]
+fn full(bencher: Bencher, n: usize) {
+    let p = PlantParams::paper();
+    let mut solver = KernelSolver::new(n).unwrap();
+    let mut out = Kernels::zeros(n);
+    bencher.bench_local(|| solver.kernels(black_box(&p), &mut out).unwrap());
+}
+
+/// λ ≠ μ takes the interpolating path of the solver.
+#[divan::bench(args = [50, 1000])]
+fn gains_unequal_speeds(bencher: Bencher, n: usize) {
+    let p = PlantParams::new(1.7, 0.6, 0.8, [1.5, -2.0, 3.0, -1.0]).unwrap();
+    let mut solver = KernelSolver::new(n).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| solver.gains(black_box(&p), &mut out).unwrap());
+}
+
+/// One adaptive control step at dt = 0.005: gains from m̂, U, plant step, filters and laws.
+#[divan::bench(args = [50, 1000])]
+fn adaptive_step(bencher: Bencher, n: usize) {
+    let cfg = SimConfig {
+        n,
+        ..SimConfig::default()
+    };
+    let mut source = NumericalGains::new(&cfg.plant, n).unwrap();
+    let mut c = AdaptiveController::new(
+        AdaptiveConfig::default(),
+        &cfg.plant,
+        n,
+        cfg.dt,
+        cfg.scheme,
+        &mut source,
+    )
+    .unwrap();
+    let mut plant = PlantSim::new(&cfg.plant, n, cfg.dt, cfg.scheme).unwrap();
+    let mut state = cfg.initial_state();
+    let mut old = state.clone();
+    bencher.bench_local(|| {
+        let u = c.control(0.0, &state).unwrap();
+        state.phi[n] = u;
+        old.clone_from(&state);
+        plant.step(&mut state, u);
+        c.observe(0.0, &old, &state, u).unwrap();
+        // Keep the state bounded over many iterations.
+        if state.norm() > 1e6 {
+            state = cfg.initial_state();
+        }
+    });
+}

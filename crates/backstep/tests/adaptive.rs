@@ -3,7 +3,6 @@
 use backstep::adaptive::{AdaptiveConfig, AdaptiveController, Filters};
 use backstep::grid::l2_norm;
 use backstep::sim::{simulate, Controller, ExactBackstepping, PlantState, SimConfig, Trajectory};
-use backstep::transport::Scheme;
 use backstep::{NumericalGains, PlantParams};
 use proptest::prelude::*;
 

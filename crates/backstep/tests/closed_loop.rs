@@ -70,3 +70,23 @@ fn open_loop_is_unstable_for_the_paper_case() {
     assert!(n10 > 10.0 * n0 && n10 > 2.0 * n5);
     assert!(tr.u.iter().all(|&u| u == 0.0));
 }
+
+/// At an integer CFL number an exact characteristic shift splits the grid into sub-lattices
+/// the boundary input cannot steer; the internal sub-steps must keep the loop stable there
+/// (dx = 0.005 and dx = 0.0025 with dt = 0.005, CFL 1 and 2).
+#[test]
+fn exact_backstepping_converges_at_integer_cfl_numbers() {
+    for n in [200, 400] {
+        let cfg = SimConfig {
+            n,
+            ..SimConfig::default()
+        };
+        let tr = exact_run(&cfg);
+        eprintln!(
+            "exact, N = {n}, CFL {}: ‖·‖(10) = {:.2e}",
+            n as f64 * cfg.dt,
+            norm_at(&tr, 10.0)
+        );
+        assert!(norm_at(&tr, 10.0) < 1e-6, "N = {n}");
+    }
+}

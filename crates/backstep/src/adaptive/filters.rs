@@ -11,7 +11,7 @@
 use crate::error::Result;
 use crate::plant::PlantParams;
 use crate::sim::PlantState;
-use crate::transport::{Advection, Scheme};
+use crate::transport::{substeps, Advection, Scheme};
 
 /// The six filter states on the grid, with their transport operators.
 #[derive(Debug, Clone)]
@@ -30,8 +30,12 @@ pub struct Filters {
     pub z3: Vec<f64>,
     right: Advection,
     left: Advection,
+    substeps: usize,
     zero: Vec<f64>,
     scratch: Vec<f64>,
+    /// Plant state interpolated to the start and end of an internal step.
+    sub_old: PlantState,
+    sub_new: PlantState,
 }
 
 impl Filters {
@@ -44,6 +48,12 @@ impl Filters {
         initial: f64,
     ) -> Result<Self> {
         let v = vec![initial; n + 1];
+        let substeps = substeps(plant.lambda.max(plant.mu), n, dt, scheme);
+        let h = dt / substeps as f64;
+        let z = PlantState {
+            psi: vec![0.0; n + 1],
+            phi: vec![0.0; n + 1],
+        };
         Ok(Self {
             n1: v.clone(),
             n2: v.clone(),
@@ -51,16 +61,42 @@ impl Filters {
             z1: v.clone(),
             z2: v.clone(),
             z3: v,
-            right: Advection::new(plant.lambda, n, dt, scheme)?,
-            left: Advection::new(-plant.mu, n, dt, scheme)?,
+            right: Advection::new(plant.lambda, n, h, scheme)?,
+            left: Advection::new(-plant.mu, n, h, scheme)?,
+            substeps,
             zero: vec![0.0; n + 1],
             scratch: vec![0.0; n + 1],
+            sub_old: z.clone(),
+            sub_new: z,
         })
     }
 
-    /// Advance all six filters over one step, driven by the plant before and after it and by
-    /// U held at `u`. No allocation.
+    /// Advance all six filters over one control step, driven by the plant before and after it
+    /// and by U held at `u`. With several internal steps (as the plant takes, see
+    /// [`substeps`]) the plant is interpolated linearly in time between `old` and `new`.
+    /// No allocation.
     pub fn step(&mut self, old: &PlantState, new: &PlantState, u: f64) {
+        if self.substeps == 1 {
+            return self.substep(old, new, u);
+        }
+        let mut a = std::mem::take(&mut self.sub_old);
+        let mut b = std::mem::take(&mut self.sub_new);
+        let s = self.substeps as f64;
+        for k in 0..self.substeps {
+            let (w0, w1) = (k as f64 / s, (k + 1) as f64 / s);
+            for j in 0..old.psi.len() {
+                a.psi[j] = (1.0 - w0) * old.psi[j] + w0 * new.psi[j];
+                a.phi[j] = (1.0 - w0) * old.phi[j] + w0 * new.phi[j];
+                b.psi[j] = (1.0 - w1) * old.psi[j] + w1 * new.psi[j];
+                b.phi[j] = (1.0 - w1) * old.phi[j] + w1 * new.phi[j];
+            }
+            self.substep(&a, &b, u);
+        }
+        self.sub_old = a;
+        self.sub_new = b;
+    }
+
+    fn substep(&mut self, old: &PlantState, new: &PlantState, u: f64) {
         let (r, l, z, s) = (&self.right, &self.left, &self.zero, &mut self.scratch);
         let adv = |op: &Advection,
                    f: &mut Vec<f64>,

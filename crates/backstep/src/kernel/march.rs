@@ -100,7 +100,7 @@ impl Coeffs {
     }
 
     fn check_den(&self, den: f64) -> Result<()> {
-        if !(den >= 1e-3) {
+        if den.is_nan() || den < 1e-3 {
             return Err(Error::Breakdown(format!(
                 "local trapezoid system is singular (1 − s(m1−m4)/2 − … = {den:.3e}) at h = {}; refine the grid",
                 self.h

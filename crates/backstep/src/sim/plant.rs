@@ -7,14 +7,15 @@
 //!
 //! With the characteristic scheme the coupling sources are treated by Heun's predictor–corrector
 //! along the characteristics (second order in time); with the upwind scheme by explicit Euler.
+//! The characteristic scheme splits each control step into [`substeps`] internal steps.
 
 use crate::error::{Error, Result};
 use crate::grid::l2_norm;
 use crate::plant::PlantParams;
-use crate::transport::{Advection, Scheme};
+use crate::transport::{substeps, Advection, Scheme};
 
 /// The plant state on the grid x_j = j/N.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct PlantState {
     /// ψ(x_j).
     pub psi: Vec<f64>,
@@ -39,6 +40,7 @@ impl PlantState {
 pub struct PlantSim {
     params: PlantParams,
     scheme: Scheme,
+    substeps: usize,
     psi_adv: Advection,
     phi_adv: Advection,
     s_psi: Vec<f64>,
@@ -47,7 +49,10 @@ pub struct PlantSim {
     s_phi_pred: Vec<f64>,
     psi_pred: Vec<f64>,
     phi_pred: Vec<f64>,
+    /// State at the start of the current internal step.
     old: PlantState,
+    /// State at the start of the current control step.
+    start: PlantState,
 }
 
 /// Reject a time step that makes the explicit coupling unstable: dt · max_i Σ_k |M_ik| < 1.
@@ -67,13 +72,16 @@ impl PlantSim {
     /// Stepper for `params` on N intervals with step dt.
     pub fn new(params: &PlantParams, n: usize, dt: f64, scheme: Scheme) -> Result<Self> {
         let params = params.check()?;
-        let psi_adv = Advection::new(params.lambda, n, dt, scheme)?;
-        let phi_adv = Advection::new(-params.mu, n, dt, scheme)?;
+        let substeps = substeps(params.lambda.max(params.mu), n, dt, scheme);
+        let h = dt / substeps as f64;
+        let psi_adv = Advection::new(params.lambda, n, h, scheme)?;
+        let phi_adv = Advection::new(-params.mu, n, h, scheme)?;
         check_coupling_step(&params.m, dt)?;
         let z = vec![0.0; n + 1];
         Ok(Self {
             params,
             scheme,
+            substeps,
             psi_adv,
             phi_adv,
             s_psi: z.clone(),
@@ -84,6 +92,10 @@ impl PlantSim {
             phi_pred: z.clone(),
             old: PlantState {
                 psi: z.clone(),
+                phi: z.clone(),
+            },
+            start: PlantState {
+                psi: z.clone(),
                 phi: z,
             },
         })
@@ -91,7 +103,7 @@ impl PlantSim {
 
     /// The state before the last [`PlantSim::step`].
     pub fn previous(&self) -> &PlantState {
-        &self.old
+        &self.start
     }
 
     fn sources(m: &[f64; 4], psi: &[f64], phi: &[f64], s_psi: &mut [f64], s_phi: &mut [f64]) {
@@ -101,12 +113,26 @@ impl PlantSim {
         }
     }
 
+    /// Internal steps per control step (see [`substeps`]).
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
     /// Advance `state` by dt with the boundary input U held at `u`. No allocation.
     pub fn step(&mut self, state: &mut PlantState, u: f64) {
+        self.start.psi.copy_from_slice(&state.psi);
+        self.start.phi.copy_from_slice(&state.phi);
+        for _ in 0..self.substeps {
+            self.old.psi.copy_from_slice(&state.psi);
+            self.old.phi.copy_from_slice(&state.phi);
+            self.substep(state, u);
+        }
+    }
+
+    /// One internal step from `self.old` into `state`.
+    fn substep(&mut self, state: &mut PlantState, u: f64) {
         let m = self.params.m;
         let q = self.params.q;
-        self.old.psi.copy_from_slice(&state.psi);
-        self.old.phi.copy_from_slice(&state.phi);
         let old = &self.old;
         Self::sources(&m, &old.psi, &old.phi, &mut self.s_psi, &mut self.s_phi);
         let g_psi_old = q * old.phi[0];

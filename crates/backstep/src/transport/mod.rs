@@ -45,6 +45,26 @@ impl std::str::FromStr for Scheme {
     }
 }
 
+/// Largest CFL number of one internal step of the characteristic scheme.
+pub const MAX_SUBSTEP_CFL: f64 = 0.5;
+
+/// Internal steps per control step dt for speeds up to `max_speed` on N intervals.
+///
+/// At an integer CFL number the characteristic step is an exact shift and, with couplings that
+/// act point by point, the grid splits into sub-lattices that never exchange values; the single
+/// boundary input cannot steer their differences, which then grow at the open-loop rate. Steps
+/// with CFL ≤ 1/2 always interpolate, which couples neighbouring nodes, so the characteristic
+/// scheme takes ⌈CFL / (1/2)⌉ internal steps. The upwind scheme takes one (it needs CFL ≤ 1).
+pub fn substeps(max_speed: f64, n: usize, dt: f64, scheme: Scheme) -> usize {
+    match scheme {
+        Scheme::Upwind => 1,
+        Scheme::Characteristic => {
+            let cfl = max_speed * dt * n as f64;
+            ((cfl / MAX_SUBSTEP_CFL) - 1e-9).ceil().max(1.0) as usize
+        }
+    }
+}
+
 /// Where the characteristic through a grid point at t + dt comes from.
 #[derive(Debug, Clone, Copy)]
 enum Foot {

@@ -103,10 +103,11 @@ where
         .y_label_area_size(75);
     let mut colour = 0usize;
     macro_rules! body {
-        ($chart:expr) => {{
+        ($chart:expr, $y_fmt:expr) => {{
             let mut chart = $chart;
             chart
                 .configure_mesh()
+                .y_label_formatter($y_fmt)
                 .x_desc(&p.x_label)
                 .y_desc(&p.y_label)
                 .label_style(("sans-serif", 15))
@@ -145,11 +146,16 @@ where
         }};
     }
     if p.log_y {
-        body!(b
-            .build_cartesian_2d(xs.0..xs.1, (ys.0..ys.1).log_scale())
-            .map_err(err)?);
+        body!(
+            b.build_cartesian_2d(xs.0..xs.1, (ys.0..ys.1).log_scale())
+                .map_err(err)?,
+            &|v: &f64| format!("{v:.0e}")
+        );
     } else {
-        body!(b.build_cartesian_2d(xs.0..xs.1, ys.0..ys.1).map_err(err)?);
+        body!(
+            b.build_cartesian_2d(xs.0..xs.1, ys.0..ys.1).map_err(err)?,
+            &|v: &f64| format!("{}", (v * 1e6).round() / 1e6)
+        );
     }
     root.present().map_err(err)?;
     Ok(())

@@ -90,3 +90,17 @@ fn exact_backstepping_converges_at_integer_cfl_numbers() {
         assert!(norm_at(&tr, 10.0) < 1e-6, "N = {n}");
     }
 }
+
+#[test]
+fn a_diverging_run_stops_with_an_error_naming_the_time() {
+    let cfg = SimConfig {
+        plant: PlantParams::new(1.0, 1.0, 1.0, [4.0, 4.0, 4.0, 4.0]).unwrap(),
+        divergence_bound: 1e3,
+        ..SimConfig::default()
+    };
+    let err = simulate(&cfg, &mut OpenLoop, |_, _, _| {}).unwrap_err();
+    let msg = err.to_string();
+    eprintln!("{msg}");
+    assert!(matches!(err, backstep::Error::Diverged { time, .. } if time > 0.0 && time < 10.0));
+    assert!(msg.starts_with("simulation diverged at t = "), "{msg}");
+}

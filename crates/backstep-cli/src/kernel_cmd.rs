@@ -3,9 +3,13 @@
 use std::time::Instant;
 
 use anyhow::{bail, Result};
-use backstep::{KernelSolver, Kernels, PlantParams};
+use std::path::PathBuf;
+
+use backstep::{GainSource, Gains, KernelSolver, Kernels, PlantParams};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
+
+use crate::simulate_cmd::load_neural;
 
 /// Output format of `backstep kernel`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -14,6 +18,15 @@ pub enum Format {
     Json,
     /// CSV: `xi,alpha,beta` for the gains, `x,xi,alpha,beta` with `--full`.
     Csv,
+}
+
+/// Where the kernels come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Source {
+    /// The marching Goursat solver.
+    Numerical,
+    /// The trained DeepONet (`--model`, default the bundled one).
+    Neural,
 }
 
 /// Arguments of `backstep kernel`.
@@ -40,6 +53,12 @@ pub struct KernelArgs {
     /// Output format.
     #[arg(long, value_enum, default_value_t = Format::Json)]
     pub format: Format,
+    /// Kernel source.
+    #[arg(long, value_enum, default_value_t = Source::Numerical)]
+    pub source: Source,
+    /// Trained operator folder for `--source neural` (default: the bundled models/deeponet).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -74,20 +93,46 @@ pub fn parse_m(m: &[f64]) -> Result<[f64; 4]> {
 /// Run `backstep kernel`.
 pub fn run(args: &KernelArgs) -> Result<()> {
     let p = PlantParams::new(args.lambda, args.mu, args.q, parse_m(&args.m)?)?;
-    let mut solver = KernelSolver::new(args.n)?;
     let mut k = Kernels::zeros(args.n);
-    let solve_seconds = if args.full {
+    let solve_seconds = match args.source {
+        Source::Numerical => solve_numerical(&p, args, &mut k)?,
+        Source::Neural => {
+            let mut neural = load_neural(args.model.as_deref(), &p, args.n)?;
+            let mut g = Gains::zeros(args.n);
+            let t0 = Instant::now();
+            if args.full {
+                neural.kernels(&p.m, &mut k)?;
+            } else {
+                neural.gains(&p.m, &mut g)?;
+            }
+            let s = t0.elapsed().as_secs_f64();
+            if !args.full {
+                neural.kernels(&p.m, &mut k)?; // for the triangle maxima
+            }
+            s
+        }
+    };
+    print_report(args, &k, solve_seconds)
+}
+
+/// Numerical solve into `k`; returns the seconds of the solve that produced the output.
+fn solve_numerical(p: &PlantParams, args: &KernelArgs, k: &mut Kernels) -> Result<f64> {
+    let mut solver = KernelSolver::new(args.n)?;
+    Ok(if args.full {
         let t0 = Instant::now();
-        solver.kernels(&p, &mut k)?;
+        solver.kernels(p, k)?;
         t0.elapsed().as_secs_f64()
     } else {
-        let mut g = backstep::Gains::zeros(args.n);
+        let mut g = Gains::zeros(args.n);
         let t0 = Instant::now();
-        solver.gains(&p, &mut g)?;
+        solver.gains(p, &mut g)?;
         let s = t0.elapsed().as_secs_f64();
-        solver.kernels(&p, &mut k)?; // for the triangle maxima
+        solver.kernels(p, k)?; // for the triangle maxima
         s
-    };
+    })
+}
+
+fn print_report(args: &KernelArgs, k: &Kernels, solve_seconds: f64) -> Result<()> {
     let g = k.gains();
     let xi = backstep::grid::points(args.n);
     match args.format {

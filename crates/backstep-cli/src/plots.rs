@@ -51,16 +51,30 @@ pub struct LinePlot {
     pub series: Vec<Series>,
 }
 
-/// A heat map of u(x, t) with a diverging colour scale.
+/// A heat map of u(x, t) (or of a kernel on the triangle) with a diverging colour scale;
+/// NaN cells are left blank.
 pub struct HeatMap {
     /// Title.
     pub title: String,
-    /// Times of the rows.
+    /// Horizontal axis label.
+    pub x_label: String,
+    /// Vertical axis label.
+    pub y_label: String,
+    /// Horizontal coordinates (times of the rows of `values`).
     pub t: Vec<f64>,
-    /// Grid points of the columns.
+    /// Vertical coordinates (grid points of the columns of `values`).
     pub x: Vec<f64>,
     /// values[k][j] = u(x_j, t_k).
     pub values: Vec<Vec<f64>>,
+}
+
+/// 3 significant digits, in exponent form for small or large values.
+fn short(v: f64) -> String {
+    if (0.01..1e4).contains(&v.abs()) {
+        format!("{v:.3}")
+    } else {
+        format!("{v:.2e}")
+    }
 }
 
 fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
@@ -181,24 +195,25 @@ where
         .values
         .iter()
         .flatten()
+        .filter(|v| v.is_finite())
         .fold(0.0_f64, |a, b| a.max(b.abs()))
         .max(1e-300);
     let (t0, t1) = (h.t[0], *h.t.last().unwrap());
     let mut chart = ChartBuilder::on(root)
         .caption(
-            format!("{} (colour: value / {scale:.3})", h.title),
+            format!("{} (colour: value / {})", h.title, short(scale)),
             ("sans-serif", 22),
         )
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
-        .build_cartesian_2d(t0..t1, 0.0..1.0)
+        .build_cartesian_2d(t0..t1, h.x[0]..*h.x.last().unwrap())
         .map_err(err)?;
     chart
         .configure_mesh()
         .disable_mesh()
-        .x_desc("t")
-        .y_desc("x")
+        .x_desc(&h.x_label)
+        .y_desc(&h.y_label)
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(err)?;
@@ -220,13 +235,15 @@ where
     chart
         .draw_series((0..nt).flat_map(|k| {
             let (ta, tb) = cell(&h.t, k);
-            (0..nx).map(move |j| {
-                let (xa, xb) = cell(&h.x, j);
-                Rectangle::new(
-                    [(ta, xa), (tb, xb)],
-                    diverging(h.values[k][j] / scale).filled(),
-                )
-            })
+            (0..nx)
+                .filter(move |&j| h.values[k][j].is_finite())
+                .map(move |j| {
+                    let (xa, xb) = cell(&h.x, j);
+                    Rectangle::new(
+                        [(ta, xa), (tb, xb)],
+                        diverging(h.values[k][j] / scale).filled(),
+                    )
+                })
         }))
         .map_err(err)?;
     root.present().map_err(err)?;

@@ -137,3 +137,85 @@ fn simulate_writes_summary_and_trajectory() {
     assert!(csv.starts_with("t,u,psi_norm,phi_norm,norm"));
     assert_eq!(csv.lines().count(), 602);
 }
+
+#[test]
+fn neural_gains_print_the_same_json_and_reject_a_mismatched_plant() {
+    let out = backstep(&["kernel", "--source", "neural", "--n", "50"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let neural: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let exact: serde_json::Value =
+        serde_json::from_slice(&backstep(&["kernel", "--n", "50"]).stdout).unwrap();
+    for key in [
+        "n",
+        "xi",
+        "alpha_row",
+        "beta_row",
+        "alpha_max_abs",
+        "beta_max_abs",
+        "solve_seconds",
+    ] {
+        assert!(neural.get(key).is_some(), "missing key {key}");
+    }
+    // Close to the numerical gains at the paper's parameters (bundled-model accuracy).
+    let rel = |key: &str| {
+        let (a, b) = (
+            neural[key].as_array().unwrap(),
+            exact[key].as_array().unwrap(),
+        );
+        let d: f64 = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x.as_f64().unwrap() - y.as_f64().unwrap()).powi(2))
+            .sum();
+        let s: f64 = b.iter().map(|y| y.as_f64().unwrap().powi(2)).sum();
+        (d / s).sqrt()
+    };
+    assert!(rel("alpha_row") < 0.1 && rel("beta_row") < 0.1);
+    assert_fails_with(
+        &["kernel", "--source", "neural", "--mu", "2"],
+        "trained for mu = 1",
+    );
+    assert_fails_with(
+        &[
+            "kernel",
+            "--source",
+            "neural",
+            "--model",
+            "/nonexistent/model",
+        ],
+        "model not found",
+    );
+}
+
+#[test]
+fn adaptive_neural_paper_run_converges_and_reports_the_kernel_error() {
+    let dir = std::env::temp_dir().join("backstep-cli-test-neural");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = backstep(&[
+        "simulate",
+        "--controller",
+        "adaptive-neural",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(v["controller"], "adaptive-neural");
+    assert_eq!(v["gain_source"], "neural");
+    let norm = v["final_norm"].as_f64().unwrap();
+    let err = v["kernel_error_mean"].as_f64().unwrap();
+    eprintln!("adaptive-neural: ‖·‖(10) = {norm:.2e}, kernel error {err:.2e}");
+    assert!(norm < 1e-3, "‖ψ‖+‖φ‖ at t = 10 is {norm:e}");
+    assert!(err > 0.0 && err < 0.05);
+    let m = v["m_hat_final"].as_array().unwrap();
+    assert!((m[2].as_f64().unwrap() - 1.0).abs() < 0.2);
+}

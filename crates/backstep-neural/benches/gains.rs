@@ -1,1 +1,62 @@
-fn main() {}
+//! Neural vs numerical kernels, side by side (SPEC §5, Table 1).
+//!
+//! `gains_*`: α(1,·), β(1,·) only, as the controller needs at every step, for N = 50, 200, 1000.
+//! `triangle_*`: the whole triangle at N = 50. Run with
+//! `cargo bench -p backstep-neural --bench gains`.
+
+use backstep::{GainSource, Gains, KernelSolver, Kernels, PlantParams};
+use backstep_neural::{default_model_dir, NeuralGains};
+use divan::{black_box, Bencher};
+
+fn main() {
+    divan::main();
+}
+
+const M_HAT: [f64; 4] = [0.4, 0.6, 1.0, 0.8];
+
+#[divan::bench(args = [50, 200, 1000])]
+fn gains_numerical(bencher: Bencher, n: usize) {
+    let plant = PlantParams::paper();
+    let mut solver = KernelSolver::new(n).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| {
+        let p = plant.with_m(black_box(M_HAT)).unwrap();
+        solver.gains(&p, &mut out).unwrap();
+        black_box(&out);
+    });
+}
+
+#[divan::bench(args = [50, 200, 1000])]
+fn gains_neural(bencher: Bencher, n: usize) {
+    let mut neural = NeuralGains::load(&default_model_dir(), &PlantParams::paper(), n).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| {
+        neural.gains(black_box(&M_HAT), &mut out).unwrap();
+        black_box(&out);
+    });
+}
+
+#[divan::bench]
+fn triangle_numerical(bencher: Bencher) {
+    let n = 50;
+    let plant = PlantParams::paper();
+    let mut solver = KernelSolver::new(n).unwrap();
+    let mut out = Kernels::zeros(n);
+    bencher.bench_local(|| {
+        let p = plant.with_m(black_box(M_HAT)).unwrap();
+        solver.kernels(&p, &mut out).unwrap();
+        black_box(&out);
+    });
+}
+
+#[divan::bench]
+fn triangle_neural(bencher: Bencher) {
+    let n = 50;
+    let mut neural = NeuralGains::load(&default_model_dir(), &PlantParams::paper(), n).unwrap();
+    let mut out = Kernels::zeros(n);
+    neural.kernels(&M_HAT, &mut out).unwrap();
+    bencher.bench_local(|| {
+        neural.kernels(black_box(&M_HAT), &mut out).unwrap();
+        black_box(&out);
+    });
+}

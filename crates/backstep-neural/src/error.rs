@@ -1,0 +1,109 @@
+//! Error type of the neural-operator crate.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong when building data, training, saving or loading the operator.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("I/O error on {path}: {source}")]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// A model folder or one of its files is missing.
+    #[error("model not found: {path} does not exist (train one with `backstep train`)")]
+    ModelNotFound {
+        /// The missing path.
+        path: PathBuf,
+    },
+    /// A file exists but its content is not what it should be.
+    #[error("corrupt file {path}: {reason}")]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The model was trained for a different plant (λ, μ, q) than the one asked for.
+    #[error("model mismatch: trained for {name} = {trained}, asked for {requested}")]
+    PlantMismatch {
+        /// `lambda`, `mu` or `q`.
+        name: &'static str,
+        /// The value the model was trained with.
+        trained: f64,
+        /// The value the caller asked for.
+        requested: f64,
+    },
+    /// A configuration value is outside its valid range.
+    #[error("invalid configuration {name} = {value}: {reason}")]
+    InvalidConfig {
+        /// Field name.
+        name: &'static str,
+        /// The rejected value, as text.
+        value: String,
+        /// What the valid range is.
+        reason: &'static str,
+    },
+    /// A parameter vector m̂ has a non-finite entry.
+    #[error("non-finite parameter m_hat[{index}] = {value}")]
+    NonFinite {
+        /// Index into m̂.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+    /// A kernel buffer lives on a different grid than the operator was set up for.
+    #[error("grid mismatch: operator set up for N = {expected}, buffer has N = {got}")]
+    GridMismatch {
+        /// N the operator's trunk features were cached for.
+        expected: usize,
+        /// N of the buffer passed in.
+        got: usize,
+    },
+    /// Training produced a non-finite loss.
+    #[error("training diverged at epoch {epoch}: loss = {loss}")]
+    Diverged {
+        /// Epoch (1-based).
+        epoch: usize,
+        /// The loss value.
+        loss: f64,
+    },
+    /// The core crate rejected an input (plant parameters, grid size, buffer lengths) or its
+    /// kernel solver failed while building the data set.
+    #[error("{0}")]
+    Core(#[from] backstep::Error),
+    /// burn reported an error (saving or loading weights, schedulers).
+    #[error("burn: {0}")]
+    Burn(String),
+}
+
+impl Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    pub(crate) fn corrupt(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        Error::Corrupt {
+            path: path.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl From<Error> for backstep::Error {
+    fn from(e: Error) -> Self {
+        match e {
+            Error::Core(e) => e,
+            e => backstep::Error::GainSource(e.to_string()),
+        }
+    }
+}
+
+/// Result alias of the neural-operator crate.
+pub type Result<T> = std::result::Result<T, Error>;

@@ -1,0 +1,150 @@
+//! [`NeuralGains`]: the trained operator behind the [`backstep::GainSource`] seam.
+//!
+//! The trunk depends only on the grid, so its features are computed once per N (SPEC §4):
+//! for the row x = 1 at construction, for the whole triangle on the first call to
+//! [`NeuralGains::kernels`]. A gains call then costs one branch pass plus a p × 2(N+1)
+//! product, with no allocation.
+
+use std::path::Path;
+
+use backstep::grid::{check_n, Triangle};
+use backstep::{GainSource, Gains, Kernels, PlantParams};
+
+use crate::error::{Error, Result};
+use crate::inference::{dot as dot_product, PlainDeepOnet, Scratch};
+use crate::store::ModelInfo;
+
+/// Gains and kernels from a trained DeepONet on an N-interval grid.
+#[derive(Debug, Clone)]
+pub struct NeuralGains {
+    net: PlainDeepOnet,
+    n: usize,
+    /// Trunk features on the row x = 1, `[(N+1)][p]`.
+    trunk_row: Vec<f64>,
+    /// Trunk features on the whole triangle, `[P][p]`, filled on first use.
+    trunk_triangle: Option<Vec<f64>>,
+    /// Branch outputs, then scaled in place to (s_α e^{ℓ_α} b_α, s_β e^{ℓ_β} b_β).
+    coeff: Vec<f64>,
+    scratch: Scratch,
+}
+
+impl NeuralGains {
+    /// Load the model in `model_dir` for this plant's λ, μ, q on N intervals.
+    ///
+    /// Fails with [`Error::ModelNotFound`], [`Error::Corrupt`] or [`Error::PlantMismatch`];
+    /// the plant's m is ignored.
+    pub fn load(model_dir: &Path, plant: &PlantParams, n: usize) -> Result<NeuralGains> {
+        Self::from_network(PlainDeepOnet::load(model_dir)?, plant, n)
+    }
+
+    /// Use an already loaded network.
+    pub fn from_network(net: PlainDeepOnet, plant: &PlantParams, n: usize) -> Result<NeuralGains> {
+        let plant = plant.check()?;
+        net.info().check_plant(&plant)?;
+        let n = check_n(n)?;
+        let p = net.basis();
+        let mut scratch = net.scratch();
+        let mut trunk_row = vec![0.0; (n + 1) * p];
+        for (j, t) in trunk_row.chunks_exact_mut(p).enumerate() {
+            net.trunk(1.0, j as f64 / n as f64, &mut scratch, t);
+        }
+        Ok(NeuralGains {
+            coeff: vec![0.0; net.info().model.branch_outputs()],
+            net,
+            n,
+            trunk_row,
+            trunk_triangle: None,
+            scratch,
+        })
+    }
+
+    /// The model's saved configuration.
+    pub fn info(&self) -> &ModelInfo {
+        self.net.info()
+    }
+
+    /// The underlying network.
+    pub fn network(&self) -> &PlainDeepOnet {
+        &self.net
+    }
+
+    /// Branch pass: fill `coeff` with the scaled coefficients and return the scaled biases.
+    fn branch(&mut self, m_hat: &[f64; 4]) -> Result<[f64; 2]> {
+        if let Some((index, &value)) = m_hat.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(Error::NonFinite { index, value });
+        }
+        self.net.branch(m_hat, &mut self.scratch, &mut self.coeff);
+        let p = self.net.basis();
+        let (sa, sb) = self.net.output_scales(&self.coeff);
+        self.coeff[..p].iter_mut().for_each(|c| *c *= sa);
+        self.coeff[p..2 * p].iter_mut().for_each(|c| *c *= sb);
+        let bias = self.net.bias();
+        Ok([sa * bias[0], sb * bias[1]])
+    }
+
+    /// α̂(1, ξ_j), β̂(1, ξ_j) into `out` (length N+1 each).
+    pub fn gains_into(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+        out.check_len(self.n)?;
+        let [b_alpha, b_beta] = self.branch(m_hat)?;
+        let p = self.net.basis();
+        let (c_alpha, c_beta) = self.coeff[..2 * p].split_at(p);
+        for (j, t) in self.trunk_row.chunks_exact(p).enumerate() {
+            out.alpha[j] = dot_product(c_alpha, t) + b_alpha;
+            out.beta[j] = dot_product(c_beta, t) + b_beta;
+        }
+        Ok(())
+    }
+
+    /// α̂, β̂ on the whole triangle into `out` (which must have `out.n == N`).
+    ///
+    /// The first call caches the trunk features of all (N+1)(N+2)/2 points (p f64 each).
+    pub fn kernels(&mut self, m: &[f64; 4], out: &mut Kernels) -> Result<()> {
+        let len = Triangle { n: self.n }.len();
+        if out.n != self.n || out.alpha.len() != len || out.beta.len() != len {
+            return Err(Error::GridMismatch {
+                expected: self.n,
+                got: out.n,
+            });
+        }
+        let p = self.net.basis();
+        if self.trunk_triangle.is_none() {
+            let mut t_all = vec![0.0; len * p];
+            // Same coordinates as the row cache, so the row x = 1 agrees bit for bit.
+            let nf = self.n as f64;
+            for i in 0..=self.n {
+                for j in 0..=i {
+                    let k = Triangle::index(i, j);
+                    self.net.trunk(
+                        i as f64 / nf,
+                        j as f64 / nf,
+                        &mut self.scratch,
+                        &mut t_all[k * p..(k + 1) * p],
+                    );
+                }
+            }
+            self.trunk_triangle = Some(t_all);
+        }
+        let [b_alpha, b_beta] = self.branch(m)?;
+        let t_all = self.trunk_triangle.as_deref().expect("filled above");
+        let (c_alpha, c_beta) = self.coeff[..2 * p].split_at(p);
+        for (k, t) in t_all.chunks_exact(p).enumerate() {
+            out.alpha[k] = dot_product(c_alpha, t) + b_alpha;
+            out.beta[k] = dot_product(c_beta, t) + b_beta;
+        }
+        Ok(())
+    }
+}
+
+impl GainSource for NeuralGains {
+    fn n(&self) -> usize {
+        self.n
+    }
+
+    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> backstep::Result<()> {
+        self.gains_into(m_hat, out).map_err(Into::into)
+    }
+
+    fn name(&self) -> &str {
+        "neural"
+    }
+}

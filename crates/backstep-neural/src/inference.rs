@@ -1,0 +1,359 @@
+//! Plain-Rust forward pass of a saved DeepONet: weights copied once into row-major `f64`
+//! buffers, no burn and no allocation in the hot path.
+//!
+//! The layer equations are those of [`crate::model`]: y = act(W x + b) with W stored
+//! `[out][in]` (burn stores Linear weights as `[in, out]`; they are transposed on load), and
+//! valid cross-correlations for the conv layers (`[out][in][k]`, `[out][in][kh][kw]`).
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use safetensors::{Dtype, SafeTensors};
+
+use crate::error::{Error, Result};
+use crate::io;
+use crate::model::{Activation, BranchKind};
+use crate::store::{weights_path, ModelInfo};
+
+/// A dense layer y = W x + b, W row-major `[n_out][n_in]`.
+#[derive(Debug, Clone)]
+struct Dense {
+    n_in: usize,
+    n_out: usize,
+    w: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Dense {
+    #[inline]
+    fn apply(&self, x: &[f64], y: &mut [f64], act: Option<Activation>) {
+        for (o, y_o) in y[..self.n_out].iter_mut().enumerate() {
+            let row = &self.w[o * self.n_in..(o + 1) * self.n_in];
+            let s = self.b[o] + dot(row, &x[..self.n_in]);
+            *y_o = match act {
+                Some(a) => a.eval(s),
+                None => s,
+            };
+        }
+    }
+}
+
+/// A valid, stride-1 cross-correlation with a 3-wide (1-D) or 3×3 (2-D) kernel.
+#[derive(Debug, Clone)]
+struct Conv {
+    c_in: usize,
+    c_out: usize,
+    /// `[c_out][c_in][3]` or `[c_out][c_in][3][3]`.
+    w: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Conv {
+    /// 1-D: x `[c_in][len]` → y `[c_out][len − 2]`.
+    fn apply_1d(&self, x: &[f64], len: usize, y: &mut [f64], act: Activation) {
+        let out_len = len - 2;
+        for o in 0..self.c_out {
+            for l in 0..out_len {
+                let mut s = self.b[o];
+                for i in 0..self.c_in {
+                    let w = &self.w[(o * self.c_in + i) * 3..][..3];
+                    let xr = &x[i * len + l..][..3];
+                    s += w[0] * xr[0] + w[1] * xr[1] + w[2] * xr[2];
+                }
+                y[o * out_len + l] = act.eval(s);
+            }
+        }
+    }
+
+    /// 2-D: x `[c_in][side][side]` → y `[c_out][side − 2][side − 2]`.
+    fn apply_2d(&self, x: &[f64], side: usize, y: &mut [f64], act: Activation) {
+        let out = side - 2;
+        for o in 0..self.c_out {
+            for r in 0..out {
+                for c in 0..out {
+                    let mut s = self.b[o];
+                    for i in 0..self.c_in {
+                        let w = &self.w[(o * self.c_in + i) * 9..][..9];
+                        let xb = &x[i * side * side..];
+                        for kr in 0..3 {
+                            let xr = &xb[(r + kr) * side + c..][..3];
+                            s += w[kr * 3] * xr[0] + w[kr * 3 + 1] * xr[1] + w[kr * 3 + 2] * xr[2];
+                        }
+                    }
+                    y[(o * out + r) * out + c] = act.eval(s);
+                }
+            }
+        }
+    }
+}
+
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // Four accumulators let the compiler vectorise without reassociation flags.
+    let mut acc = [0.0f64; 4];
+    let chunks = a.len() / 4;
+    for k in 0..chunks {
+        for l in 0..4 {
+            acc[l] += a[4 * k + l] * b[4 * k + l];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for k in 4 * chunks..a.len() {
+        s += a[k] * b[k];
+    }
+    s
+}
+
+#[derive(Debug, Clone)]
+enum BranchNet {
+    Mlp(Vec<Dense>),
+    Conv1d([Conv; 2], Vec<Dense>),
+    Conv2d([Conv; 2], Vec<Dense>),
+}
+
+/// Work buffers of the forward pass (two ping-pong vectors sized for the widest layer).
+#[derive(Debug, Clone)]
+pub struct Scratch {
+    a: Vec<f64>,
+    b: Vec<f64>,
+}
+
+/// A trained DeepONet evaluated in plain Rust.
+#[derive(Debug, Clone)]
+pub struct PlainDeepOnet {
+    info: ModelInfo,
+    branch: BranchNet,
+    trunk: Vec<Dense>,
+    bias: [f64; 2],
+    scratch_len: usize,
+}
+
+impl PlainDeepOnet {
+    /// Load `config.json` and `model.safetensors` from a model folder.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let info = ModelInfo::load(dir)?;
+        let path = weights_path(dir);
+        let bytes = io::read_model_file(&path)?;
+        Self::from_safetensors(info, &bytes).map_err(|reason| Error::corrupt(&path, reason))
+    }
+
+    /// Build from the model info and the bytes of a safetensors file saved by burn.
+    fn from_safetensors(info: ModelInfo, bytes: &[u8]) -> std::result::Result<Self, String> {
+        let st = SafeTensors::deserialize(bytes).map_err(|e| format!("not safetensors: {e}"))?;
+        // Drop enum-variant segments (e.g. `branch.Mlp.0.weight` → `branch.0.weight`).
+        let variants = ["Mlp", "Conv1d", "Conv2d"];
+        let mut tensors: HashMap<String, (Vec<usize>, Vec<f64>)> = HashMap::new();
+        for (name, view) in st.tensors() {
+            let key: Vec<&str> = name.split('.').filter(|s| !variants.contains(s)).collect();
+            let data: Vec<f64> = match view.dtype() {
+                Dtype::F32 => view
+                    .data()
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
+                    .collect(),
+                Dtype::F64 => view
+                    .data()
+                    .chunks_exact(8)
+                    .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                    .collect(),
+                d => return Err(format!("tensor {name} has unsupported dtype {d:?}")),
+            };
+            if data.iter().any(|v| !v.is_finite()) {
+                return Err(format!("tensor {name} has non-finite entries"));
+            }
+            tensors.insert(key.join("."), (view.shape().to_vec(), data));
+        }
+        let get = |name: &str, shape: &[usize]| -> std::result::Result<Vec<f64>, String> {
+            let (s, d) = tensors
+                .get(name)
+                .ok_or_else(|| format!("missing tensor {name}"))?;
+            if s != shape {
+                return Err(format!(
+                    "tensor {name}: expected shape {shape:?}, found {s:?}"
+                ));
+            }
+            Ok(d.clone())
+        };
+        let dense =
+            |prefix: &str, n_in: usize, n_out: usize| -> std::result::Result<Dense, String> {
+                let w_in_out = get(&format!("{prefix}.weight"), &[n_in, n_out])?;
+                let b = get(&format!("{prefix}.bias"), &[n_out])?;
+                let mut w = vec![0.0; n_in * n_out];
+                for i in 0..n_in {
+                    for o in 0..n_out {
+                        w[o * n_in + i] = w_in_out[i * n_out + o];
+                    }
+                }
+                Ok(Dense { n_in, n_out, w, b })
+            };
+        let c = &info.model;
+        let p2 = c.branch_outputs();
+        let conv = |prefix: &str, c_in: usize, c_out: usize, two_d: bool| {
+            let shape: Vec<usize> = if two_d {
+                vec![c_out, c_in, 3, 3]
+            } else {
+                vec![c_out, c_in, 3]
+            };
+            Ok::<_, String>(Conv {
+                c_in,
+                c_out,
+                w: get(&format!("{prefix}.weight"), &shape)?,
+                b: get(&format!("{prefix}.bias"), &[c_out])?,
+            })
+        };
+        let (cw, bw) = (c.conv_channels, c.branch_width);
+        let branch = match c.branch {
+            BranchKind::Mlp => BranchNet::Mlp(vec![
+                dense("branch.0", 4, bw)?,
+                dense("branch.1", bw, bw)?,
+                dense("branch.2", bw, p2)?,
+            ]),
+            kind => {
+                let two_d = kind == BranchKind::Conv2d;
+                let convs = [
+                    conv("branch.conv.0", 4, cw, two_d)?,
+                    conv("branch.conv.1", cw, cw, two_d)?,
+                ];
+                let linear = vec![
+                    dense("branch.linear.0", c.conv_flat(), bw)?,
+                    dense("branch.linear.1", bw, p2)?,
+                ];
+                if two_d {
+                    BranchNet::Conv2d(convs, linear)
+                } else {
+                    BranchNet::Conv1d(convs, linear)
+                }
+            }
+        };
+        let tw = c.trunk_width;
+        let trunk = vec![
+            dense("trunk.0", 2, tw)?,
+            dense("trunk.1", tw, tw)?,
+            dense("trunk.2", tw, c.basis)?,
+        ];
+        let bias = get("bias", &[2])?;
+        let s = c.conv_size;
+        let scratch_len = [bw, tw, p2, 4 * s * s, cw * s * s, 4]
+            .into_iter()
+            .max()
+            .unwrap_or(4);
+        Ok(Self {
+            bias: [bias[0], bias[1]],
+            info,
+            branch,
+            trunk,
+            scratch_len,
+        })
+    }
+
+    /// The saved configuration.
+    pub fn info(&self) -> &ModelInfo {
+        &self.info
+    }
+
+    /// Number of basis functions p.
+    pub fn basis(&self) -> usize {
+        self.info.model.basis
+    }
+
+    /// Work buffers sized for this network.
+    pub fn scratch(&self) -> Scratch {
+        Scratch {
+            a: vec![0.0; self.scratch_len],
+            b: vec![0.0; self.scratch_len],
+        }
+    }
+
+    /// Branch outputs (b ∈ R^{2p}, then ℓ ∈ R² with the scale head) for the raw parameters m;
+    /// `out` has length [`DeepOnetConfig::branch_outputs`](crate::DeepOnetConfig::branch_outputs).
+    pub fn branch(&self, m: &[f64; 4], scratch: &mut Scratch, out: &mut [f64]) {
+        let act = self.info.model.activation;
+        let Scratch { a, b } = scratch;
+        let m_scaled: [f64; 4] = std::array::from_fn(|i| m[i] / self.info.m_bar[i]);
+        let s = self.info.model.conv_size;
+        let stack = |layers: &[Dense], a: &mut Vec<f64>, b: &mut Vec<f64>, out: &mut [f64]| {
+            let last = layers.len() - 1;
+            for (k, layer) in layers.iter().enumerate() {
+                if k == last {
+                    layer.apply(a, out, None);
+                } else {
+                    layer.apply(a, b, Some(act));
+                    std::mem::swap(a, b);
+                }
+            }
+        };
+        match &self.branch {
+            BranchNet::Mlp(layers) => {
+                a[..4].copy_from_slice(&m_scaled);
+                stack(layers, a, b, out);
+            }
+            BranchNet::Conv1d(convs, linear) => {
+                for (i, &mi) in m_scaled.iter().enumerate() {
+                    a[i * s..(i + 1) * s].fill(mi);
+                }
+                convs[0].apply_1d(a, s, b, act);
+                convs[1].apply_1d(b, s - 2, a, act);
+                stack(linear, a, b, out);
+            }
+            BranchNet::Conv2d(convs, linear) => {
+                for (i, &mi) in m_scaled.iter().enumerate() {
+                    a[i * s * s..(i + 1) * s * s].fill(mi);
+                }
+                convs[0].apply_2d(a, s, b, act);
+                convs[1].apply_2d(b, s - 2, a, act);
+                stack(linear, a, b, out);
+            }
+        }
+    }
+
+    /// Trunk features t(x, ξ) ∈ R^p.
+    pub fn trunk(&self, x: f64, xi: f64, scratch: &mut Scratch, out: &mut [f64]) {
+        let act = self.info.model.activation;
+        let Scratch { a, b } = scratch;
+        a[0] = 2.0 * x - 1.0;
+        a[1] = 2.0 * xi - 1.0;
+        let last = self.trunk.len() - 1;
+        for (k, layer) in self.trunk.iter().enumerate() {
+            if k == last {
+                layer.apply(a, out, Some(act));
+            } else {
+                layer.apply(a, b, Some(act));
+                std::mem::swap(a, b);
+            }
+        }
+    }
+
+    /// Output biases (b₀^α, b₀^β) before the output scales.
+    pub fn bias(&self) -> [f64; 2] {
+        self.bias
+    }
+
+    /// The output factors (s_α e^{ℓ_α}, s_β e^{ℓ_β}) for branch outputs `b`.
+    pub fn output_scales(&self, b: &[f64]) -> (f64, f64) {
+        let (sa, sb) = (self.info.alpha_scale, self.info.beta_scale);
+        if self.info.model.scale_head {
+            let p = self.basis();
+            (sa * b[2 * p].exp(), sb * b[2 * p + 1].exp())
+        } else {
+            (sa, sb)
+        }
+    }
+
+    /// α̂, β̂ at arbitrary points (allocates; for tests and one-off evaluations).
+    pub fn eval_points(&self, m: &[f64; 4], x: &[f64], xi: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let p = self.basis();
+        let mut scratch = self.scratch();
+        let mut coeff = vec![0.0; self.info.model.branch_outputs()];
+        self.branch(m, &mut scratch, &mut coeff);
+        let mut t = vec![0.0; p];
+        let (sa, sb) = self.output_scales(&coeff);
+        let mut alpha = Vec::with_capacity(x.len());
+        let mut beta = Vec::with_capacity(x.len());
+        for (&xk, &xik) in x.iter().zip(xi) {
+            self.trunk(xk, xik, &mut scratch, &mut t);
+            alpha.push(sa * (dot(&coeff[..p], &t) + self.bias[0]));
+            beta.push(sb * (dot(&coeff[p..2 * p], &t) + self.bias[1]));
+        }
+        (alpha, beta)
+    }
+}

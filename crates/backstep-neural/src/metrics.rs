@@ -1,0 +1,113 @@
+//! Accuracy of the operator against the numerical solver.
+//!
+//! ```text
+//! e_α = ‖α̂ − α‖ / ‖α‖   (discrete L² over the grid points of the triangle, or of the row x = 1)
+//! ```
+
+use backstep::{Kernels, PlantParams};
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::DatasetConfig;
+use crate::error::Result;
+use crate::gains::NeuralGains;
+
+/// Median, 95th percentile and maximum of a sample of errors.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Quantiles {
+    /// 50th percentile.
+    pub median: f64,
+    /// 95th percentile (nearest rank).
+    pub p95: f64,
+    /// Largest value.
+    pub max: f64,
+}
+
+impl Quantiles {
+    /// Quantiles of `values` (which must not be empty).
+    pub fn of(values: &[f64]) -> Self {
+        assert!(!values.is_empty(), "quantiles of an empty sample");
+        let mut v = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let rank = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        Self {
+            median: rank(0.5),
+            p95: rank(0.95),
+            max: v[v.len() - 1],
+        }
+    }
+}
+
+/// Relative errors of α̂, β̂ over a test set.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Accuracy {
+    /// Number of parameter vectors.
+    pub samples: usize,
+    /// Grid intervals N.
+    pub n: usize,
+    /// ‖α̂ − α‖/‖α‖ on the whole triangle.
+    pub alpha_triangle: Quantiles,
+    /// ‖β̂ − β‖/‖β‖ on the whole triangle.
+    pub beta_triangle: Quantiles,
+    /// ‖α̂ − α‖/‖α‖ on the row x = 1 (the gains).
+    pub alpha_gains: Quantiles,
+    /// ‖β̂ − β‖/‖β‖ on the row x = 1.
+    pub beta_gains: Quantiles,
+    /// Mean |α̃| + |β̃| over the triangle ([`Kernels::mean_abs_diff`]).
+    pub mean_abs_error: Quantiles,
+}
+
+/// ‖approx − exact‖₂ / ‖exact‖₂ (the absolute error if `exact` is zero).
+pub fn relative_l2(approx: &[f64], exact: &[f64]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (a, e) in approx.iter().zip(exact) {
+        num += (a - e) * (a - e);
+        den += e * e;
+    }
+    if den > 0.0 {
+        (num / den).sqrt()
+    } else {
+        num.sqrt()
+    }
+}
+
+/// Compare `neural` with [`backstep::solve_kernels`] on `samples` vectors m drawn uniformly
+/// from [−m̄, m̄]⁴ with `seed` (the data set's generator, so pick a seed not used in training).
+pub fn evaluate(
+    neural: &mut NeuralGains,
+    plant: &PlantParams,
+    m_bar: [f64; 4],
+    samples: usize,
+    seed: u64,
+) -> Result<Accuracy> {
+    let n = backstep::GainSource::n(neural);
+    let draw = DatasetConfig {
+        samples,
+        n,
+        seed,
+        m_bar,
+        lambda: plant.lambda,
+        mu: plant.mu,
+        q: plant.q,
+    };
+    draw.check()?;
+    let mut approx = Kernels::zeros(n);
+    let mut errs: [Vec<f64>; 5] = Default::default();
+    for m in draw.draw_m() {
+        let exact = backstep::solve_kernels(&plant.with_m(m)?, n)?;
+        neural.kernels(&m, &mut approx)?;
+        errs[0].push(relative_l2(&approx.alpha, &exact.alpha));
+        errs[1].push(relative_l2(&approx.beta, &exact.beta));
+        errs[2].push(relative_l2(approx.alpha_row(n), exact.alpha_row(n)));
+        errs[3].push(relative_l2(approx.beta_row(n), exact.beta_row(n)));
+        errs[4].push(approx.mean_abs_diff(&exact)?);
+    }
+    Ok(Accuracy {
+        samples,
+        n,
+        alpha_triangle: Quantiles::of(&errs[0]),
+        beta_triangle: Quantiles::of(&errs[1]),
+        alpha_gains: Quantiles::of(&errs[2]),
+        beta_gains: Quantiles::of(&errs[3]),
+        mean_abs_error: Quantiles::of(&errs[4]),
+    })
+}

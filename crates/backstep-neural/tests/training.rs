@@ -1,0 +1,138 @@
+//! Training, saving, and the plain-Rust forward pass against burn's.
+
+mod common;
+
+use backstep::{GainSource, Gains, Kernels, PlantParams};
+use backstep_neural::dataset::triangle_coordinates;
+use backstep_neural::store::load_burn;
+use backstep_neural::train::train;
+use backstep_neural::{BranchKind, NeuralGains, PlainDeepOnet};
+use burn::prelude::*;
+use indicatif::ProgressBar;
+
+fn burn_eval(
+    model: &backstep_neural::DeepOnet,
+    m: &[[f64; 4]],
+    n: usize,
+    scales: (f64, f64),
+) -> Vec<(Vec<f64>, Vec<f64>)> {
+    let device = Device::flex();
+    let model = model.valid();
+    let ms: Vec<f32> = m
+        .iter()
+        .flat_map(|v| v.iter().map(|&a| (a / 4.0) as f32))
+        .collect();
+    let (x, xi) = triangle_coordinates(n);
+    let c: Vec<f32> = x
+        .iter()
+        .zip(&xi)
+        .flat_map(|(&a, &b)| [(2.0 * a - 1.0) as f32, (2.0 * b - 1.0) as f32])
+        .collect();
+    let (a, b) = model.forward(
+        Tensor::from_data(TensorData::new(ms, [m.len(), 4]), &device),
+        Tensor::from_data(TensorData::new(c, [x.len(), 2]), &device),
+    );
+    let a = a.into_data().try_to_vec::<f32>().unwrap();
+    let b = b.into_data().try_to_vec::<f32>().unwrap();
+    let p = x.len();
+    (0..m.len())
+        .map(|s| {
+            (
+                a[s * p..(s + 1) * p]
+                    .iter()
+                    .map(|&v| v as f64 * scales.0)
+                    .collect(),
+                b[s * p..(s + 1) * p]
+                    .iter()
+                    .map(|&v| v as f64 * scales.1)
+                    .collect(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn tiny_training_reduces_the_loss_tenfold() {
+    let data = common::tiny_data();
+    let trained = train(
+        &data,
+        &common::tiny_config(BranchKind::Mlp, 100),
+        &ProgressBar::hidden(),
+    )
+    .unwrap();
+    let first = trained.curve.first().unwrap().train_loss;
+    let last = trained.curve.last().unwrap().train_loss;
+    assert!(
+        last * 10.0 <= first,
+        "loss fell only from {first:.3e} to {last:.3e}"
+    );
+    assert!(trained.curve.iter().all(|r| r.test_loss.is_finite()));
+}
+
+#[test]
+fn plain_forward_matches_burn_and_save_load_is_bit_identical_for_every_branch() {
+    let data = common::tiny_data();
+    let m = [
+        [0.4, 0.6, 1.0, 0.8],
+        [-3.0, 2.5, -1.0, 3.9],
+        [0.0, 0.0, 0.0, 0.0],
+    ];
+    let n = data.config.n;
+    let (x, xi) = triangle_coordinates(n);
+    for branch in [BranchKind::Mlp, BranchKind::Conv1d, BranchKind::Conv2d] {
+        let trained = train(
+            &data,
+            &common::tiny_config(branch, 3),
+            &ProgressBar::hidden(),
+        )
+        .unwrap();
+        let dir = common::temp_dir(&format!("roundtrip-{branch:?}"));
+        trained.save(&dir).unwrap();
+        assert!(dir.join("loss_curve.csv").is_file());
+        let scales = (trained.info.alpha_scale, trained.info.beta_scale);
+
+        // burn before saving vs burn after loading: bit-identical.
+        let before = burn_eval(&trained.model, &m, n, scales);
+        let (loaded, info) = load_burn(&dir, &Device::flex()).unwrap();
+        assert_eq!(info, trained.info);
+        let after = burn_eval(&loaded, &m, n, scales);
+        assert_eq!(
+            before, after,
+            "{branch:?}: burn outputs changed across save/load"
+        );
+
+        // plain Rust (f64 from the saved f32 weights) vs burn (f32).
+        let plain = PlainDeepOnet::load(&dir).unwrap();
+        let plain_again = PlainDeepOnet::load(&dir).unwrap();
+        for (s, mi) in m.iter().enumerate() {
+            let (pa, pb) = plain.eval_points(mi, &x, &xi);
+            assert_eq!(
+                (pa.clone(), pb.clone()),
+                plain_again.eval_points(mi, &x, &xi)
+            );
+            let scale = pa
+                .iter()
+                .chain(&pb)
+                .fold(1e-3f64, |acc, v| acc.max(v.abs()));
+            for (plain_v, burn_v) in pa
+                .iter()
+                .zip(&before[s].0)
+                .chain(pb.iter().zip(&before[s].1))
+            {
+                let diff = (plain_v - burn_v).abs() / scale;
+                assert!(diff < 1e-5, "{branch:?}: plain {plain_v} vs burn {burn_v}");
+            }
+        }
+
+        // NeuralGains: the gains are the last row of the triangle, on any grid.
+        let plant = PlantParams::paper();
+        let mut neural = NeuralGains::from_network(plain, &plant, n).unwrap();
+        let mut k = Kernels::zeros(n);
+        let mut g = Gains::zeros(n);
+        neural.kernels(&m[1], &mut k).unwrap();
+        neural.gains(&m[1], &mut g).unwrap();
+        assert_eq!(g.alpha, k.alpha_row(n));
+        assert_eq!(g.beta, k.beta_row(n));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

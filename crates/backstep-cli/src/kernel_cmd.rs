@@ -29,9 +29,9 @@ pub enum Source {
     Neural,
 }
 
-/// Arguments of `backstep kernel`.
-#[derive(Debug, Args)]
-pub struct KernelArgs {
+/// The known plant data `--lambda`, `--mu`, `--q` (defaults: the paper's 1, 1, 1).
+#[derive(Debug, Clone, Copy, Args)]
+pub struct PlantArgs {
     /// Speed λ > 0 of ψ.
     #[arg(long, default_value_t = 1.0)]
     pub lambda: f64,
@@ -41,6 +41,14 @@ pub struct KernelArgs {
     /// Boundary reflection q.
     #[arg(long, default_value_t = 1.0)]
     pub q: f64,
+}
+
+/// Arguments of `backstep kernel`.
+#[derive(Debug, Args)]
+pub struct KernelArgs {
+    /// λ, μ, q.
+    #[command(flatten)]
+    pub plant: PlantArgs,
     /// Couplings m1,m2,m3,m4.
     #[arg(long, value_delimiter = ',', default_values_t = [0.4, 0.6, 1.0, 0.8], allow_negative_numbers = true)]
     pub m: Vec<f64>,
@@ -92,7 +100,12 @@ pub fn parse_m(m: &[f64]) -> Result<[f64; 4]> {
 
 /// Run `backstep kernel`.
 pub fn run(args: &KernelArgs) -> Result<()> {
-    let p = PlantParams::new(args.lambda, args.mu, args.q, parse_m(&args.m)?)?;
+    let p = PlantParams::new(
+        args.plant.lambda,
+        args.plant.mu,
+        args.plant.q,
+        parse_m(&args.m)?,
+    )?;
     let mut k = Kernels::zeros(args.n);
     let solve_seconds = match args.source {
         Source::Numerical => solve_numerical(&p, args, &mut k)?,

@@ -32,15 +32,9 @@ pub struct DatasetArgs {
     /// m is drawn uniformly from [−m̄, m̄]⁴.
     #[arg(long, default_value_t = 4.0)]
     pub m_bar: f64,
-    /// Transport speed λ.
-    #[arg(long, default_value_t = 1.0)]
-    pub lambda: f64,
-    /// Transport speed μ.
-    #[arg(long, default_value_t = 1.0)]
-    pub mu: f64,
-    /// Boundary reflection q.
-    #[arg(long, default_value_t = 1.0)]
-    pub q: f64,
+    /// λ, μ, q of the plant the kernels are for.
+    #[command(flatten)]
+    pub plant: crate::kernel_cmd::PlantArgs,
 }
 
 /// Arguments of `backstep train`.
@@ -75,9 +69,9 @@ pub fn dataset(args: &DatasetArgs) -> anyhow::Result<()> {
         n: args.n,
         seed: args.seed,
         m_bar: [args.m_bar; 4],
-        lambda: args.lambda,
-        mu: args.mu,
-        q: args.q,
+        lambda: args.plant.lambda,
+        mu: args.plant.mu,
+        q: args.plant.q,
     };
     let start = Instant::now();
     let pb = bar(

@@ -9,6 +9,10 @@ fn backstep(args: &[&str]) -> Output {
         .expect("binary runs")
 }
 
+fn read_json(path: std::path::PathBuf) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
 fn assert_fails_with(args: &[&str], needle: &str) {
     let out = backstep(args);
     let err = String::from_utf8_lossy(&out.stderr);
@@ -114,8 +118,7 @@ fn simulate_writes_summary_and_trajectory() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let v = read_json(dir.join("summary.json"));
     for key in [
         "controller",
         "n",
@@ -207,8 +210,7 @@ fn adaptive_neural_paper_run_converges_and_reports_the_kernel_error() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let v = read_json(dir.join("summary.json"));
     assert_eq!(v["controller"], "adaptive-neural");
     assert_eq!(v["gain_source"], "neural");
     let norm = v["final_norm"].as_f64().unwrap();

@@ -145,11 +145,7 @@ pub fn experiment(args: &SimulateArgs) -> Result<Experiment> {
 }
 
 /// Load the trained operator for this plant and grid.
-pub fn load_neural(
-    model: Option<&Path>,
-    plant: &backstep::PlantParams,
-    n: usize,
-) -> Result<NeuralGains> {
+pub fn load_neural(model: Option<&Path>, plant: &PlantParams, n: usize) -> Result<NeuralGains> {
     let dir = model
         .map(Path::to_path_buf)
         .unwrap_or_else(default_model_dir);
@@ -160,7 +156,7 @@ pub fn load_neural(
 /// Mean |α − α̂| + |β − β̂| over the triangle for each recorded m̂ (every `stride`-th step;
 /// the others repeat the last value).
 pub fn kernel_errors(
-    plant: &backstep::PlantParams,
+    plant: &PlantParams,
     neural: &mut NeuralGains,
     m_hat: &[[f64; 4]],
     stride: usize,

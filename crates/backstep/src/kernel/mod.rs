@@ -17,7 +17,7 @@ pub use march::KernelSolver;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::grid::{check_n, Triangle};
+use crate::grid::Triangle;
 use crate::plant::PlantParams;
 
 /// The gains α(1, ξ_j), β(1, ξ_j), j = 0..=N: the only part of the kernels the control law uses.
@@ -159,7 +159,6 @@ pub fn solve_kernels(params: &PlantParams, n: usize) -> Result<Kernels> {
 
 /// Solve only the gains α(1,·), β(1,·) in O(N) memory (allocates; see [`KernelSolver`]).
 pub fn solve_gains(params: &PlantParams, n: usize) -> Result<Gains> {
-    check_n(n)?;
     let mut solver = KernelSolver::new(n)?;
     let mut out = Gains::zeros(n);
     solver.gains(params, &mut out)?;

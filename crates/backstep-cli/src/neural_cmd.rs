@@ -6,8 +6,11 @@ use std::time::Instant;
 use anyhow::Context;
 use backstep::PlantParams;
 use backstep_neural::metrics::{evaluate, Accuracy};
+use backstep_neural::train::EpochRecord;
 use backstep_neural::{DatasetConfig, KernelDataset, NeuralGains, TrainConfig};
 use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::plots::{line_plot, LinePlot, Series};
 
 /// Seed of the fresh accuracy test set drawn after training (never used for training data).
 pub const ACCURACY_SEED: u64 = 0xacc0_0200;
@@ -52,6 +55,9 @@ pub struct TrainArgs {
     /// Override the number of epochs of the configuration.
     #[arg(long)]
     pub epochs: Option<usize>,
+    /// Override the number of phase-2 epochs (branch alone) of the configuration.
+    #[arg(long)]
+    pub branch_epochs: Option<usize>,
 }
 
 fn bar(len: u64, template: &str) -> ProgressBar {
@@ -98,6 +104,9 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     if let Some(epochs) = args.epochs {
         config.epochs = epochs;
     }
+    if let Some(epochs) = args.branch_epochs {
+        config.branch_epochs = epochs;
+    }
     let data = KernelDataset::load(&args.data)
         .with_context(|| format!("reading {}", args.data.display()))?;
     let pb = bar(
@@ -106,16 +115,47 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
     );
     let trained = backstep_neural::train::train(&data, &config, &pb)?;
     trained.save(&args.out)?;
+    loss_plot(&args.out, &trained.curve)?;
     let s = &trained.info.summary;
     eprintln!(
-        "trained {} parameters for {} epochs in {:.1} s: train loss {:.3e}, test loss {:.3e}",
-        s.parameters, s.epochs, s.seconds, s.final_train_loss, s.final_test_loss
+        "trained {} parameters for {} + {} epochs in {:.1} s: train loss {:.3e}, test loss {:.3e}",
+        s.parameters, s.epochs, s.branch_epochs, s.seconds, s.final_train_loss, s.final_test_loss
     );
     let accuracy = accuracy_of(&args.out, &data.config)?;
     let json = serde_json::to_string_pretty(&accuracy)?;
     write_atomic(&args.out.join("accuracy.json"), json.as_bytes())?;
     report(&accuracy);
     eprintln!("saved model to {}", args.out.display());
+    Ok(())
+}
+
+/// `loss_curve.png` / `.svg`: training and test loss per epoch on a log scale.
+fn loss_plot(dir: &Path, curve: &[EpochRecord]) -> anyhow::Result<()> {
+    let series = |name: &str, loss: fn(&EpochRecord) -> f64| Series {
+        name: name.into(),
+        points: curve.iter().map(|r| (r.epoch as f64, loss(r))).collect(),
+        dashed: false,
+    };
+    let phase2 = curve
+        .iter()
+        .find(|r| r.phase == 2)
+        .map_or(String::new(), |r| {
+            format!(" (branch alone from epoch {})", r.epoch)
+        });
+    line_plot(
+        dir,
+        "loss_curve",
+        &LinePlot {
+            title: format!("DeepONet training loss{phase2}"),
+            x_label: "epoch".into(),
+            y_label: "normalised MSE".into(),
+            log_y: true,
+            series: vec![
+                series("train", |r| r.train_loss),
+                series("test", |r| r.test_loss),
+            ],
+        },
+    )?;
     Ok(())
 }
 

@@ -75,7 +75,7 @@ impl NeuralGains {
         }
         self.net.branch(m_hat, &mut self.scratch, &mut self.coeff);
         let p = self.net.basis();
-        let (sa, sb) = self.net.output_scales(&self.coeff);
+        let (sa, sb) = self.net.output_scales(m_hat, &self.coeff);
         self.coeff[..p].iter_mut().for_each(|c| *c *= sa);
         self.coeff[p..2 * p].iter_mut().for_each(|c| *c *= sb);
         let bias = self.net.bias();

@@ -89,19 +89,22 @@ impl Conv {
 
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // Four accumulators let the compiler vectorise without reassociation flags.
-    let mut acc = [0.0f64; 4];
-    let chunks = a.len() / 4;
-    for k in 0..chunks {
-        for l in 0..4 {
-            acc[l] += a[4 * k + l] * b[4 * k + l];
+    // Eight independent accumulators over exact chunks: no bounds checks, and enough
+    // parallel chains to hide the add latency, without reassociation flags.
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    let mut acc = [0.0f64; 8];
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
         }
     }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for k in 4 * chunks..a.len() {
-        s += a[k] * b[k];
-    }
-    s
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
 }
 
 #[derive(Debug, Clone)]
@@ -328,9 +331,11 @@ impl PlainDeepOnet {
         self.bias
     }
 
-    /// The output factors (s_α e^{ℓ_α}, s_β e^{ℓ_β}) for branch outputs `b`.
-    pub fn output_scales(&self, b: &[f64]) -> (f64, f64) {
-        let (sa, sb) = (self.info.alpha_scale, self.info.beta_scale);
+    /// The output factors (m̃3 s_α e^{ℓ_α}, m̃3 s_β e^{ℓ_β}) for parameters `m` and their branch
+    /// outputs `b`.
+    pub fn output_scales(&self, m: &[f64; 4], b: &[f64]) -> (f64, f64) {
+        let m3 = m[2] / self.info.m_bar[2];
+        let (sa, sb) = (m3 * self.info.alpha_scale, m3 * self.info.beta_scale);
         if self.info.model.scale_head {
             let p = self.basis();
             (sa * b[2 * p].exp(), sb * b[2 * p + 1].exp())
@@ -346,7 +351,7 @@ impl PlainDeepOnet {
         let mut coeff = vec![0.0; self.info.model.branch_outputs()];
         self.branch(m, &mut scratch, &mut coeff);
         let mut t = vec![0.0; p];
-        let (sa, sb) = self.output_scales(&coeff);
+        let (sa, sb) = self.output_scales(m, &coeff);
         let mut alpha = Vec::with_capacity(x.len());
         let mut beta = Vec::with_capacity(x.len());
         for (&xk, &xik) in x.iter().zip(xi) {

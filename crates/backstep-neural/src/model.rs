@@ -1,13 +1,16 @@
 //! The DeepONet Φ_N: m ↦ (α, β) on the triangle (SPEC §4), as a burn module for training.
 //!
 //! ```text
-//! (b, ℓ) = branch(m / m̄) ∈ R^{2p} × R²,   t = trunk(2x − 1, 2ξ − 1) ∈ R^p
-//! α̂(x, ξ) = s_α e^{ℓ_α} (Σ_k b_k t_k + b₀^α),   β̂(x, ξ) = s_β e^{ℓ_β} (Σ_k b_{p+k} t_k + b₀^β)
+//! (b, ℓ) = branch(m / m̄) ∈ R^{2p} × R²,   t = trunk(2x − 1, 2ξ − 1) ∈ R^p,   m̃3 = m3 / m̄3
+//! α̂(x, ξ) = m̃3 s_α e^{ℓ_α} (Σ_k b_k t_k + b₀^α),   β̂(x, ξ) = m̃3 s_β e^{ℓ_β} (Σ_k b_{p+k} t_k + b₀^β)
 //! ```
 //!
+//! The factor m̃3 is exact structure: α(x, x) = −m3/(λ+μ) is the only source of the Goursat
+//! problem, so α and β vanish with m3 and α/m3, β/m3 are smooth in m. Without it the
+//! normalised kernels flip sign across m3 = 0, a jump no smooth branch can fit.
 //! The trunk is shared by both kernels (p basis functions), the branch gives 2p coefficients
 //! and, with `scale_head` (the default), two log-scales ℓ (else ℓ = 0). s_α, s_β are the RMS of
-//! the training targets (stored in the model's `config.json`). The kernels' size spans five
+//! α/m̃3, β/m̃3 over the training set (stored in the model's `config.json`). Their size spans
 //! orders of magnitude over the box [−4, 4]⁴; the scale head lets the dot product fit shapes of
 //! unit size while ℓ carries the magnitude.
 //! Branch structures ([`BranchKind`]): an MLP on m; or m fed as a constant sequence (4
@@ -286,16 +289,16 @@ impl DeepOnet {
 
     /// Normalised kernels (α̂/s_α, β̂/s_β), each [B, P], for m/m̄ [B, 4] at coordinates [P, 2].
     pub fn forward(&self, m_scaled: Tensor<2>, coords: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        let m3 = m_scaled.clone().narrow(1, 2, 1);
         let (alpha, beta, log_scale) = self.forward_parts(m_scaled, coords);
-        match log_scale {
+        let (sa, sb) = match log_scale {
             Some(l) => {
-                let scale = l.exp();
-                let sa = scale.clone().narrow(1, 0, 1);
-                let sb = scale.narrow(1, 1, 1);
-                (alpha * sa, beta * sb)
+                let scale = l.exp() * m3;
+                (scale.clone().narrow(1, 0, 1), scale.narrow(1, 1, 1))
             }
-            None => (alpha, beta),
-        }
+            None => (m3.clone(), m3),
+        };
+        (alpha * sa, beta * sb)
     }
 
     /// The dot products (Σ b t + b₀ for α and β, each [B, P]) and the log-scales ℓ [B, 2]
@@ -305,20 +308,32 @@ impl DeepOnet {
         m_scaled: Tensor<2>,
         coords: Tensor<2>,
     ) -> (Tensor<2>, Tensor<2>, Option<Tensor<2>>) {
+        let (b_alpha, b_beta, log_scale) = self.branch_parts(m_scaled);
+        let t = self.trunk_forward(coords).transpose();
+        let [bias_alpha, bias_beta] = self.bias_parts();
+        let alpha = b_alpha.matmul(t.clone()) + bias_alpha;
+        let beta = b_beta.matmul(t) + bias_beta;
+        (alpha, beta, log_scale)
+    }
+
+    /// The branch outputs split into the coefficients b_α, b_β [B, p] and the log-scales
+    /// ℓ [B, 2] (`None` without the scale head).
+    pub fn branch_parts(&self, m_scaled: Tensor<2>) -> (Tensor<2>, Tensor<2>, Option<Tensor<2>>) {
         let p = self.config.basis;
         let b = self.branch_forward(m_scaled);
         let log_scale = self
             .config
             .scale_head
             .then(|| b.clone().narrow(1, 2 * p, 2));
-        let t = self.trunk_forward(coords).transpose();
-        let b_alpha = b.clone().narrow(1, 0, p);
-        let b_beta = b.narrow(1, p, p);
+        (b.clone().narrow(1, 0, p), b.narrow(1, p, p), log_scale)
+    }
+
+    /// The output biases b₀^α, b₀^β, each [1, 1].
+    pub fn bias_parts(&self) -> [Tensor<2>; 2] {
         let bias = self.bias.val();
-        let bias_alpha = bias.clone().narrow(0, 0, 1).unsqueeze::<2>();
-        let bias_beta = bias.narrow(0, 1, 1).unsqueeze::<2>();
-        let alpha = b_alpha.matmul(t.clone()) + bias_alpha;
-        let beta = b_beta.matmul(t) + bias_beta;
-        (alpha, beta, log_scale)
+        [
+            bias.clone().narrow(0, 0, 1).unsqueeze::<2>(),
+            bias.narrow(0, 1, 1).unsqueeze::<2>(),
+        ]
     }
 }

@@ -13,7 +13,7 @@ use crate::model::{DeepOnet, DeepOnetConfig};
 use crate::train::TrainConfig;
 
 /// Format tag of `config.json`.
-pub const MODEL_FORMAT: &str = "backstep-deeponet/1";
+pub const MODEL_FORMAT: &str = "backstep-deeponet/2";
 /// File name of the weights inside a model folder.
 pub const WEIGHTS_FILE: &str = "model.safetensors";
 /// File name of the configuration inside a model folder.
@@ -22,8 +22,13 @@ pub const CONFIG_FILE: &str = "config.json";
 /// What a training run reports.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct TrainSummary {
-    /// Epochs run.
+    /// Phase-1 epochs run (branch and trunk).
     pub epochs: usize,
+    /// Phase-2 epochs run (branch alone on the frozen trunk).
+    pub branch_epochs: usize,
+    /// Mean ½ (‖y_α − Q c_α‖² + ‖y_β − Q c_β‖²)/P over the training samples: the part of the
+    /// loss outside the trunk's span, which phase 2 cannot lower (`None` without phase 2).
+    pub trunk_residual: Option<f64>,
     /// Wall-clock seconds of the training loop.
     pub seconds: f64,
     /// Mean training loss (normalised MSE) of the last epoch.
@@ -54,7 +59,7 @@ pub struct ModelInfo {
     pub q: f64,
     /// Half-widths m̄ of the training box; the branch sees m / m̄.
     pub m_bar: [f64; 4],
-    /// Scale s_α of α (RMS over the training set): α̂ = s_α × network output.
+    /// Scale s_α of α/m̃3 (RMS over the training set): α̂ = m̃3 s_α × network output.
     pub alpha_scale: f64,
     /// Scale s_β of β, likewise.
     pub beta_scale: f64,

@@ -77,7 +77,7 @@ fn corrupt_weights_or_config_are_reported() {
 
     std::fs::write(
         &config,
-        good_config.replace("backstep-deeponet/1", "other/9"),
+        good_config.replace(backstep_neural::store::MODEL_FORMAT, "other/9"),
     )
     .unwrap();
     assert!(matches!(load(&dir).unwrap_err(), Error::Corrupt { .. }));

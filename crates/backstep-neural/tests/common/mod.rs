@@ -44,5 +44,8 @@ pub fn tiny_config(branch: BranchKind, epochs: usize) -> TrainConfig {
         lr_gamma: 0.5,
         test_fraction: 0.1,
         seed: 1,
+        branch_epochs: epochs / 2,
+        branch_learning_rate: 1e-2,
+        branch_lr_step_epochs: 40,
     }
 }

@@ -24,9 +24,10 @@ fn bundled_model_is_accurate_on_fresh_parameters() {
     }
 }
 
-/// Bounds with a margin over the measured errors written in `models/deeponet/README.md`.
-const MEDIAN_BOUND: f64 = 0.10;
-const P95_BOUND: f64 = 0.40;
+/// Bounds: the 1 % median aim, and a margin over the measured 95th percentiles written in
+/// `models/deeponet/README.md`.
+const MEDIAN_BOUND: f64 = 0.01;
+const P95_BOUND: f64 = 0.03;
 
 #[test]
 fn bundled_model_serves_fine_grids() {
@@ -40,7 +41,7 @@ fn bundled_model_serves_fine_grids() {
     let e_alpha = backstep_neural::metrics::relative_l2(&g.alpha, &exact.alpha);
     let e_beta = backstep_neural::metrics::relative_l2(&g.beta, &exact.beta);
     assert!(
-        e_alpha < 0.05 && e_beta < 0.05,
+        e_alpha < 5e-3 && e_beta < 5e-3,
         "alpha {e_alpha:.3e}, beta {e_beta:.3e}"
     );
 }

@@ -5,6 +5,7 @@ mod kernel_cmd;
 mod neural_cmd;
 mod output;
 mod plots;
+mod progress;
 mod simulate_cmd;
 mod table_cmd;
 

@@ -3,14 +3,13 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::plots::{line_plot, LinePlot, Series};
+use crate::progress::bar;
 use anyhow::Context;
 use backstep::PlantParams;
 use backstep_neural::metrics::{evaluate, Accuracy};
 use backstep_neural::train::EpochRecord;
 use backstep_neural::{DatasetConfig, KernelDataset, NeuralGains, TrainConfig};
-use indicatif::{ProgressBar, ProgressStyle};
-
-use crate::plots::{line_plot, LinePlot, Series};
 
 /// Seed of the fresh accuracy test set drawn after training (never used for training data).
 pub const ACCURACY_SEED: u64 = 0xacc0_0200;
@@ -58,14 +57,6 @@ pub struct TrainArgs {
     /// Override the number of phase-2 epochs (branch alone) of the configuration.
     #[arg(long)]
     pub branch_epochs: Option<usize>,
-}
-
-fn bar(len: u64, template: &str) -> ProgressBar {
-    let pb = ProgressBar::new(len);
-    if let Ok(style) = ProgressStyle::with_template(template) {
-        pb.set_style(style);
-    }
-    pb
 }
 
 /// Generate and save a kernel data set.

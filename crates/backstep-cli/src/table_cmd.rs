@@ -10,11 +10,11 @@ use backstep::adaptive::AdaptiveController;
 use backstep::sim::{simulate, Trajectory};
 use backstep::{GainSource, NumericalGains};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::experiment::Experiment;
 use crate::output::{write_atomic, write_json};
+use crate::progress::bar;
 use crate::simulate_cmd::{kernel_errors, load_neural, time_average};
 
 /// Arguments of `backstep table`.
@@ -72,10 +72,7 @@ pub fn run(args: &TableArgs) -> Result<()> {
         Some(p) => Experiment::load(p)?,
         None => Experiment::default(),
     };
-    let pb = ProgressBar::new(2 * args.dx.len() as u64);
-    pb.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} runs  {msg}").expect("valid template"),
-    );
+    let pb = bar(2 * args.dx.len() as u64, "{bar:30} {pos}/{len} runs  {msg}");
     let mut rows = Vec::new();
     for &dx in &args.dx {
         if !(dx.is_finite() && dx > 0.0 && dx <= 0.5) {

@@ -229,14 +229,19 @@ impl Prepared {
                 )
             })
             .collect();
-        let pooled_rms = |pick: fn(&(Vec<f64>, Vec<f64>)) -> &Vec<f64>| {
+        // RMS over all training samples of the first (α) or second (β) reduced kernel.
+        let pooled_rms = |beta: bool| {
             let sum: f64 = train_idx
                 .iter()
-                .map(|&s| pick(&reduced[s]).iter().map(|v| v * v).sum::<f64>())
+                .map(|&s| {
+                    let (f, g) = &reduced[s];
+                    let v = if beta { g } else { f };
+                    dot(v, v)
+                })
                 .sum();
             positive_or_one((sum / (train_idx.len() * p).max(1) as f64).sqrt())
         };
-        let scales = (pooled_rms(|r| &r.0), pooled_rms(|r| &r.1));
+        let scales = (pooled_rms(false), pooled_rms(true));
         let mut alpha = Vec::with_capacity(data.alpha.len());
         let mut beta = Vec::with_capacity(data.beta.len());
         let mut log_size = Vec::new();

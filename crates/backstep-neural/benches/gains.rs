@@ -1,7 +1,8 @@
 //! Neural vs numerical kernels, side by side (SPEC §5, Table 1).
 //!
 //! `gains_*`: α(1,·), β(1,·) only, as the controller needs at every step, for N = 50, 200, 1000.
-//! `triangle_*`: the whole triangle at N = 50. Run with
+//! `triangle_*`: the whole triangle at N = 50. `branch_structure`: neural gains at N = 50 for
+//! the bundled MLP, Conv1d and Conv2d branches (the paper's Table 2). Run with
 //! `cargo bench -p backstep-neural --bench gains`.
 
 use backstep::{GainSource, Gains, KernelSolver, Kernels, PlantParams};
@@ -57,6 +58,17 @@ fn triangle_neural(bencher: Bencher) {
     neural.kernels(&M_HAT, &mut out).unwrap();
     bencher.bench_local(|| {
         neural.kernels(black_box(&M_HAT), &mut out).unwrap();
+        black_box(&out);
+    });
+}
+
+#[divan::bench(args = ["deeponet", "deeponet-conv1d", "deeponet-conv2d"])]
+fn branch_structure(bencher: Bencher, model: &str) {
+    let dir = default_model_dir().with_file_name(model);
+    let mut neural = NeuralGains::load(&dir, &PlantParams::paper(), 50).unwrap();
+    let mut out = Gains::zeros(50);
+    bencher.bench_local(|| {
+        neural.gains(black_box(&M_HAT), &mut out).unwrap();
         black_box(&out);
     });
 }

@@ -321,18 +321,23 @@ impl Batch {
         let da = a - self.alpha;
         let db = b - self.beta;
         let shape = ((da.clone() * da).mean() + (db.clone() * db).mean()) * 0.5;
-        shape + log_size_loss(l, self.log_size)
+        with_log_size_loss(shape, l, self.log_size)
     }
 }
 
-/// ½ mean [(ℓ_α − target_α)² + (ℓ_β − target_β)²], or zero without the scale head.
-fn log_size_loss(l: Option<Tensor<2>>, target: Option<Tensor<2>>) -> Tensor<1> {
+/// `shape` + ½ mean [(ℓ_α − target_α)² + (ℓ_β − target_β)²] (just `shape` without the
+/// scale head).
+fn with_log_size_loss(
+    shape: Tensor<1>,
+    l: Option<Tensor<2>>,
+    target: Option<Tensor<2>>,
+) -> Tensor<1> {
     match (l, target) {
         (Some(l), Some(target)) => {
             let dl = l - target;
-            (dl.clone() * dl).mean()
+            shape + (dl.clone() * dl).mean()
         }
-        (l, _) => Tensor::zeros([1], &l.map_or_else(Device::flex, |t| t.device())),
+        _ => shape,
     }
 }
 
@@ -422,7 +427,7 @@ impl Projected {
             / b as f64;
         let norm = 0.5 / (b * data.points) as f64;
         let shape = ((da.clone() * da).sum() + (db.clone() * db).sum()) * norm + 0.5 * residual;
-        shape + log_size_loss(l, data.log_size_tensor(idx, device))
+        with_log_size_loss(shape, l, data.log_size_tensor(idx, device))
     }
 }
 

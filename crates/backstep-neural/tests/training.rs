@@ -67,6 +67,18 @@ fn tiny_training_reduces_the_loss_tenfold() {
         "loss fell only from {first:.3e} to {last:.3e}"
     );
     assert!(trained.curve.iter().all(|r| r.test_loss.is_finite()));
+    assert!(trained.curve.iter().any(|r| r.phase == 2));
+
+    // Without the scale head (plain normalised MSE) both phases train too.
+    let mut config = common::tiny_config(BranchKind::Mlp, 100);
+    config.model.scale_head = false;
+    let trained = train(&data, &config, &ProgressBar::hidden()).unwrap();
+    let first = trained.curve.first().unwrap().train_loss;
+    let last = trained.curve.last().unwrap().train_loss;
+    assert!(
+        last * 10.0 <= first,
+        "no scale head: {first:.3e} → {last:.3e}"
+    );
 }
 
 #[test]

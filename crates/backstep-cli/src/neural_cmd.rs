@@ -3,6 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use crate::output::write_json;
 use crate::plots::{line_plot, LinePlot, Series};
 use crate::progress::bar;
 use anyhow::Context;
@@ -113,8 +114,7 @@ pub fn train(args: &TrainArgs) -> anyhow::Result<()> {
         s.parameters, s.epochs, s.branch_epochs, s.seconds, s.final_train_loss, s.final_test_loss
     );
     let accuracy = accuracy_of(&args.out, &data.config)?;
-    let json = serde_json::to_string_pretty(&accuracy)?;
-    write_atomic(&args.out.join("accuracy.json"), json.as_bytes())?;
+    write_json(&args.out.join("accuracy.json"), &accuracy)?;
     report(&accuracy);
     eprintln!("saved model to {}", args.out.display());
     Ok(())
@@ -181,11 +181,4 @@ fn report(a: &Accuracy) {
     ] {
         eprintln!("  {what}: {:.3e} / {:.3e}", q.median, q.p95);
     }
-}
-
-fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let tmp = path.with_extension(format!("tmp-{}", std::process::id()));
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
 }

@@ -44,6 +44,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dataset::{triangle_coordinates, KernelDataset};
 use crate::error::{Error, Result};
+use crate::inference::dot;
 use crate::io;
 use crate::model::{DeepOnet, DeepOnetConfig};
 use crate::store::{save_model, ModelInfo, TrainSummary, MODEL_FORMAT};
@@ -273,11 +274,7 @@ impl Prepared {
     }
 
     fn m_tensor(&self, idx: &[usize], device: &Device) -> Tensor<2> {
-        let m: Vec<f32> = idx
-            .iter()
-            .flat_map(|&s| self.m_scaled[s * 4..(s + 1) * 4].iter().copied())
-            .collect();
-        Tensor::from_data(TensorData::new(m, [idx.len(), 4]), device)
+        gather_rows(&self.m_scaled, 4, idx, device)
     }
 
     fn log_size_tensor(&self, idx: &[usize], device: &Device) -> Option<Tensor<2>> {
@@ -289,14 +286,7 @@ impl Prepared {
 
     /// Tensors (m/m̄ [B,4], α and β targets [B,P], log-size targets [B,2]) for the samples.
     fn batch(&self, idx: &[usize], device: &Device) -> Batch {
-        let p = self.points;
-        let rows = |v: &[f32]| {
-            let d: Vec<f32> = idx
-                .iter()
-                .flat_map(|&s| v[s * p..(s + 1) * p].iter().copied())
-                .collect();
-            Tensor::from_data(TensorData::new(d, [idx.len(), p]), device)
-        };
+        let rows = |v: &[f32]| gather_rows(v, self.points, idx, device);
         Batch {
             m_scaled: self.m_tensor(idx, device),
             alpha: rows(&self.alpha),
@@ -409,13 +399,7 @@ impl Projected {
         let r_t = Tensor::<2>::from_data(TensorData::new(self.r_t.clone(), [k, k]), device);
         let r_top = r_t.clone().narrow(0, 0, k - 1);
         let r_last = r_t.narrow(0, k - 1, 1);
-        let rows = |v: &[f32]| {
-            let d: Vec<f32> = idx
-                .iter()
-                .flat_map(|&s| v[s * k..(s + 1) * k].iter().copied())
-                .collect();
-            Tensor::<2>::from_data(TensorData::new(d, [b, k]), device)
-        };
+        let rows = |v: &[f32]| gather_rows(v, k, idx, device);
         let (b_alpha, b_beta, l) = model.branch_parts(data.m_tensor(idx, device));
         let [bias_alpha, bias_beta] = model.bias_parts();
         let da = b_alpha.matmul(r_top.clone()) + bias_alpha * r_last.clone() - rows(&self.c_alpha);
@@ -459,8 +443,13 @@ fn thin_qr(cols: Vec<Vec<f64>>) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     (q, r)
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// Rows `idx` of the row-major matrix `v` with `width` columns, as a [idx.len(), width] tensor.
+fn gather_rows(v: &[f32], width: usize, idx: &[usize], device: &Device) -> Tensor<2> {
+    let d: Vec<f32> = idx
+        .iter()
+        .flat_map(|&s| v[s * width..(s + 1) * width].iter().copied())
+        .collect();
+    Tensor::from_data(TensorData::new(d, [idx.len(), width]), device)
 }
 
 /// Scaled trunk coordinates (2x − 1, 2ξ − 1) [P, 2] of an N-interval triangle.

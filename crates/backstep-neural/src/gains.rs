@@ -15,7 +15,7 @@ use backstep::{GainSource, Gains, Kernels};
 use crate::config::ModelInfo;
 use crate::error::{Error, Result};
 use crate::inference::{PlainDeepOnet, Scratch};
-use crate::linalg::dot as dot_product;
+use crate::linalg::matvec;
 
 /// Largest trunk-feature cache of [`NeuralGains::kernels`] (P × p values): 1 GiB.
 pub const TRUNK_CACHE_BYTES: usize = 1 << 30;
@@ -95,10 +95,10 @@ impl NeuralGains {
         let [b_alpha, b_beta] = self.branch(m_hat)?;
         let p = self.net.basis();
         let (c_alpha, c_beta) = self.coeff[..2 * p].split_at(p);
-        for (j, t) in self.trunk_row.chunks_exact(p).enumerate() {
-            out.alpha[j] = dot_product(c_alpha, t) + b_alpha;
-            out.beta[j] = dot_product(c_beta, t) + b_beta;
-        }
+        matvec(&self.trunk_row, p, c_alpha, &mut out.alpha);
+        matvec(&self.trunk_row, p, c_beta, &mut out.beta);
+        out.alpha.iter_mut().for_each(|a| *a += b_alpha);
+        out.beta.iter_mut().for_each(|b| *b += b_beta);
         Ok(())
     }
 
@@ -126,8 +126,10 @@ impl NeuralGains {
                     let k = Triangle::index(i, j);
                     self.net
                         .trunk(i as f64 / nf, j as f64 / nf, &mut self.scratch, &mut t);
-                    out.alpha[k] = dot_product(c_alpha, &t) + b_alpha;
-                    out.beta[k] = dot_product(c_beta, &t) + b_beta;
+                    matvec(&t, p, c_alpha, &mut out.alpha[k..=k]);
+                    matvec(&t, p, c_beta, &mut out.beta[k..=k]);
+                    out.alpha[k] += b_alpha;
+                    out.beta[k] += b_beta;
                 }
             }
             return Ok(());
@@ -152,10 +154,10 @@ impl NeuralGains {
         let [b_alpha, b_beta] = self.branch(m)?;
         let t_all = self.trunk_triangle.as_deref().expect("filled above");
         let (c_alpha, c_beta) = self.coeff[..2 * p].split_at(p);
-        for (k, t) in t_all.chunks_exact(p).enumerate() {
-            out.alpha[k] = dot_product(c_alpha, t) + b_alpha;
-            out.beta[k] = dot_product(c_beta, t) + b_beta;
-        }
+        matvec(t_all, p, c_alpha, &mut out.alpha);
+        matvec(t_all, p, c_beta, &mut out.beta);
+        out.alpha.iter_mut().for_each(|a| *a += b_alpha);
+        out.beta.iter_mut().for_each(|b| *b += b_beta);
         Ok(())
     }
 }

@@ -13,24 +13,46 @@ use safetensors::{Dtype, SafeTensors};
 use crate::config::{Activation, BranchKind, ModelInfo};
 use crate::error::{Error, Result};
 use crate::io;
-use crate::linalg::dot;
+use crate::linalg::{dot, matvec};
 use crate::store::weights_path;
 
-/// A dense layer y = W x + b, W row-major `[n_out][n_in]`.
+/// The weights of a dense layer, row-major `[n_out][n_in]`: f32 when every entry is an f32
+/// (as trained; half the memory traffic, widened exactly on use), else f64.
+#[derive(Debug, Clone)]
+enum Weights {
+    Single(Vec<f32>),
+    Double(Vec<f64>),
+}
+
+impl Weights {
+    fn new(w: Vec<f64>) -> Self {
+        if w.iter().all(|&v| (v as f32) as f64 == v) {
+            Weights::Single(w.into_iter().map(|v| v as f32).collect())
+        } else {
+            Weights::Double(w)
+        }
+    }
+}
+
+/// A dense layer y = W x + b (activations in f64).
 #[derive(Debug, Clone)]
 struct Dense {
     n_in: usize,
     n_out: usize,
-    w: Vec<f64>,
+    w: Weights,
     b: Vec<f64>,
 }
 
 impl Dense {
     #[inline]
     fn apply(&self, x: &[f64], y: &mut [f64], act: Option<Activation>) {
-        for (o, y_o) in y[..self.n_out].iter_mut().enumerate() {
-            let row = &self.w[o * self.n_in..(o + 1) * self.n_in];
-            let s = self.b[o] + dot(row, &x[..self.n_in]);
+        let y = &mut y[..self.n_out];
+        match &self.w {
+            Weights::Single(w) => matvec(w, self.n_in, x, y),
+            Weights::Double(w) => matvec(w, self.n_in, x, y),
+        }
+        for (y_o, b_o) in y.iter_mut().zip(&self.b) {
+            let s = *y_o + b_o;
             *y_o = match act {
                 Some(a) => a.eval(s),
                 None => s,
@@ -173,7 +195,12 @@ impl PlainDeepOnet {
                         w[o * n_in + i] = w_in_out[i * n_out + o];
                     }
                 }
-                Ok(Dense { n_in, n_out, w, b })
+                Ok(Dense {
+                    n_in,
+                    n_out,
+                    w: Weights::new(w),
+                    b,
+                })
             };
         let c = &info.model;
         let p2 = c.branch_outputs();

@@ -1,4 +1,5 @@
-//! Small dense linear algebra on `f64` slices: dot products, RMS, thin QR.
+//! Small dense linear algebra on `f64` slices: dot products, matrix–vector products, RMS,
+//! thin QR.
 
 /// Σ a_k b_k over the common length, with eight independent accumulators.
 #[inline]
@@ -19,6 +20,137 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
         }
     }
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+}
+
+/// A matrix entry of [`matvec`]: `f64`, or `f32` (the trained weights, stored at half the
+/// memory traffic) widened exactly to `f64` on load.
+pub trait Entry: Copy + Into<f64> {
+    /// True for `f32`.
+    const SINGLE: bool;
+}
+
+impl Entry for f64 {
+    const SINGLE: bool = false;
+}
+
+impl Entry for f32 {
+    const SINGLE: bool = true;
+}
+
+/// Σ_l a_l x_l with eight fused multiply-add accumulators (one rounding each, IEEE 754
+/// `fusedMultiplyAdd`) over exact chunks, then the fixed reduction tree and the plain tail.
+/// The AVX2+FMA variant of [`matvec`] computes the same accumulators lane for lane.
+#[inline(always)]
+fn dot_fma<W: Entry>(a: &[W], x: &[f64]) -> f64 {
+    let (ca, cx) = (a.chunks_exact(8), x.chunks_exact(8));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cx.remainder())
+        .map(|(&w, v)| w.into() * v)
+        .sum();
+    let mut acc = [0.0f64; 8];
+    for (w, v) in ca.zip(cx) {
+        for l in 0..8 {
+            acc[l] = w[l].into().mul_add(v[l], acc[l]);
+        }
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+}
+
+#[inline(always)]
+fn matvec_portable<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
+    for (row, y_o) in a.chunks_exact(cols).zip(y.iter_mut()) {
+        *y_o = dot_fma(row, &x[..cols]);
+    }
+}
+
+/// [`matvec_portable`] with AVX2 and FMA intrinsics: the accumulators 0–3 and 4–7 of
+/// [`dot_fma`] in two 4-wide registers, so each lane performs exactly the scalar sequence of
+/// operations. Four rows are interleaved so that eight independent chains hide the FMA
+/// latency.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn matvec_avx2_fma<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
+    use std::arch::x86_64::{
+        __m256d, _mm256_cvtps_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd, _mm_loadu_ps,
+    };
+    /// Four entries from `p`, widened to f64.
+    ///
+    /// SAFETY: `p` must point to 4 readable entries of type `W`.
+    #[inline(always)]
+    unsafe fn load4<W: Entry>(p: *const W) -> __m256d {
+        unsafe {
+            if W::SINGLE {
+                _mm256_cvtps_pd(_mm_loadu_ps(p.cast()))
+            } else {
+                _mm256_loadu_pd(p.cast())
+            }
+        }
+    }
+    const R: usize = 4;
+    let x = &x[..cols];
+    let body = cols - cols % 8;
+    let rows = y.len().min(a.len() / cols);
+    let finish = |lo: __m256d, hi: __m256d, row: &[W]| -> f64 {
+        let mut acc = [0.0f64; 8];
+        // SAFETY: `acc` holds 8 f64, written unaligned as two groups of 4.
+        unsafe {
+            _mm256_storeu_pd(acc.as_mut_ptr(), lo);
+            _mm256_storeu_pd(acc.as_mut_ptr().add(4), hi);
+        }
+        let tail: f64 = row[body..]
+            .iter()
+            .zip(&x[body..])
+            .map(|(&w, v)| w.into() * v)
+            .sum();
+        ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+    };
+    let mut o = 0;
+    while o + R <= rows {
+        let block = &a[o * cols..(o + R) * cols];
+        let mut lo = [_mm256_setzero_pd(); R];
+        let mut hi = [_mm256_setzero_pd(); R];
+        for c in (0..body).step_by(8) {
+            // SAFETY: c + 8 ≤ body ≤ cols, so x[c..c + 8] and every row's [c..c + 8] exist.
+            unsafe {
+                let xp = x.as_ptr().add(c);
+                let (x_lo, x_hi) = (_mm256_loadu_pd(xp), _mm256_loadu_pd(xp.add(4)));
+                for r in 0..R {
+                    let wp = block.as_ptr().add(r * cols + c);
+                    lo[r] = _mm256_fmadd_pd(load4(wp), x_lo, lo[r]);
+                    hi[r] = _mm256_fmadd_pd(load4(wp.add(4)), x_hi, hi[r]);
+                }
+            }
+        }
+        for r in 0..R {
+            y[o + r] = finish(lo[r], hi[r], &block[r * cols..(r + 1) * cols]);
+        }
+        o += R;
+    }
+    matvec_portable(&a[o * cols..], cols, x, &mut y[o..]);
+}
+
+/// y_o = Σ_i A_oi x_i for the row-major matrix `a` with `cols` columns, one row per entry of
+/// `y` (rows beyond `y.len()` are ignored; `x` has at least `cols` entries), accumulated
+/// with fused multiply-adds.
+///
+/// On x86-64 CPUs with AVX2 and FMA (detected at run time; the build needs no target flags)
+/// the loop runs on 4-wide registers, four rows at a time. The results are bit-identical to
+/// the portable loop: only the lanes change, not the operations or their order.
+pub fn matvec<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
+    if cols == 0 {
+        y.fill(0.0);
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA, the only requirements of `matvec_avx2_fma`.
+        unsafe { matvec_avx2_fma(a, cols, x, y) };
+        return;
+    }
+    matvec_portable(a, cols, x, y);
 }
 
 /// `s` if it is finite and > 0, else 1 (a safe divisor).
@@ -86,6 +218,34 @@ mod tests {
             for i in 0..9 {
                 let qr: f64 = (0..=a).map(|k| q[k][i] * r[k][a]).sum();
                 assert!((qr - cols[a][i]).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// The dispatched product (AVX2+FMA where the CPU has it) gives the bits of the portable
+    /// loop, for f64 and f32 matrices, widths with and without a tail and row counts that are
+    /// not multiples of the 4-row block; both agree with the naive sum to rounding.
+    #[test]
+    fn matvec_variants_agree_bit_for_bit() {
+        for (rows, cols) in [(1, 1), (3, 7), (4, 8), (9, 19), (130, 128), (51, 64)] {
+            let a: Vec<f64> = (0..rows * cols)
+                .map(|k| ((k * 37 % 101) as f64 - 50.0) / 7.0)
+                .collect();
+            let a32: Vec<f32> = a.iter().map(|&v| v as f32).collect();
+            let x: Vec<f64> = (0..cols).map(|i| (i as f64 * 0.37).sin()).collect();
+            let (mut y, mut y_ref) = (vec![0.0; rows], vec![0.0; rows]);
+            matvec(&a, cols, &x, &mut y);
+            matvec_portable(&a, cols, &x, &mut y_ref);
+            assert_eq!(y, y_ref, "f64 {rows}×{cols}");
+            matvec(&a32, cols, &x, &mut y);
+            matvec_portable(&a32, cols, &x, &mut y_ref);
+            assert_eq!(y, y_ref, "f32 {rows}×{cols}");
+            for (o, &y_o) in y.iter().enumerate() {
+                let naive: f64 = (0..cols).map(|i| a32[o * cols + i] as f64 * x[i]).sum();
+                assert!(
+                    (y_o - naive).abs() <= 1e-12 * (1.0 + naive.abs()),
+                    "{y_o} vs {naive}"
+                );
             }
         }
     }

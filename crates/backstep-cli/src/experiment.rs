@@ -8,6 +8,8 @@
 //! m = [0.4, 0.6, 1.0, 0.8]
 //! [adaptive]            # backstep::adaptive::AdaptiveConfig
 //! rho = [40.0, 40.0, 40.0, 40.0]
+//! [guard]               # backstep_neural::GuardConfig (adaptive-neural only)
+//! every = 1
 //! ```
 //!
 //! Every field is optional; missing ones take the paper's values.
@@ -18,6 +20,7 @@ use anyhow::{anyhow, Context, Result};
 use backstep::adaptive::AdaptiveConfig;
 use backstep::sim::SimConfig;
 use backstep_neural::config::toml_error;
+use backstep_neural::GuardConfig;
 use serde::{Deserialize, Serialize};
 
 /// A complete experiment: plant, grid, time stepping and adaptive settings.
@@ -28,6 +31,8 @@ pub struct Experiment {
     pub sim: SimConfig,
     /// Adaptive-law gains, bounds and initial values.
     pub adaptive: AdaptiveConfig,
+    /// The on-line check of the operator in `adaptive-neural` runs.
+    pub guard: GuardConfig,
 }
 
 impl Experiment {
@@ -55,6 +60,7 @@ impl Experiment {
     pub fn check(&self) -> Result<()> {
         self.sim.check()?;
         self.adaptive.check()?;
+        self.guard.check()?;
         Ok(())
     }
 }

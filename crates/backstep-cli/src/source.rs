@@ -1,10 +1,11 @@
-//! Where the gains come from: the numerical solver or a trained operator folder.
+//! Where the gains come from: the numerical solver or a trained operator folder, bare or
+//! guarded.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
-use backstep::KnownPlant;
-use backstep_neural::{default_model_dir, NeuralGains};
+use anyhow::{bail, Context, Result};
+use backstep::{GainSource, Gains, KnownPlant};
+use backstep_neural::{default_model_dir, GuardConfig, GuardReport, GuardedGains, NeuralGains};
 
 /// The model folder: `--model` if given, else the bundled one.
 pub fn model_dir(model: Option<&Path>) -> PathBuf {
@@ -18,4 +19,88 @@ pub fn load_neural(model: Option<&Path>, plant: &KnownPlant, n: usize) -> Result
     let dir = model_dir(model);
     NeuralGains::load(&dir, plant, n)
         .with_context(|| format!("cannot use the model in {}", dir.display()))
+}
+
+/// The operator of an `adaptive-neural` run: guarded (the default) or bare.
+#[derive(Debug)]
+pub enum NeuralSource {
+    /// `[guard] enabled = false`: the operator's gains at every step.
+    Bare(Box<NeuralGains>),
+    /// Checked on line, with the numerical solver as fallback.
+    Guarded(Box<GuardedGains>),
+}
+
+impl NeuralSource {
+    /// Load the operator in `model` for this plant and grid, guarded as `guard` says, for an
+    /// adaptive law with bounds `m_bar`.
+    ///
+    /// Fails if `m_bar` exceeds the box the operator was trained on, unless
+    /// `guard.allow_extrapolation` is set.
+    pub fn load(
+        model: Option<&Path>,
+        plant: &KnownPlant,
+        n: usize,
+        guard: &GuardConfig,
+        m_bar: &[f64; 4],
+    ) -> Result<Self> {
+        guard.check()?;
+        let neural = load_neural(model, plant, n)?;
+        let dir = model_dir(model);
+        let trained = neural.info().m_bar;
+        if !guard.allow_extrapolation && m_bar.iter().zip(&trained).any(|(b, t)| b > t) {
+            bail!(
+                "the adaptive bound m_bar = {m_bar:?} exceeds the box m ∈ [−m̄, m̄] with m̄ = {trained:?} that the operator in {} was trained on; lower [adaptive] m_bar, or pass --allow-extrapolation (estimates outside the box then use the numerical solver)",
+                dir.display()
+            );
+        }
+        if !guard.enabled {
+            return Ok(Self::Bare(Box::new(neural)));
+        }
+        let tolerance = guard.tolerance_for(&dir).with_context(|| {
+            format!(
+                "no default guard tolerance for {} (set --guard-tolerance)",
+                dir.display()
+            )
+        })?;
+        let guarded = GuardedGains::new(neural, plant, *guard, tolerance)?;
+        Ok(Self::Guarded(Box::new(guarded)))
+    }
+
+    /// The gain source for the controller.
+    pub fn source(&mut self) -> Box<dyn GainSource + '_> {
+        match self {
+            Self::Bare(nn) => Box::new(nn.as_mut()),
+            Self::Guarded(g) => Box::new(g.as_mut()),
+        }
+    }
+
+    /// The operator itself (for kernel-error evaluations and maps).
+    pub fn neural_mut(&mut self) -> &mut NeuralGains {
+        match self {
+            Self::Bare(nn) => nn,
+            Self::Guarded(g) => g.neural_mut(),
+        }
+    }
+
+    /// The guard, if any.
+    pub fn guard(&self) -> Option<&GuardedGains> {
+        match self {
+            Self::Bare(_) => None,
+            Self::Guarded(g) => Some(g),
+        }
+    }
+
+    /// The guard's summary, if any.
+    pub fn report(&self) -> Option<GuardReport> {
+        self.guard().map(GuardedGains::report)
+    }
+
+    /// The gains that control step `k` applied for the estimate `m_hat`.
+    pub fn applied(&mut self, k: usize, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+        match self {
+            Self::Bare(nn) => nn.gains_into(m_hat, out)?,
+            Self::Guarded(g) => g.applied(k, m_hat, out)?,
+        }
+        Ok(())
+    }
 }

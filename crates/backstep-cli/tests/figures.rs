@@ -23,7 +23,9 @@ const COMMON: [&str; 8] = [
 /// Added by adaptive runs.
 const ADAPTIVE: [&str; 3] = ["m_hat", "gains_alpha", "gains_beta"];
 /// Added by neural runs.
-const NEURAL: [&str; 7] = [
+const NEURAL: [&str; 9] = [
+    "guard",
+    "guard_norm",
     "kernel_error",
     "kernel_alpha",
     "kernel_alpha_hat",

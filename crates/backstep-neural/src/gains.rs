@@ -31,6 +31,8 @@ pub struct NeuralGains {
     trunk_triangle: Option<Vec<f64>>,
     /// Branch outputs, then scaled in place to (s_α e^{ℓ_α} b_α, s_β e^{ℓ_β} b_β).
     coeff: Vec<f64>,
+    /// The scaled biases of the last branch pass.
+    bias: [f64; 2],
     scratch: Scratch,
 }
 
@@ -57,6 +59,7 @@ impl NeuralGains {
         }
         Ok(NeuralGains {
             coeff: vec![0.0; net.info().model.branch_outputs()],
+            bias: [0.0; 2],
             net,
             n,
             trunk_row,
@@ -75,7 +78,8 @@ impl NeuralGains {
         &self.net
     }
 
-    /// Branch pass: fill `coeff` with the scaled coefficients and return the scaled biases.
+    /// Branch pass: fill `coeff` with the scaled coefficients and `bias` with the scaled
+    /// biases, and return the latter.
     fn branch(&mut self, m_hat: &[f64; 4]) -> Result<[f64; 2]> {
         if let Some((index, &value)) = m_hat.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(Error::NonFinite { index, value });
@@ -86,20 +90,46 @@ impl NeuralGains {
         self.coeff[..p].iter_mut().for_each(|c| *c *= sa);
         self.coeff[p..2 * p].iter_mut().for_each(|c| *c *= sb);
         let bias = self.net.bias();
-        Ok([sa * bias[0], sb * bias[1]])
+        self.bias = [sa * bias[0], sb * bias[1]];
+        Ok(self.bias)
     }
 
     /// α̂(1, ξ_j), β̂(1, ξ_j) into `out` (length N+1 each).
     pub fn gains_into(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
         out.check_len(self.n)?;
-        let [b_alpha, b_beta] = self.branch(m_hat)?;
+        self.branch(m_hat)?;
+        self.apply(&self.trunk_row, &mut out.alpha, &mut out.beta);
+        Ok(())
+    }
+
+    /// Trunk features t(1, j/n_c), j = 0..=n_c, for [`NeuralGains::last_gains_at`]: the
+    /// operator's gains on another grid of the row x = 1 (e.g. a coarse check grid).
+    pub fn row_features(&mut self, n_c: usize) -> Result<Vec<f64>> {
+        let n_c = check_n(n_c)?;
+        let p = self.net.basis();
+        let mut features = vec![0.0; (n_c + 1) * p];
+        for (j, t) in features.chunks_exact_mut(p).enumerate() {
+            self.net
+                .trunk(1.0, j as f64 / n_c as f64, &mut self.scratch, t);
+        }
+        Ok(features)
+    }
+
+    /// The gains of the last [`NeuralGains::gains_into`] (or [`GainSource::gains`]) call at
+    /// the points of `features` (from [`NeuralGains::row_features`]), without a new branch
+    /// pass: α̂ into `alpha`, β̂ into `beta`, one entry per point.
+    pub fn last_gains_at(&self, features: &[f64], alpha: &mut [f64], beta: &mut [f64]) {
+        self.apply(features, alpha, beta);
+    }
+
+    /// α̂ = Σ_k c^α_k t_k + b^α and β̂ likewise for the trunk features `t` ([point][p]).
+    fn apply(&self, t: &[f64], alpha: &mut [f64], beta: &mut [f64]) {
         let p = self.net.basis();
         let (c_alpha, c_beta) = self.coeff[..2 * p].split_at(p);
-        matvec(&self.trunk_row, p, c_alpha, &mut out.alpha);
-        matvec(&self.trunk_row, p, c_beta, &mut out.beta);
-        out.alpha.iter_mut().for_each(|a| *a += b_alpha);
-        out.beta.iter_mut().for_each(|b| *b += b_beta);
-        Ok(())
+        matvec(t, p, c_alpha, alpha);
+        matvec(t, p, c_beta, beta);
+        alpha.iter_mut().for_each(|a| *a += self.bias[0]);
+        beta.iter_mut().for_each(|b| *b += self.bias[1]);
     }
 
     /// α̂, β̂ on the whole triangle into `out` (which must have `out.n == N`).
@@ -117,8 +147,7 @@ impl NeuralGains {
         let p = self.net.basis();
         let cache_fits = (len as f64) * (p as f64) * 8.0 <= TRUNK_CACHE_BYTES as f64;
         if !cache_fits {
-            let [b_alpha, b_beta] = self.branch(m)?;
-            let (c_alpha, c_beta) = self.coeff[..2 * p].split_at(p);
+            self.branch(m)?;
             let mut t = vec![0.0; p];
             let nf = self.n as f64;
             for i in 0..=self.n {
@@ -126,10 +155,7 @@ impl NeuralGains {
                     let k = Triangle::index(i, j);
                     self.net
                         .trunk(i as f64 / nf, j as f64 / nf, &mut self.scratch, &mut t);
-                    matvec(&t, p, c_alpha, &mut out.alpha[k..=k]);
-                    matvec(&t, p, c_beta, &mut out.beta[k..=k]);
-                    out.alpha[k] += b_alpha;
-                    out.beta[k] += b_beta;
+                    self.apply(&t, &mut out.alpha[k..=k], &mut out.beta[k..=k]);
                 }
             }
             return Ok(());
@@ -151,13 +177,9 @@ impl NeuralGains {
             }
             self.trunk_triangle = Some(t_all);
         }
-        let [b_alpha, b_beta] = self.branch(m)?;
+        self.branch(m)?;
         let t_all = self.trunk_triangle.as_deref().expect("filled above");
-        let (c_alpha, c_beta) = self.coeff[..2 * p].split_at(p);
-        matvec(t_all, p, c_alpha, &mut out.alpha);
-        matvec(t_all, p, c_beta, &mut out.beta);
-        out.alpha.iter_mut().for_each(|a| *a += b_alpha);
-        out.beta.iter_mut().for_each(|b| *b += b_beta);
+        self.apply(t_all, &mut out.alpha, &mut out.beta);
         Ok(())
     }
 }

@@ -14,6 +14,8 @@
 //!   also saving and loading the burn module.
 //! * [`inference`] — the plain-Rust forward pass ([`PlainDeepOnet`]), no burn.
 //! * [`gains`] — [`NeuralGains`], the operator behind the [`backstep::GainSource`] seam.
+//! * [`guard`] — [`GuardedGains`]: the operator checked against a coarse numerical solve and
+//!   its training box, with the numerical solver as fallback.
 //! * [`metrics`] — relative L² errors and kernel errors against the numerical solver.
 //! * `train` (feature `train`) — MSE, Adam, step learning rate, two phases.
 //!
@@ -37,6 +39,7 @@ pub mod config;
 pub mod dataset;
 pub mod error;
 pub mod gains;
+pub mod guard;
 pub mod inference;
 mod io;
 #[cfg_attr(not(feature = "train"), allow(dead_code))]
@@ -54,6 +57,7 @@ pub use config::{
 pub use dataset::KernelDataset;
 pub use error::{Error, Result};
 pub use gains::NeuralGains;
+pub use guard::{GuardConfig, GuardReport, GuardedGains};
 pub use inference::PlainDeepOnet;
 #[cfg(feature = "train")]
 pub use model::DeepOnet;

@@ -5,12 +5,15 @@
 //! E(m) = mean of |α̂ − α| + |β̂ − β| over the triangle     (Kernels::mean_abs_diff)
 //! ```
 
+use backstep::grid::Triangle;
 use backstep::plant::KnownPlant;
 use backstep::{GainSource, KernelSolver, Kernels};
 use serde::{Deserialize, Serialize};
 
+use std::path::Path;
+
 use crate::config::DatasetConfig;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::gains::NeuralGains;
 
 /// Median, 95th percentile and maximum of a sample of errors.
@@ -56,6 +59,34 @@ pub struct Accuracy {
     pub beta_gains: Quantiles,
     /// Mean |α̃| + |β̃| over the triangle ([`Kernels::mean_abs_diff`]).
     pub mean_abs_error: Quantiles,
+}
+
+/// File name of the accuracy report inside a model folder (written by `backstep train`).
+pub const ACCURACY_FILE: &str = "accuracy.json";
+
+impl Accuracy {
+    /// Read `accuracy.json` from a model folder.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let path = dir.join(ACCURACY_FILE);
+        let bytes = crate::io::read_model_file(&path)?;
+        let acc: Accuracy =
+            serde_json::from_slice(&bytes).map_err(|e| Error::corrupt(&path, e.to_string()))?;
+        let all = [
+            acc.alpha_triangle,
+            acc.beta_triangle,
+            acc.alpha_gains,
+            acc.beta_gains,
+            acc.mean_abs_error,
+        ];
+        if all.iter().any(|q| {
+            [q.median, q.p95, q.max]
+                .iter()
+                .any(|v| !(v.is_finite() && *v >= 0.0))
+        }) {
+            return Err(Error::corrupt(&path, "errors must be finite and ≥ 0"));
+        }
+        Ok(acc)
+    }
 }
 
 /// ‖approx − exact‖₂ / ‖exact‖₂ (the absolute error if `exact` is zero).
@@ -114,46 +145,149 @@ pub fn evaluate(
     })
 }
 
-/// The kernel error E(m̂_k) = mean |α − α̂| + |β − β̂| over the triangle
-/// ([`Kernels::mean_abs_diff`]) along an estimate trajectory `m_hat`, on the operator's grid.
-///
-/// E is evaluated at every `stride`-th entry and at the last one, and repeated in between
-/// (`docs/metrics.md`, "Kernel error mean"); a `stride` of 0 counts as 1. The result has one
-/// value per entry of `m_hat`.
-pub fn kernel_errors(
-    known: &KnownPlant,
-    neural: &mut NeuralGains,
-    m_hat: &[[f64; 4]],
-    stride: usize,
-) -> Result<Vec<f64>> {
-    kernel_errors_observed(known, neural, m_hat, stride, |_, _| {})
+/// Where along a run the kernel error E(m̂_k) is evaluated (`docs/metrics.md`, "Kernel error
+/// mean").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Sampling {
+    /// Every step on the whole triangle.
+    pub full: bool,
+    /// Every `time_stride`-th entry of the trajectory, and the last one.
+    pub time_stride: usize,
+    /// The triangle's points (i s, j s) with s = `space_stride`: the N/s-interval sub-grid.
+    pub space_stride: usize,
 }
 
-/// [`kernel_errors`], calling `progress(k, len)` after entry k of `m_hat` (e.g. for a
-/// progress bar: each evaluated entry costs two kernel solves on the triangle).
+impl Sampling {
+    /// Largest number of evaluated times of [`Sampling::thinned`].
+    pub const MAX_TIMES: usize = 200;
+    /// Largest sub-grid of [`Sampling::thinned`], in intervals.
+    pub const MAX_INTERVALS: usize = 100;
+
+    /// Every step, the whole triangle.
+    pub fn full() -> Self {
+        Self {
+            full: true,
+            time_stride: 1,
+            space_stride: 1,
+        }
+    }
+
+    /// The default for a run of `steps` control steps on N intervals, whose cost stays
+    /// below the run's own: one evaluation solves the triangle (O(N²)) where a control step
+    /// costs O(N), so at most min(200, max(2, 10·steps/N)) times are evaluated, on the
+    /// sub-grid of the smallest stride s dividing N with N/s ≤ 100 (s = 1 if there is none).
+    pub fn thinned(steps: usize, n: usize) -> Self {
+        let n = n.max(1);
+        let times = (10 * steps / n).clamp(2, Self::MAX_TIMES);
+        let space_stride = (1..=n)
+            .find(|&s| n.is_multiple_of(s) && n / s <= Self::MAX_INTERVALS)
+            .filter(|&s| n / s >= 2)
+            .unwrap_or(1);
+        Self {
+            full: false,
+            time_stride: steps.div_ceil(times).max(1),
+            space_stride,
+        }
+    }
+}
+
+/// The kernel error E(m̂_k) = mean |α − α̂| + |β − β̂| over the triangle
+/// ([`Kernels::mean_abs_diff`]) at the sampled entries of an estimate trajectory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KernelErrors {
+    /// How the entries and points were chosen.
+    pub sampling: Sampling,
+    /// The evaluated entries k of the trajectory, increasing, always with the last one.
+    pub index: Vec<usize>,
+    /// E(m̂_k) at those entries.
+    pub value: Vec<f64>,
+}
+
+impl KernelErrors {
+    /// One value per entry of a trajectory of `len` entries: each evaluated value repeated
+    /// until the next evaluation (for per-step tables).
+    pub fn per_step(&self, len: usize) -> Vec<f64> {
+        let mut out = Vec::with_capacity(len);
+        let mut next = 0;
+        let mut last = self.value.first().copied().unwrap_or(0.0);
+        for k in 0..len {
+            if self.index.get(next) == Some(&k) {
+                last = self.value[next];
+                next += 1;
+            }
+            out.push(last);
+        }
+        out
+    }
+
+    /// (1/T) ∫ E dt by the trapezoidal rule on the evaluated sample times `t[k]`.
+    pub fn time_average(&self, t: &[f64]) -> f64 {
+        let times: Vec<f64> = self
+            .index
+            .iter()
+            .filter_map(|&k| t.get(k).copied())
+            .collect();
+        time_average(&times, &self.value)
+    }
+}
+
+/// E(m̂_k) along the estimate trajectory `m_hat`, on the operator's grid, sampled as
+/// `sampling` says: the numerical kernels on the operator's full grid, compared with the
+/// operator at the points of the sub-grid. `progress(k, len)` is called after each entry.
 pub fn kernel_errors_observed(
     known: &KnownPlant,
-    neural: &mut NeuralGains,
+    neural: &NeuralGains,
     m_hat: &[[f64; 4]],
-    stride: usize,
+    sampling: Sampling,
     mut progress: impl FnMut(usize, usize),
-) -> Result<Vec<f64>> {
-    let stride = stride.max(1);
+) -> Result<KernelErrors> {
     let n = backstep::grid::check_triangle(neural.n())?;
+    let s = sampling.space_stride.max(1);
+    let stride = sampling.time_stride.max(1);
+    if !n.is_multiple_of(s) || n / s < 2 {
+        return Err(Error::InvalidConfig {
+            name: "space_stride",
+            value: s.to_string(),
+            reason: "must divide N and leave at least 2 intervals",
+        });
+    }
+    let n_e = n / s;
+    let mut sub = NeuralGains::from_network(neural.network().clone(), known, n_e)?;
     let mut solver = KernelSolver::new(n)?;
-    let (mut exact, mut approx) = (Kernels::zeros(n), Kernels::zeros(n));
-    let mut out = Vec::with_capacity(m_hat.len());
-    let mut last = 0.0;
+    let mut exact = Kernels::zeros(n);
+    let (mut exact_sub, mut approx) = (Kernels::zeros(n_e), Kernels::zeros(n_e));
+    let mut out = KernelErrors {
+        sampling,
+        index: Vec::new(),
+        value: Vec::new(),
+    };
     for (k, m) in m_hat.iter().enumerate() {
         if k % stride == 0 || k + 1 == m_hat.len() {
             solver.kernels(&known.with_m(*m)?, &mut exact)?;
-            neural.kernels(m, &mut approx)?;
-            last = exact.mean_abs_diff(&approx)?;
+            for i in 0..=n_e {
+                for j in 0..=i {
+                    let (fine, coarse) = (Triangle::index(i * s, j * s), Triangle::index(i, j));
+                    exact_sub.alpha[coarse] = exact.alpha[fine];
+                    exact_sub.beta[coarse] = exact.beta[fine];
+                }
+            }
+            sub.kernels(m, &mut approx)?;
+            out.index.push(k);
+            out.value.push(exact_sub.mean_abs_diff(&approx)?);
         }
-        out.push(last);
         progress(k, m_hat.len());
     }
     Ok(out)
+}
+
+/// [`kernel_errors_observed`] without progress reports.
+pub fn kernel_errors(
+    known: &KnownPlant,
+    neural: &NeuralGains,
+    m_hat: &[[f64; 4]],
+    sampling: Sampling,
+) -> Result<KernelErrors> {
+    kernel_errors_observed(known, neural, m_hat, sampling, |_, _| {})
 }
 
 /// (1/T) ∫ e dt by the trapezoidal rule on the sample times `t` (T = t_last − t_first;
@@ -192,6 +326,32 @@ mod tests {
         assert_eq!(time_average(&[0.0, 1.0, 2.0], &[0.0, 2.0]), 1.0);
         // e = t on [0, 2]: mean 1.
         assert!((time_average(&[0.0, 0.5, 2.0], &[0.0, 0.5, 2.0]) - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn thinned_sampling_bounds_times_and_points() {
+        // The paper's run: 2000 steps on N = 50: 200 times (stride 10), the whole triangle.
+        let s = Sampling::thinned(2000, 50);
+        assert_eq!((s.full, s.time_stride, s.space_stride), (false, 10, 1));
+        // dx = 0.001: 20 times, the 100-interval sub-grid.
+        let s = Sampling::thinned(2000, 1000);
+        assert_eq!((s.time_stride, s.space_stride), (100, 10));
+        // A prime N has no sub-grid; short runs still get their two ends.
+        assert_eq!(Sampling::thinned(2000, 997).space_stride, 1);
+        assert_eq!(Sampling::thinned(1, 400).time_stride, 1);
+        assert_eq!(Sampling::thinned(0, 50).time_stride, 1);
+    }
+
+    #[test]
+    fn per_step_values_repeat_the_last_evaluation() {
+        let e = KernelErrors {
+            sampling: Sampling::full(),
+            index: vec![0, 2, 4],
+            value: vec![1.0, 3.0, 5.0],
+        };
+        assert_eq!(e.per_step(5), vec![1.0, 1.0, 3.0, 3.0, 5.0]);
+        // The average uses the evaluated times only: E = 1, 3, 5 at t = 0, 2, 4 → mean 3.
+        assert_eq!(e.time_average(&[0.0, 1.0, 2.0, 3.0, 4.0]), 3.0);
     }
 
     #[test]

@@ -9,7 +9,8 @@ use backstep::adaptive::AdaptiveController;
 use backstep::sim::{ClosedLoop, Controller, ExactBackstepping, OpenLoop, Trajectory};
 use backstep::transport::Scheme;
 use backstep::{GainSource, KnownPlant, NumericalGains, ParamBounds, Timed};
-use backstep_neural::metrics::{kernel_errors_observed, time_average};
+use backstep_neural::guard::{Fallback, GuardReport, GuardStep};
+use backstep_neural::metrics::{kernel_errors_observed, KernelErrors, Sampling};
 use backstep_neural::NeuralGains;
 use clap::{Args, ValueEnum};
 use serde::Serialize;
@@ -17,9 +18,11 @@ use serde::Serialize;
 use crate::args::{check_kernel_work, parse_m, PlantArgs};
 use crate::experiment::Experiment;
 use crate::output::{print, write_atomic, write_json};
-use crate::plots::simulate::{write_neural_plots, write_plots, Snapshots, SNAPSHOTS};
+use crate::plots::simulate::{
+    write_guard_plots, write_neural_plots, write_plots, Snapshots, SNAPSHOTS,
+};
 use crate::progress::Bar;
-use crate::source::{load_neural, model_dir};
+use crate::source::{model_dir, NeuralSource};
 
 /// Which controller closes the loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -86,6 +89,45 @@ pub struct SimulateArgs {
     /// Trained operator folder for `adaptive-neural` (default: the bundled models/deeponet).
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// adaptive-neural: use the operator unchecked, without fallback ([guard] enabled = false).
+    #[arg(long)]
+    pub no_guard: bool,
+    /// adaptive-neural: check the operator every K-th control step; overrides [guard] every.
+    #[arg(long, value_name = "K", allow_hyphen_values = true)]
+    pub guard_every: Option<usize>,
+    /// adaptive-neural: intervals N_c of the coarse check grid (even, 4..=1000; default 32);
+    /// overrides [guard] n_coarse.
+    #[arg(long, value_name = "N_C", allow_hyphen_values = true)]
+    pub guard_n_coarse: Option<usize>,
+    /// adaptive-neural: largest accepted discrepancy (default: the model's largest gains
+    /// error in its accuracy.json); overrides [guard] tolerance.
+    #[arg(long, value_name = "TOL", allow_hyphen_values = true)]
+    pub guard_tolerance: Option<f64>,
+    /// adaptive-neural: accept an adaptive bound m̄ beyond the operator's training box
+    /// (estimates outside it use the numerical solver).
+    #[arg(long)]
+    pub allow_extrapolation: bool,
+    /// adaptive-neural: evaluate the kernel error at every step on the whole triangle
+    /// (default: at most 200 times on a sub-grid of at most 100 intervals; docs/metrics.md).
+    #[arg(long)]
+    pub full_diagnostics: bool,
+}
+
+impl SimulateArgs {
+    /// The first flag given that only `adaptive-neural` reads.
+    fn neural_flag(&self) -> Option<&'static str> {
+        [
+            ("--model", self.model.is_some()),
+            ("--no-guard", self.no_guard),
+            ("--guard-every", self.guard_every.is_some()),
+            ("--guard-n-coarse", self.guard_n_coarse.is_some()),
+            ("--guard-tolerance", self.guard_tolerance.is_some()),
+            ("--allow-extrapolation", self.allow_extrapolation),
+            ("--full-diagnostics", self.full_diagnostics),
+        ]
+        .into_iter()
+        .find_map(|(flag, given)| given.then_some(flag))
+    }
 }
 
 /// Where a run that diverged stopped.
@@ -113,9 +155,12 @@ struct Summary<'a> {
     wall_seconds: f64,
     /// The closed-loop run alone.
     run_seconds: f64,
-    /// Neural runs: the after-the-run kernel-error evaluation (numerical kernels at every step).
+    /// Neural runs: the after-the-run kernel-error evaluation.
     #[serde(skip_serializing_if = "Option::is_none")]
     evaluation_seconds: Option<f64>,
+    /// Neural runs: where the kernel error was evaluated.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    diagnostics: Option<Diagnostics>,
     m_true: [f64; 4],
     #[serde(skip_serializing_if = "Option::is_none")]
     m_hat_final: Option<[f64; 4]>,
@@ -127,10 +172,22 @@ struct Summary<'a> {
     kernel_error_integral: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     model: Option<String>,
+    /// Guarded neural runs: checks, fallbacks and discrepancies.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    guard: Option<GuardReport>,
     /// Present when the run stopped early; the trajectory ends at the last good sample.
     #[serde(skip_serializing_if = "Option::is_none")]
     diverged: Option<Diverged>,
     config: &'a Experiment,
+}
+
+/// The `diagnostics` object of `summary.json`.
+#[derive(Serialize)]
+struct Diagnostics {
+    #[serde(flatten)]
+    sampling: Sampling,
+    /// Number of evaluated times.
+    evaluations: usize,
 }
 
 /// Apply command-line overrides to the experiment and validate it.
@@ -160,6 +217,12 @@ pub fn experiment(args: &SimulateArgs) -> Result<Experiment> {
     if let Some(s) = args.max_steps {
         exp.sim.max_steps = s;
     }
+    let guard = &mut exp.guard;
+    guard.enabled &= !args.no_guard;
+    guard.every = args.guard_every.unwrap_or(guard.every);
+    guard.n_coarse = args.guard_n_coarse.unwrap_or(guard.n_coarse);
+    guard.tolerance = args.guard_tolerance.or(guard.tolerance);
+    guard.allow_extrapolation |= args.allow_extrapolation;
     exp.check()?;
     Ok(exp)
 }
@@ -168,8 +231,10 @@ pub fn experiment(args: &SimulateArgs) -> Result<Experiment> {
 pub fn run(args: &SimulateArgs) -> Result<()> {
     let process = Instant::now();
     let exp = experiment(args)?;
-    if args.model.is_some() && args.controller != ControllerKind::AdaptiveNeural {
-        bail!("--model is only read by --controller adaptive-neural");
+    if let Some(flag) = args.neural_flag() {
+        if args.controller != ControllerKind::AdaptiveNeural {
+            bail!("{flag} is only read by --controller adaptive-neural");
+        }
     }
     let sim = ClosedLoop::new(exp.sim.clone())?;
     let setup = *sim.setup();
@@ -187,9 +252,13 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         }
     }
     let mut neural = match args.controller {
-        ControllerKind::AdaptiveNeural => {
-            Some(load_neural(args.model.as_deref(), &setup.plant, setup.n)?)
-        }
+        ControllerKind::AdaptiveNeural => Some(NeuralSource::load(
+            args.model.as_deref(),
+            &setup.plant,
+            setup.n,
+            &exp.guard,
+            &exp.adaptive.m_bar,
+        )?),
         _ => None,
     };
     let name = args.controller.name();
@@ -205,7 +274,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     // The controller borrows the operator; the block ends the borrow for the evaluation after.
     let (tr, outcome, gain_source) = {
         let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
-            Some(nn) => Box::new(nn),
+            Some(nn) => nn.source(),
             None => Box::new(NumericalGains::new(&setup.plant, setup.n)?),
         });
         let gain_source = match args.controller {
@@ -223,7 +292,8 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             }
         };
         let (tr, outcome) =
-            sim.with_kernel_clock(clock)
+            sim.clone()
+                .with_kernel_clock(clock)
                 .run_partial(controller.as_mut(), |k, t, state| {
                     if args.plots && (k % stride == 0 || k == steps) {
                         snaps.record(t, &state.psi, &state.phi);
@@ -244,15 +314,36 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         reason: e.to_string(),
     });
 
+    let guard = neural.as_ref().and_then(NeuralSource::report);
+    if let Some(g) = guard.as_ref().filter(|g| g.fallbacks > 0) {
+        eprintln!(
+            "warning: the guard used the numerical solver at {} of {} steps ({} outside the training box; largest discrepancy {:.3e}, tolerance {:.3e}); see \"guard\" in summary.json",
+            g.fallbacks,
+            tr.t.len(),
+            g.domain_fallbacks,
+            g.max_discrepancy,
+            g.tolerance
+        );
+    }
     let evaluation = Instant::now();
+    let sampling = if args.full_diagnostics {
+        Sampling::full()
+    } else {
+        Sampling::thinned(steps, setup.n)
+    };
     let kernel_error = match (neural.as_mut(), &diverged) {
-        (Some(nn), None) => Some(kernel_errors_shown(&setup.plant, nn, &tr.m_hat, 1)?),
+        (Some(nn), None) => Some(kernel_errors_shown(
+            &setup.plant,
+            nn.neural_mut(),
+            &tr.m_hat,
+            sampling,
+        )?),
         _ => None,
     };
     let evaluation_seconds = kernel_error
         .as_ref()
         .map(|_| evaluation.elapsed().as_secs_f64());
-    let kernel_error_mean = kernel_error.as_ref().map(|e| time_average(&tr.t, e));
+    let kernel_error_mean = kernel_error.as_ref().map(|e| e.time_average(&tr.t));
 
     let summary = Summary {
         controller: name,
@@ -270,6 +361,10 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         wall_seconds: start.elapsed().as_secs_f64(),
         run_seconds,
         evaluation_seconds,
+        diagnostics: kernel_error.as_ref().map(|e| Diagnostics {
+            sampling: e.sampling,
+            evaluations: e.index.len(),
+        }),
         m_true: exp.sim.plant.m,
         m_hat_final: tr.m_hat.last().copied(),
         kernel_error_mean,
@@ -277,14 +372,20 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         model: neural
             .as_ref()
             .map(|_| model_dir(args.model.as_deref()).display().to_string()),
+        guard,
         diverged,
         config: &exp,
     };
     let files = Instant::now();
     write_json(&args.out.join("summary.json"), &summary)?;
+    let per_step = kernel_error.as_ref().map(|e| e.per_step(tr.t.len()));
+    let guard_steps = neural
+        .as_ref()
+        .and_then(NeuralSource::guard)
+        .map(|g| g.steps());
     write_atomic(
         &args.out.join("trajectory.csv"),
-        trajectory_csv(&tr, kernel_error.as_deref()).as_bytes(),
+        trajectory_csv(&tr, per_step.as_deref(), guard_steps).as_bytes(),
     )?;
     if let Err(e) = outcome {
         return Err(e).with_context(|| {
@@ -297,19 +398,56 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let files_seconds = files.elapsed().as_secs_f64();
     let figures = Instant::now();
     if args.plots {
-        let count = figure_count(adaptive, kernel_error.is_some());
+        let guarded = neural.as_ref().and_then(NeuralSource::guard).is_some();
+        let count = figure_count(adaptive, kernel_error.is_some(), guarded);
         let bar = Bar::new(count, "{bar:40} {pos}/{len} figures  {msg}");
         let mut done = |name: &str| bar.inc(|| name.to_string());
         match neural.as_mut() {
             Some(nn) => {
-                write_plots(&args.out, &exp, &tr, &snaps, nn, &mut done)?;
+                let name = if guarded { "guarded neural" } else { "neural" };
+                let mut applied =
+                    |k: usize, g: &mut backstep::Gains| nn.applied(k, &tr.m_hat[k], g);
+                write_plots(
+                    &args.out,
+                    &exp,
+                    &tr,
+                    &snaps,
+                    (name, &mut applied),
+                    &mut done,
+                )?;
                 if let Some(err) = kernel_error.as_ref() {
-                    write_neural_plots(&args.out, &setup.plant, nn, &tr, err, &mut done)?;
+                    write_neural_plots(
+                        &args.out,
+                        &setup.plant,
+                        nn.neural_mut(),
+                        &tr,
+                        err,
+                        &mut done,
+                    )?;
+                }
+                if guarded {
+                    // The same run with the operator alone, for the comparison figure.
+                    let bare = nn.neural_mut().clone();
+                    let mut c = AdaptiveController::new(&setup, exp.adaptive, bare)?;
+                    let (tr_bare, _) = sim.run_partial(&mut c, |_, _, _| {});
+                    if let Some(g) = nn.guard() {
+                        write_guard_plots(&args.out, g, &tr, &tr_bare, &mut done)?;
+                    }
                 }
             }
             None => {
                 let mut numerical = NumericalGains::new(&setup.plant, setup.n)?;
-                write_plots(&args.out, &exp, &tr, &snaps, &mut numerical, &mut done)?;
+                let mut applied = |k: usize, g: &mut backstep::Gains| {
+                    numerical.gains(&tr.m_hat[k], g).map_err(Into::into)
+                };
+                write_plots(
+                    &args.out,
+                    &exp,
+                    &tr,
+                    &snaps,
+                    ("numerical", &mut applied),
+                    &mut done,
+                )?;
             }
         }
         bar.finish();
@@ -357,15 +495,15 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
 /// [`kernel_errors_observed`] with a progress bar (shown once the work takes a second).
 fn kernel_errors_shown(
     plant: &KnownPlant,
-    neural: &mut NeuralGains,
+    neural: &NeuralGains,
     m_hat: &[[f64; 4]],
-    stride: usize,
-) -> Result<Vec<f64>> {
+    sampling: Sampling,
+) -> Result<KernelErrors> {
     let bar = Bar::new(
         m_hat.len() as u64,
         "{bar:40} {pos}/{len} kernel-error evaluations  eta {eta}",
     );
-    let values = kernel_errors_observed(plant, neural, m_hat, stride, |k, _| {
+    let values = kernel_errors_observed(plant, neural, m_hat, sampling, |k, _| {
         if k % 20 == 0 {
             bar.tick(k as u64 + 1, String::new);
         }
@@ -376,9 +514,12 @@ fn kernel_errors_shown(
 
 /// The figures `simulate --plots` writes: ψ and φ (transient, whole run, surface), norm and
 /// control; m̂ and the two gains plots for adaptive runs; the kernel error and six kernel maps
-/// for neural ones.
-fn figure_count(adaptive: bool, neural: bool) -> u64 {
-    8 + if adaptive { 3 } else { 0 } + if neural { 7 } else { 0 }
+/// for neural ones; the guard's discrepancies and the norm without the guard for guarded ones.
+fn figure_count(adaptive: bool, neural: bool, guarded: bool) -> u64 {
+    8 + [(adaptive, 3), (neural, 7), (guarded, 2)]
+        .into_iter()
+        .map(|(on, count)| if on { count } else { 0 })
+        .sum::<u64>()
 }
 
 /// "setup 0.015 s, run 0.683 s, kernel-error evaluation 95.2 s, files 0.012 s, figures 0.413 s,
@@ -412,7 +553,13 @@ fn time_parts(
     parts.join(", ")
 }
 
-fn trajectory_csv(tr: &Trajectory, kernel_error: Option<&[f64]>) -> String {
+/// `trajectory.csv`: one row per sample; guarded runs add `guard_discrepancy` (empty where
+/// the step was not checked) and `fallback` (`none`, `check` or `domain`).
+fn trajectory_csv(
+    tr: &Trajectory,
+    kernel_error: Option<&[f64]>,
+    guard: Option<&[GuardStep]>,
+) -> String {
     let mut s = String::from("t,u,psi_norm,phi_norm,norm,kernel_seconds");
     let adaptive = !tr.m_hat.is_empty();
     if adaptive {
@@ -420,6 +567,9 @@ fn trajectory_csv(tr: &Trajectory, kernel_error: Option<&[f64]>) -> String {
     }
     if kernel_error.is_some() {
         s.push_str(",kernel_error");
+    }
+    if guard.is_some() {
+        s.push_str(",guard_discrepancy,fallback");
     }
     s.push('\n');
     for k in 0..tr.t.len() {
@@ -439,6 +589,20 @@ fn trajectory_csv(tr: &Trajectory, kernel_error: Option<&[f64]>) -> String {
         }
         if let Some(e) = kernel_error {
             let _ = write!(s, ",{}", e[k]);
+        }
+        if let Some(g) = guard {
+            let step = g.get(k);
+            match step.and_then(|g| g.discrepancy) {
+                Some(d) => {
+                    let _ = write!(s, ",{d}");
+                }
+                None => s.push(','),
+            }
+            s.push_str(match step.and_then(|g| g.fallback) {
+                None => ",none",
+                Some(Fallback::Check) => ",check",
+                Some(Fallback::Domain) => ",domain",
+            });
         }
         s.push('\n');
     }

@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use backstep::adaptive::AdaptiveController;
 use backstep::sim::{ClosedLoop, Trajectory};
 use backstep::{GainSource, NumericalGains, Timed};
-use backstep_neural::metrics::{kernel_errors, time_average};
+use backstep_neural::metrics::{kernel_errors, Sampling};
 use clap::Args;
 use serde::Serialize;
 
@@ -17,7 +17,7 @@ use crate::args::check_kernel_work;
 use crate::experiment::Experiment;
 use crate::output::{print, write_atomic, write_json};
 use crate::progress::Bar;
-use crate::source::load_neural;
+use crate::source::NeuralSource;
 
 /// Arguments of `backstep table`.
 #[derive(Debug, Args)]
@@ -51,6 +51,14 @@ struct Row {
     kernel_error_integral: f64,
     /// Steps between kernel-error evaluations (1 = every step).
     kernel_error_stride: usize,
+    /// Guarded runs: steps checked against the coarse solve, steps that used the numerical
+    /// gains, and the largest discrepancy (docs/neural-operator.md, "The guard").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    guard_checks: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    guard_fallbacks: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    guard_max_discrepancy: Option<f64>,
     numerical_final_norm: f64,
     neural_final_norm: f64,
     numerical_m_hat_final: [f64; 4],
@@ -91,8 +99,17 @@ pub fn run(args: &TableArgs) -> Result<()> {
         anyhow::bail!("--dx needs at least one grid spacing");
     }
     let known = base.sim.plant.known();
-    // Fail on a missing or mismatched model before any run.
-    load_neural(args.model.as_deref(), &known, exps[0].1.sim.n)?;
+    let neural_for = |exp: &Experiment| {
+        NeuralSource::load(
+            args.model.as_deref(),
+            &known,
+            exp.sim.n,
+            &exp.guard,
+            &exp.adaptive.m_bar,
+        )
+    };
+    // Fail on a missing or mismatched model, or a bound beyond its box, before any run.
+    neural_for(&exps[0].1)?;
     let bar = Bar::new(2 * exps.len() as u64, "{bar:30} {pos}/{len} runs  {msg}");
     let mut rows = Vec::new();
     for (dx, exp) in exps {
@@ -101,13 +118,19 @@ pub fn run(args: &TableArgs) -> Result<()> {
         let (tr_num, wall_num) = adaptive_run(&exp, NumericalGains::new(&known, n)?)
             .with_context(|| format!("numerical run at dx = {dx}"))?;
         bar.inc(|| format!("dx = {dx}: neural"));
-        let mut neural = load_neural(args.model.as_deref(), &known, n)?;
-        let (tr_nn, wall_nn) =
-            adaptive_run(&exp, &mut neural).with_context(|| format!("neural run at dx = {dx}"))?;
-        // Full-triangle comparisons cost O(N² p) each: thin them out on fine grids.
+        let mut neural = neural_for(&exp)?;
+        let (tr_nn, wall_nn) = adaptive_run(&exp, neural.source())
+            .with_context(|| format!("neural run at dx = {dx}"))?;
+        let guard = neural.report();
+        // Full-triangle comparisons cost O(N² p) each: thin them out in time on fine grids.
         let stride = if n <= 200 { 1 } else { 10 };
-        let err = kernel_errors(&known, &mut neural, &tr_nn.m_hat, stride)?;
-        let e = time_average(&tr_nn.t, &err);
+        let sampling = Sampling {
+            full: stride == 1,
+            time_stride: stride,
+            space_stride: 1,
+        };
+        let err = kernel_errors(&known, neural.neural_mut(), &tr_nn.m_hat, sampling)?;
+        let e = err.time_average(&tr_nn.t);
         bar.inc(String::new);
         let (kn, kh) = (tr_num.kernel_seconds_total(), tr_nn.kernel_seconds_total());
         rows.push(Row {
@@ -120,6 +143,9 @@ pub fn run(args: &TableArgs) -> Result<()> {
             kernel_error_mean: e,
             kernel_error_integral: e / 2.0,
             kernel_error_stride: stride,
+            guard_checks: guard.as_ref().map(|g| g.checks),
+            guard_fallbacks: guard.as_ref().map(|g| g.fallbacks),
+            guard_max_discrepancy: guard.as_ref().map(|g| g.max_discrepancy),
             numerical_final_norm: last(&tr_num.norm)?,
             neural_final_norm: last(&tr_nn.norm)?,
             numerical_m_hat_final: last(&tr_num.m_hat)?,

@@ -13,13 +13,15 @@ pub enum Dash {
     Dashed,
     /// 3 px dots, 3 px gaps.
     Dotted,
+    /// No line: a filled circle at each point (e.g. the steps where something happened).
+    Markers,
 }
 
 impl Dash {
     /// (dash, gap) in pixels; `None` for a solid line.
     fn pattern(self) -> Option<(u32, u32)> {
         match self {
-            Dash::Solid => None,
+            Dash::Solid | Dash::Markers => None,
             Dash::Long => Some((12, 4)),
             Dash::Dashed => Some((6, 4)),
             Dash::Dotted => Some((3, 3)),
@@ -127,6 +129,11 @@ pub(super) fn glyph<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
+    if dash == Dash::Markers {
+        return area
+            .draw(&Circle::new((x + len / 2, y), 4, style.filled()))
+            .map_err(err);
+    }
     let pts = vec![(x, y), (x + len, y)];
     match dash.pattern() {
         None => area.draw(&PathElement::new(pts, style)).map_err(err),
@@ -254,6 +261,12 @@ where
                     .copied()
                     .filter(|q| q.1.is_finite() && (!p.log_y || q.1 > 0.0))
                     .collect();
+                if s.dash == Dash::Markers {
+                    chart
+                        .draw_series(pts.into_iter().map(|q| Circle::new(q, 2, style.filled())))
+                        .map_err(err)?;
+                    continue;
+                }
                 match s.dash.pattern() {
                     None => chart
                         .draw_series(LineSeries::new(pts, style))

@@ -7,14 +7,17 @@
 //! * Adaptive runs: `m_hat` (estimates solid, true values dashed), `gains_alpha`, `gains_beta`
 //!   (the gains from m̂ at a few times; times whose curves coincide share one legend entry).
 //! * Neural runs: `kernel_error` and the kernels on the triangle at the final estimate
-//!   (`kernel_alpha`, `kernel_alpha_hat`, `kernel_alpha_err`, and the same for β).
+//!   (`kernel_alpha`, `kernel_alpha_hat`, `kernel_alpha_err`, and the same for β); guarded
+//!   runs also `guard` (the discrepancy of each check against the tolerance, fallback steps
+//!   marked) and `guard_norm` (the norm beside that of the same run without the guard).
 
 use std::path::Path;
 
 use anyhow::Result;
 use backstep::sim::Trajectory;
 use backstep::{GainSource, Gains, Kernels, KnownPlant};
-use backstep_neural::NeuralGains;
+use backstep_neural::metrics::KernelErrors;
+use backstep_neural::{GuardedGains, NeuralGains};
 
 use super::{
     heat_map, line_plot, surface, tick_label, ColourMap, Dash, HeatMap, LinePlot, Scale, Series,
@@ -184,15 +187,18 @@ fn gain_curves(x: &[f64], curves: Vec<(f64, Vec<f64>)>) -> Vec<Series> {
         .collect()
 }
 
+/// The gains the controller applied at trajectory entry k, written into the buffer.
+pub type AppliedGains<'a> = dyn FnMut(usize, &mut Gains) -> Result<()> + 'a;
+
 /// ψ, φ heat maps and surfaces, ‖ψ‖+‖φ‖, U, and for adaptive runs m̂ against m and the gains
-/// from m̂ at a few times, computed by `gains` (the source the controller used, named in the
+/// applied at a few times, from `applied` (`source` names where they came from in the
 /// titles). `done` is called with each figure's name once written.
 pub fn write_plots(
     dir: &Path,
     exp: &Experiment,
     tr: &Trajectory,
     snaps: &Snapshots,
-    gains: &mut dyn GainSource,
+    (source, applied): (&str, &mut AppliedGains),
     done: &mut dyn FnMut(&str),
 ) -> Result<()> {
     let sim = &exp.sim;
@@ -305,8 +311,7 @@ pub fn write_plots(
         },
     )?;
     done("m_hat");
-    // Gains α(1,·), β(1,·) from m̂ at a few times: the estimate moves most early on.
-    let source = gains.name().to_string();
+    // Gains α(1,·), β(1,·) applied at a few times: the estimate moves most early on.
     let x = backstep::grid::points(sim.n);
     let mut g = Gains::zeros(sim.n);
     let (mut ca, mut cb) = (Vec::new(), Vec::new());
@@ -319,7 +324,7 @@ pub fn write_plots(
             continue;
         }
         last = Some(k);
-        gains.gains(&tr.m_hat[k], &mut g)?;
+        applied(k, &mut g)?;
         ca.push((tr.t[k], g.alpha.clone()));
         cb.push((tr.t[k], g.beta.clone()));
     }
@@ -331,7 +336,7 @@ pub fn write_plots(
             dir,
             stem,
             &LinePlot {
-                title: format!("Gain {title} from the estimate at time t ({source} gains)"),
+                title: format!("Gain {title} applied at time t ({source} gains)"),
                 x_label: "ξ".into(),
                 y_label: "gain".into(),
                 log_y: false,
@@ -344,6 +349,79 @@ pub fn write_plots(
     Ok(())
 }
 
+/// `guard`: the guard's discrepancy at each check against its tolerance, with the fallback
+/// steps marked; `guard_norm`: ‖ψ‖ + ‖φ‖ of the run beside the same run with the operator
+/// alone (`bare`, which may have stopped early).
+pub fn write_guard_plots(
+    dir: &Path,
+    guard: &GuardedGains,
+    tr: &Trajectory,
+    bare: &Trajectory,
+    done: &mut dyn FnMut(&str),
+) -> Result<()> {
+    let steps = guard.steps();
+    let at = |k: usize| tr.t.get(k).copied();
+    let checks: Vec<(f64, f64)> = steps
+        .iter()
+        .enumerate()
+        .filter_map(|(k, s)| Some((at(k)?, s.discrepancy?)))
+        .collect();
+    let falls: Vec<(f64, f64)> = steps
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.fallback.is_some())
+        .filter_map(|(k, s)| Some((at(k)?, s.discrepancy.unwrap_or(guard.tolerance()))))
+        .collect();
+    let span = [tr.t.first(), tr.t.last()].map(|t| t.copied().unwrap_or(0.0));
+    let report = guard.report();
+    let mut lines = vec![
+        Series::solid("discrepancy", checks, 0),
+        Series::solid(
+            "tolerance",
+            span.iter().map(|&t| (t, guard.tolerance())).collect(),
+            1,
+        )
+        .stroked(Dash::Dashed, 2),
+    ];
+    if !falls.is_empty() {
+        lines.push(Series::solid("fallback", falls, 3).stroked(Dash::Markers, 2));
+    }
+    line_plot(
+        dir,
+        "guard",
+        &LinePlot {
+            title: format!(
+                "Guard: operator vs N_c = {} solve ({} checks, {} fallbacks)",
+                report.n_coarse, report.checks, report.fallbacks
+            ),
+            x_label: "t".into(),
+            y_label: "discrepancy".into(),
+            log_y: false,
+            integer_x: false,
+            series: lines,
+        },
+    )?;
+    done("guard");
+    line_plot(
+        dir,
+        "guard_norm",
+        &LinePlot {
+            title: "‖ψ‖ + ‖φ‖ with and without the guard".into(),
+            x_label: "t".into(),
+            y_label: "norm".into(),
+            log_y: true,
+            integer_x: false,
+            series: vec![
+                series("guarded operator", &tr.t, tr.norm.iter().copied(), 0),
+                series("operator alone", &bare.t, bare.norm.iter().copied(), 1)
+                    .stroked(Dash::Dashed, 2),
+            ],
+        },
+    )?;
+    done("guard_norm");
+    Ok(())
+}
+
 /// The kernel error over time and α, β, their approximations and errors on the triangle at
 /// the final estimate. `done` is called with each figure's name once written.
 pub fn write_neural_plots(
@@ -351,9 +429,10 @@ pub fn write_neural_plots(
     plant: &KnownPlant,
     neural: &mut NeuralGains,
     tr: &Trajectory,
-    err: &[f64],
+    err: &KernelErrors,
     done: &mut dyn FnMut(&str),
 ) -> Result<()> {
+    let times: Vec<f64> = err.index.iter().map(|&k| tr.t[k]).collect();
     line_plot(
         dir,
         "kernel_error",
@@ -363,7 +442,12 @@ pub fn write_neural_plots(
             y_label: "error".into(),
             log_y: true,
             integer_x: false,
-            series: vec![series("neural vs numerical", &tr.t, err.iter().copied(), 0)],
+            series: vec![series(
+                "neural vs numerical",
+                &times,
+                err.value.iter().copied(),
+                0,
+            )],
         },
     )?;
     done("kernel_error");

@@ -1,0 +1,324 @@
+//! [`GuardedGains`]: the operator with a domain check and an on-line check against a coarse
+//! numerical solve, falling back to the numerical solver when either fails
+//! (`docs/neural-operator.md`, "The guard").
+//!
+//! At a checked step, with ĝ the operator's gains and g_c, g_{c/2} numerical gains on grids of
+//! N_c and N_c/2 intervals, all on the row x = 1 at the coarse points ξ_j = j/N_c:
+//!
+//! ```text
+//! d   = ‖ĝ − g_c‖ / ‖g_c‖                       (α and β stacked, discrete L² over the points)
+//! e_c = ‖g_c − g_{c/2}‖ / (3 ‖g_c‖)             (on the common points: the coarse solve's own
+//!                                                 error, by Richardson's estimate for order 2)
+//! discrepancy = max(0, d − e_c)                 (a lower bound on ‖ĝ − g‖/‖g_c‖)
+//! ```
+//!
+//! A step falls back to the numerical gains on the full grid when the discrepancy exceeds the
+//! tolerance, or when m̂ lies outside the box the operator was trained on. The cost of a check
+//! does not grow with N.
+
+use std::path::Path;
+
+use backstep::grid::check_n;
+use backstep::plant::KnownPlant;
+use backstep::{GainSource, Gains, NumericalGains};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::gains::NeuralGains;
+use crate::metrics::Accuracy;
+
+/// Default coarse grid N_c of the on-line check.
+pub const DEFAULT_N_COARSE: usize = 32;
+
+/// Settings of the guard (`[guard]` in an experiment file).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GuardConfig {
+    /// Check and fall back at all. Default true; false gives the bare operator.
+    pub enabled: bool,
+    /// Intervals N_c of the coarse check grid: even, 4 ≤ N_c ≤ 1000. Default 32.
+    pub n_coarse: usize,
+    /// Check every `every`-th control step (≥ 1); a failed check keeps the numerical gains
+    /// until the next check passes. Default 1.
+    pub every: usize,
+    /// Largest discrepancy accepted. Default: the largest relative gains error the model
+    /// showed on its fresh test set (`accuracy.json`, the max of `alpha_gains` and
+    /// `beta_gains`).
+    pub tolerance: Option<f64>,
+    /// Accept an adaptive bound m̄ larger than the training box (estimates outside the box
+    /// then fall back to the numerical solver). Default false: such a bound is an error.
+    pub allow_extrapolation: bool,
+}
+
+impl Default for GuardConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            n_coarse: DEFAULT_N_COARSE,
+            every: 1,
+            tolerance: None,
+            allow_extrapolation: false,
+        }
+    }
+}
+
+impl GuardConfig {
+    /// Validate the fields.
+    pub fn check(&self) -> Result<()> {
+        let bad = |name: &'static str, value: f64, reason: &'static str| {
+            Err(Error::InvalidConfig {
+                name,
+                value: value.to_string(),
+                reason,
+            })
+        };
+        if self.n_coarse < 4 || self.n_coarse > 1000 || !self.n_coarse.is_multiple_of(2) {
+            return bad(
+                "guard.n_coarse",
+                self.n_coarse as f64,
+                "must be even and between 4 and 1000",
+            );
+        }
+        if self.every == 0 {
+            return bad("guard.every", 0.0, "must be at least 1");
+        }
+        if let Some(t) = self.tolerance {
+            if !(t.is_finite() && t > 0.0) {
+                return bad("guard.tolerance", t, "must be a finite number > 0");
+            }
+        }
+        Ok(())
+    }
+
+    /// The tolerance: the configured one, else the default from the model folder's
+    /// `accuracy.json`.
+    pub fn tolerance_for(&self, model_dir: &Path) -> Result<f64> {
+        match self.tolerance {
+            Some(t) => Ok(t),
+            None => {
+                let acc = Accuracy::load(model_dir)?;
+                Ok(acc.alpha_gains.max.max(acc.beta_gains.max))
+            }
+        }
+    }
+}
+
+/// Why a step used the numerical gains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Fallback {
+    /// m̂ outside the training box.
+    Domain,
+    /// The on-line check found a discrepancy above the tolerance (now or at the last check).
+    Check,
+}
+
+/// What the guard did at one control step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuardStep {
+    /// The discrepancy, if this step was checked.
+    pub discrepancy: Option<f64>,
+    /// Set when the step used the numerical gains.
+    pub fallback: Option<Fallback>,
+}
+
+/// The `guard` object of a run's summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GuardReport {
+    /// Steps checked against the coarse solve.
+    pub checks: usize,
+    /// Steps that used the numerical gains.
+    pub fallbacks: usize,
+    /// Of these, the steps with m̂ outside the training box.
+    pub domain_fallbacks: usize,
+    /// Largest discrepancy over the checks (0 without checks).
+    pub max_discrepancy: f64,
+    /// Median discrepancy over the checks (0 without checks).
+    pub median_discrepancy: f64,
+    /// N_c.
+    pub n_coarse: usize,
+    /// The tolerance in force.
+    pub tolerance: f64,
+    /// Steps between checks.
+    pub every: usize,
+}
+
+/// Operator gains checked on line, with the numerical solver as fallback.
+#[derive(Debug, Clone)]
+pub struct GuardedGains {
+    neural: NeuralGains,
+    fine: NumericalGains,
+    coarse: NumericalGains,
+    half: NumericalGains,
+    config: GuardConfig,
+    tolerance: f64,
+    /// Trunk features of the coarse points.
+    features: Vec<f64>,
+    /// Operator gains at the coarse points, and the two coarse solves.
+    g_hat: Gains,
+    g_coarse: Gains,
+    g_half: Gains,
+    /// The last check failed: keep the numerical gains until the next check.
+    failed: bool,
+    steps: Vec<GuardStep>,
+}
+
+impl GuardedGains {
+    /// Guard `neural` for `plant` with `config` and the given tolerance (see
+    /// [`GuardConfig::tolerance_for`]); `config.enabled` is not read here.
+    pub fn new(
+        mut neural: NeuralGains,
+        plant: &KnownPlant,
+        config: GuardConfig,
+        tolerance: f64,
+    ) -> Result<Self> {
+        config.check()?;
+        GuardConfig {
+            tolerance: Some(tolerance),
+            ..config
+        }
+        .check()?;
+        let n = check_n(neural.n())?;
+        let n_c = config.n_coarse;
+        Ok(Self {
+            features: neural.row_features(n_c)?,
+            fine: NumericalGains::new(plant, n)?,
+            coarse: NumericalGains::new(plant, n_c)?,
+            half: NumericalGains::new(plant, n_c / 2)?,
+            g_hat: Gains::zeros(n_c),
+            g_coarse: Gains::zeros(n_c),
+            g_half: Gains::zeros(n_c / 2),
+            neural,
+            config,
+            tolerance,
+            failed: false,
+            steps: Vec::new(),
+        })
+    }
+
+    /// The guarded operator.
+    pub fn neural(&self) -> &NeuralGains {
+        &self.neural
+    }
+
+    /// The guarded operator, mutably (calls through it are not checked or logged).
+    pub fn neural_mut(&mut self) -> &mut NeuralGains {
+        &mut self.neural
+    }
+
+    /// What the guard did at each call of [`GainSource::gains`] so far.
+    pub fn steps(&self) -> &[GuardStep] {
+        &self.steps
+    }
+
+    /// The tolerance in force.
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    /// Counts and discrepancy statistics of the steps so far.
+    pub fn report(&self) -> GuardReport {
+        let mut d: Vec<f64> = self.steps.iter().filter_map(|s| s.discrepancy).collect();
+        d.sort_by(f64::total_cmp);
+        let fallbacks = |pred: fn(Fallback) -> bool| {
+            self.steps
+                .iter()
+                .filter(|s| s.fallback.is_some_and(pred))
+                .count()
+        };
+        GuardReport {
+            checks: d.len(),
+            fallbacks: fallbacks(|_| true),
+            domain_fallbacks: fallbacks(|f| f == Fallback::Domain),
+            max_discrepancy: d.last().copied().unwrap_or(0.0),
+            median_discrepancy: if d.is_empty() { 0.0 } else { d[d.len() / 2] },
+            n_coarse: self.config.n_coarse,
+            tolerance: self.tolerance,
+            every: self.config.every,
+        }
+    }
+
+    /// The gains a past step applied: the numerical gains for m̂ if step `k` fell back, else
+    /// the operator's. Not logged (for figures after a run).
+    pub fn applied(&mut self, k: usize, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+        match self.steps.get(k).and_then(|s| s.fallback) {
+            Some(_) => self.fine.gains(m_hat, out)?,
+            None => self.neural.gains_into(m_hat, out)?,
+        }
+        Ok(())
+    }
+
+    /// The discrepancy of the operator's last gains at m̂ (module docs).
+    fn discrepancy(&mut self, m_hat: &[f64; 4]) -> Result<f64> {
+        let Self {
+            neural,
+            coarse,
+            half,
+            features,
+            g_hat,
+            g_coarse,
+            g_half,
+            ..
+        } = self;
+        neural.last_gains_at(features, &mut g_hat.alpha, &mut g_hat.beta);
+        coarse.gains(m_hat, g_coarse)?;
+        half.gains(m_hat, g_half)?;
+        let (mut diff, mut own, mut size) = (0.0, 0.0, 0.0);
+        for j in 0..g_coarse.alpha.len() {
+            let (a, b) = (g_coarse.alpha[j], g_coarse.beta[j]);
+            diff += (g_hat.alpha[j] - a).powi(2) + (g_hat.beta[j] - b).powi(2);
+            size += a * a + b * b;
+            if j % 2 == 0 {
+                let (ah, bh) = (g_half.alpha[j / 2], g_half.beta[j / 2]);
+                own += (a - ah).powi(2) + (b - bh).powi(2);
+            }
+        }
+        // Common points: every second coarse point; scale their sum to the full count.
+        let own = (own * g_coarse.alpha.len() as f64 / g_half.alpha.len() as f64).sqrt() / 3.0;
+        let (diff, size) = (diff.sqrt(), size.sqrt());
+        let d = if size > 0.0 {
+            (diff - own) / size
+        } else {
+            diff - own
+        };
+        Ok(d.max(0.0))
+    }
+}
+
+impl GainSource for GuardedGains {
+    fn n(&self) -> usize {
+        self.neural.n()
+    }
+
+    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> backstep::Result<()> {
+        let k = self.steps.len();
+        let trained = self.neural.info().m_bar;
+        let inside = m_hat.iter().zip(&trained).all(|(m, b)| m.abs() <= *b);
+        let mut step = GuardStep {
+            discrepancy: None,
+            fallback: None,
+        };
+        if !inside {
+            step.fallback = Some(Fallback::Domain);
+        } else {
+            self.neural.gains_into(m_hat, out)?;
+            if k.is_multiple_of(self.config.every) {
+                let d = self.discrepancy(m_hat)?;
+                step.discrepancy = Some(d);
+                self.failed = d > self.tolerance;
+            }
+            if self.failed {
+                step.fallback = Some(Fallback::Check);
+            }
+        }
+        if step.fallback.is_some() {
+            self.fine.gains(m_hat, out)?;
+        }
+        self.steps.push(step);
+        Ok(())
+    }
+
+    fn name(&self) -> &str {
+        "neural"
+    }
+}

@@ -1,14 +1,16 @@
 //! Neural vs numerical kernels, side by side (`docs/metrics.md`, "Kernel-time table";
 //! Table 1 of Zhang et al.).
 //!
-//! `gains_*`: α(1,·), β(1,·) only, as the controller needs at every step, for N = 50, 200, 1000.
+//! `gains_*`: α(1,·), β(1,·) only, as the controller needs at every step, for N = 50, 200, 1000:
+//! the numerical solver, the operator alone, and the guarded operator (a check against the
+//! N_c = 32 solve at every call, `backstep_neural::guard`).
 //! `triangle_*`: the whole triangle at N = 50. `branch_structure`: neural gains at N = 50 for
 //! the bundled MLP, Conv1d and Conv2d branches (the paper's Table 2). Run with
 //! `cargo bench -p backstep-neural --bench gains`.
 
 use backstep::plant::KnownPlant;
 use backstep::{GainSource, Gains, KernelSolver, Kernels, PlantParams};
-use backstep_neural::{default_model_dir, NeuralGains};
+use backstep_neural::{default_model_dir, GuardConfig, GuardedGains, NeuralGains};
 use divan::{black_box, Bencher};
 
 fn main() {
@@ -37,6 +39,21 @@ fn gains_neural(bencher: Bencher, n: usize) {
         neural.gains(black_box(&M_HAT), &mut out).unwrap();
         black_box(&out);
     });
+}
+
+#[divan::bench(args = [50, 200, 1000])]
+fn gains_guarded(bencher: Bencher, n: usize) {
+    let plant = KnownPlant::paper();
+    let neural = NeuralGains::load(&default_model_dir(), &plant, n).unwrap();
+    let config = GuardConfig::default();
+    let tolerance = config.tolerance_for(&default_model_dir()).unwrap();
+    let mut guarded = GuardedGains::new(neural, &plant, config, tolerance).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| {
+        guarded.gains(black_box(&M_HAT), &mut out).unwrap();
+        black_box(&out);
+    });
+    assert_eq!(guarded.report().fallbacks, 0);
 }
 
 #[divan::bench]

@@ -84,6 +84,12 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
     let out = dir.join("out").display().to_string();
     let o = out.as_str();
     let typo = write(&dir, "typo.toml", b"[sim]\nn = 50\nt_finl = 3.0\n");
+    let wide_box = write(
+        &dir,
+        "wide.toml",
+        b"[adaptive]\nm_bar = [8.0, 8.0, 8.0, 8.0]\n",
+    );
+    let guard_typo = write(&dir, "guard.toml", b"[guard]\nevry = 2\n");
     let three = write(&dir, "three.toml", b"[sim.plant]\nm = [0.4, 0.6, 1.0]\n");
     let syntax = write(&dir, "syntax.toml", b"[sim\nn = 50\n");
     let wrong_type = write(&dir, "type.toml", b"[sim]\ndt = \"fast\"\n");
@@ -316,6 +322,74 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
             &["train", "--data", &garbage_data, "--out", &existing_model],
             1,
             "--force",
+        ),
+        // the guard of adaptive-neural
+        case(
+            &[
+                "simulate",
+                "--controller",
+                "adaptive-neural",
+                "--config",
+                &wide_box,
+                "--out",
+                o,
+            ],
+            1,
+            "--allow-extrapolation",
+        ),
+        case(
+            &["simulate", "--config", &guard_typo, "--out", o],
+            1,
+            "unknown field `evry`",
+        ),
+        case(
+            &["simulate", "--no-guard", "--out", o],
+            1,
+            "--no-guard is only read by --controller adaptive-neural",
+        ),
+        case(
+            &[
+                "simulate",
+                "--controller",
+                "adaptive-neural",
+                "--guard-n-coarse",
+                "33",
+                "--out",
+                o,
+            ],
+            1,
+            "guard.n_coarse = 33",
+        ),
+        case(
+            &[
+                "simulate",
+                "--controller",
+                "adaptive-neural",
+                "--guard-tolerance",
+                "0",
+                "--out",
+                o,
+            ],
+            1,
+            "guard.tolerance = 0",
+        ),
+        case(
+            &[
+                "simulate",
+                "--controller",
+                "adaptive-neural",
+                "--guard-every",
+                "-1",
+                "--out",
+                o,
+            ],
+            2,
+            "invalid value '-1'",
+        ),
+        case(
+            &["table", "--dx", "0.02", "--config", &wide_box],
+            1,
+            "--allow-extrapolation",
         ),
         // table
         case(&["table", "--dx", "0"], 1, "dx = 0"),

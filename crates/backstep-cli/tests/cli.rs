@@ -203,6 +203,112 @@ fn adaptive_neural_paper_run_converges_and_reports_the_kernel_error() {
     assert!(err > 0.0 && err < 3e-3, "kernel error {err:e}");
     let m = v["m_hat_final"].as_array().unwrap();
     assert!((m[2].as_f64().unwrap() - 1.0).abs() < 0.2);
+    // The guard checked every step and never fell back; the diagnostics were thinned.
+    let g = &v["guard"];
+    for key in [
+        "checks",
+        "fallbacks",
+        "max_discrepancy",
+        "median_discrepancy",
+        "n_coarse",
+        "tolerance",
+    ] {
+        assert!(g[key].is_number(), "guard.{key} in {g}");
+    }
+    assert_eq!(g["checks"], 2001);
+    assert_eq!(g["fallbacks"], 0);
+    assert_eq!(g["n_coarse"], 32);
+    assert_eq!(v["diagnostics"]["time_stride"], 10);
+    assert_eq!(v["diagnostics"]["evaluations"], 201);
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.ends_with(",kernel_error,guard_discrepancy,fallback"),
+        "{header}"
+    );
+    assert_eq!(csv.lines().filter(|l| l.ends_with(",none")).count(), 2001);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("warning"));
+}
+
+/// A model whose last branch layer is scaled by 1.3: the guard falls back, warns, and the run
+/// converges as with the numerical gains; `--no-guard` runs the operator alone.
+#[test]
+fn a_perturbed_model_is_caught_by_the_guard() {
+    let dir = scratch("perturbed");
+    let model = dir.join("model");
+    std::fs::create_dir_all(&model).unwrap();
+    let bundled = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/deeponet");
+    for file in ["config.json", "accuracy.json"] {
+        std::fs::copy(bundled.join(file), model.join(file)).unwrap();
+    }
+    let bytes = std::fs::read(bundled.join("model.safetensors")).unwrap();
+    let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
+    let tensors: Vec<(String, Vec<usize>, Vec<u8>)> = st
+        .tensors()
+        .into_iter()
+        .map(|(name, view)| {
+            let mut data = view.data().to_vec();
+            if name == "branch.Mlp.2.weight" {
+                for c in data.chunks_exact_mut(4) {
+                    let v = f32::from_le_bytes(c.try_into().unwrap()) * 1.3;
+                    c.copy_from_slice(&v.to_le_bytes());
+                }
+            }
+            (name, view.shape().to_vec(), data)
+        })
+        .collect();
+    let views: Vec<_> = tensors
+        .iter()
+        .map(|(n, shape, d)| {
+            let view =
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), d);
+            (n.as_str(), view.unwrap())
+        })
+        .collect();
+    std::fs::write(
+        model.join("model.safetensors"),
+        safetensors::serialize(views, None).unwrap(),
+    )
+    .unwrap();
+    let run = |extra: &[&str], out: &str| {
+        let out_dir = dir.join(out);
+        let mut args = vec![
+            "simulate",
+            "--controller",
+            "adaptive-neural",
+            "--model",
+            model.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let out = backstep(&args);
+        assert_ok(&out);
+        (
+            read_json(out_dir.join("summary.json")),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (guarded, stderr) = run(&[], "guarded");
+    assert!(
+        guarded["guard"]["fallbacks"].as_u64().unwrap() > 1000,
+        "{}",
+        guarded["guard"]
+    );
+    assert!(
+        stderr.contains("warning: the guard used the numerical solver"),
+        "{stderr}"
+    );
+    let (bare, _) = run(&["--no-guard"], "bare");
+    assert!(bare.get("guard").is_none());
+    let (g, b) = (
+        guarded["final_norm"].as_f64().unwrap(),
+        bare["final_norm"].as_f64().unwrap(),
+    );
+    assert!(
+        g < 1e-6 && b > 1e3 * g,
+        "guarded {g:e}, operator alone {b:e}"
+    );
 }
 
 #[test]

@@ -157,13 +157,13 @@ pub fn run(args: &TableArgs) -> Result<()> {
     bar.finish();
 
     let mut md = String::from(
-        "| dx | N | numerical kernel time | neural kernel time | speed-up | mean kernel error | error integral | ‖·‖(T) numerical | ‖·‖(T) neural |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| dx | N | numerical kernel time | neural kernel time | speed-up | mean kernel error | error integral | ‖·‖(T) numerical | ‖·‖(T) neural | guard fallbacks |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let mut csv = String::from("dx,n,steps,numerical_kernel_seconds,neural_kernel_seconds,speedup,kernel_error_mean,kernel_error_integral,numerical_final_norm,neural_final_norm\n");
+    let mut csv = String::from("dx,n,steps,numerical_kernel_seconds,neural_kernel_seconds,speedup,kernel_error_mean,kernel_error_integral,numerical_final_norm,neural_final_norm,guard_checks,guard_fallbacks\n");
     for r in &rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {:.4} s | {:.4} s | {:.1}× | {:.2e} | {:.2e} | {:.1e} | {:.1e} |",
+            "| {} | {} | {:.4} s | {:.4} s | {:.1}× | {:.2e} | {:.2e} | {:.1e} | {:.1e} | {} |",
             r.dx,
             r.n,
             r.numerical_kernel_seconds,
@@ -172,11 +172,16 @@ pub fn run(args: &TableArgs) -> Result<()> {
             r.kernel_error_mean,
             r.kernel_error_integral,
             r.numerical_final_norm,
-            r.neural_final_norm
+            r.neural_final_norm,
+            match (r.guard_fallbacks, r.guard_checks) {
+                (Some(f), Some(c)) => format!("{f} of {c} checks"),
+                _ => "off".to_string(),
+            }
         );
+        let opt = |v: Option<usize>| v.map_or(String::new(), |v| v.to_string());
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
             r.dx,
             r.n,
             r.steps,
@@ -186,7 +191,9 @@ pub fn run(args: &TableArgs) -> Result<()> {
             r.kernel_error_mean,
             r.kernel_error_integral,
             r.numerical_final_norm,
-            r.neural_final_norm
+            r.neural_final_norm,
+            opt(r.guard_checks),
+            opt(r.guard_fallbacks)
         );
     }
     write_json(&args.out.join("table.json"), &rows)?;

@@ -230,27 +230,28 @@ fn adaptive_neural_paper_run_converges_and_reports_the_kernel_error() {
     assert!(!String::from_utf8_lossy(&out.stderr).contains("warning"));
 }
 
-/// A model whose last branch layer is scaled by 1.3: the guard falls back, warns, and the run
-/// converges as with the numerical gains; `--no-guard` runs the operator alone.
+/// A model whose output layer (the least-squares head) is scaled by 1.3: the guard falls
+/// back, warns, and the run converges as with the numerical gains; `--no-guard` runs the
+/// operator alone.
 #[test]
 fn a_perturbed_model_is_caught_by_the_guard() {
     let dir = scratch("perturbed");
     let model = dir.join("model");
     std::fs::create_dir_all(&model).unwrap();
     let bundled = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/deeponet");
-    for file in ["config.json", "accuracy.json"] {
+    for file in ["config.json", "accuracy.json", "model.safetensors"] {
         std::fs::copy(bundled.join(file), model.join(file)).unwrap();
     }
-    let bytes = std::fs::read(bundled.join("model.safetensors")).unwrap();
+    let bytes = std::fs::read(bundled.join("head.safetensors")).unwrap();
     let st = safetensors::SafeTensors::deserialize(&bytes).unwrap();
     let tensors: Vec<(String, Vec<usize>, Vec<u8>)> = st
         .tensors()
         .into_iter()
         .map(|(name, view)| {
             let mut data = view.data().to_vec();
-            if name == "branch.Mlp.2.weight" {
-                for c in data.chunks_exact_mut(4) {
-                    let v = f32::from_le_bytes(c.try_into().unwrap()) * 1.3;
+            if name == "weight" {
+                for c in data.chunks_exact_mut(8) {
+                    let v = f64::from_le_bytes(c.try_into().unwrap()) * 1.3;
                     c.copy_from_slice(&v.to_le_bytes());
                 }
             }
@@ -261,12 +262,12 @@ fn a_perturbed_model_is_caught_by_the_guard() {
         .iter()
         .map(|(n, shape, d)| {
             let view =
-                safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), d);
+                safetensors::tensor::TensorView::new(safetensors::Dtype::F64, shape.clone(), d);
             (n.as_str(), view.unwrap())
         })
         .collect();
     std::fs::write(
-        model.join("model.safetensors"),
+        model.join("head.safetensors"),
         safetensors::serialize(views, None).unwrap(),
     )
     .unwrap();

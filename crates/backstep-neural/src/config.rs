@@ -459,6 +459,26 @@ pub struct ModelInfo {
     pub train: TrainConfig,
     /// Results of the training run.
     pub summary: TrainSummary,
+    /// The least-squares head, if one was fitted (`head.safetensors`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub head: Option<HeadInfo>,
+}
+
+/// How the least-squares head of a model was fitted (`docs/neural-operator.md`,
+/// "Least-squares head").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeadInfo {
+    /// Modes r per kernel.
+    pub modes: usize,
+    /// The data set the head was fitted on.
+    pub dataset: DatasetConfig,
+    /// Relative singular-value cutoff of the least-squares solve.
+    pub rcond: f64,
+    /// Columns of the feature matrix the cutoff dropped (its numerical rank deficit).
+    pub dropped: usize,
+    /// Seconds the fit took.
+    pub seconds: f64,
 }
 
 impl ModelInfo {

@@ -1,10 +1,13 @@
 //! [`NeuralGains`]: the trained operator behind the [`backstep::GainSource`] seam.
 //!
-//! The trunk depends only on the grid, so its features are computed once per N
-//! (`docs/neural-operator.md`, "Inference"): for the row x = 1 at construction, for the whole
-//! triangle on the first call to [`NeuralGains::kernels`] (unless that cache would exceed
-//! [`TRUNK_CACHE_BYTES`]; the features are then recomputed row by row on each call). A gains
-//! call then costs one branch pass plus a p × 2(N+1) product, with no allocation.
+//! The operator's output is α̂(x, ξ) = Σ_k c^α_k f^α_k(x, ξ) and likewise β̂, with coefficients c
+//! from the branch and features f that depend only on the point
+//! ([`PlainDeepOnet::coefficients_into`], [`PlainDeepOnet::features`]). The features are
+//! computed once per N (`docs/neural-operator.md`, "Inference"): for the row x = 1 at
+//! construction, for the whole triangle on the first call to [`NeuralGains::kernels`] (unless
+//! that cache would exceed [`TRUNK_CACHE_BYTES`]; the features are then recomputed point by
+//! point on each call). A gains call then costs one branch pass plus a K × 2(N+1) product,
+//! with no allocation.
 
 use std::path::Path;
 
@@ -17,22 +20,70 @@ use crate::error::{Error, Result};
 use crate::inference::{PlainDeepOnet, Scratch};
 use crate::linalg::matvec;
 
-/// Largest trunk-feature cache of [`NeuralGains::kernels`] (P × p values): 1 GiB.
+/// Largest feature cache of [`NeuralGains::kernels`] (P × K values per kernel): 1 GiB.
 pub const TRUNK_CACHE_BYTES: usize = 1 << 30;
+
+/// The features of a set of points, `[point][K]` for α and, unless shared, for β.
+#[derive(Debug, Clone)]
+pub struct Features {
+    alpha: Vec<f64>,
+    beta: Option<Vec<f64>>,
+}
+
+impl Features {
+    /// The features of the points `(x_i, ξ_i)` from `points`.
+    fn of(net: &PlainDeepOnet, scratch: &mut Scratch, points: &[(f64, f64)]) -> Self {
+        let k = net.coefficients();
+        let len = points.len();
+        let mut alpha = vec![0.0; len * k];
+        let mut beta = vec![0.0; if net.shared_features() { 0 } else { len * k }];
+        let mut fb = vec![0.0; k];
+        for (i, &(x, xi)) in points.iter().enumerate() {
+            net.features(x, xi, scratch, &mut alpha[i * k..(i + 1) * k], &mut fb);
+            if !beta.is_empty() {
+                beta[i * k..(i + 1) * k].copy_from_slice(&fb);
+            }
+        }
+        Self {
+            alpha,
+            beta: (!net.shared_features()).then_some(beta),
+        }
+    }
+
+    /// The row x = 1 at ξ_j = j/n, j = 0..=n.
+    fn row(net: &PlainDeepOnet, scratch: &mut Scratch, n: usize) -> Self {
+        let points: Vec<(f64, f64)> = (0..=n).map(|j| (1.0, j as f64 / n as f64)).collect();
+        Self::of(net, scratch, &points)
+    }
+
+    /// The triangle's grid points in packed order.
+    fn triangle(net: &PlainDeepOnet, scratch: &mut Scratch, n: usize) -> Self {
+        let nf = n as f64;
+        let points: Vec<(f64, f64)> = (0..=n)
+            .flat_map(|i| (0..=i).map(move |j| (i as f64 / nf, j as f64 / nf)))
+            .collect();
+        Self::of(net, scratch, &points)
+    }
+
+    /// α̂ = F^α c^α into `alpha`, β̂ = F^β c^β into `beta`, one entry per point.
+    fn apply(&self, k: usize, coeff: &[f64], alpha: &mut [f64], beta: &mut [f64]) {
+        let (c_alpha, c_beta) = coeff[..2 * k].split_at(k);
+        matvec(&self.alpha, k, c_alpha, alpha);
+        matvec(self.beta.as_ref().unwrap_or(&self.alpha), k, c_beta, beta);
+    }
+}
 
 /// Gains and kernels from a trained DeepONet on an N-interval grid.
 #[derive(Debug, Clone)]
 pub struct NeuralGains {
     net: PlainDeepOnet,
     n: usize,
-    /// Trunk features on the row x = 1, `[(N+1)][p]`.
-    trunk_row: Vec<f64>,
-    /// Trunk features on the whole triangle, `[P][p]`, filled on first use.
-    trunk_triangle: Option<Vec<f64>>,
-    /// Branch outputs, then scaled in place to (s_α e^{ℓ_α} b_α, s_β e^{ℓ_β} b_β).
+    /// Features on the row x = 1.
+    row: Features,
+    /// Features on the whole triangle, filled on first use.
+    triangle: Option<Features>,
+    /// The coefficients (c^α, c^β) of the last branch pass.
     coeff: Vec<f64>,
-    /// The scaled biases of the last branch pass.
-    bias: [f64; 2],
     scratch: Scratch,
 }
 
@@ -51,19 +102,14 @@ impl NeuralGains {
         let plant = plant.check()?;
         net.info().check_plant(&plant)?;
         let n = check_n(n)?;
-        let p = net.basis();
         let mut scratch = net.scratch();
-        let mut trunk_row = vec![0.0; (n + 1) * p];
-        for (j, t) in trunk_row.chunks_exact_mut(p).enumerate() {
-            net.trunk(1.0, j as f64 / n as f64, &mut scratch, t);
-        }
+        let row = Features::row(&net, &mut scratch, n);
         Ok(NeuralGains {
-            coeff: vec![0.0; net.info().model.branch_outputs()],
-            bias: [0.0; 2],
+            coeff: vec![0.0; 2 * net.coefficients()],
             net,
             n,
-            trunk_row,
-            trunk_triangle: None,
+            row,
+            triangle: None,
             scratch,
         })
     }
@@ -78,64 +124,45 @@ impl NeuralGains {
         &self.net
     }
 
-    /// Branch pass: fill `coeff` with the scaled coefficients and `bias` with the scaled
-    /// biases, and return the latter.
-    fn branch(&mut self, m_hat: &[f64; 4]) -> Result<[f64; 2]> {
+    /// Branch pass: the coefficients for m̂ into `coeff`.
+    fn branch(&mut self, m_hat: &[f64; 4]) -> Result<()> {
         if let Some((index, &value)) = m_hat.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(Error::NonFinite { index, value });
         }
-        self.net.branch(m_hat, &mut self.scratch, &mut self.coeff);
-        let p = self.net.basis();
-        let (sa, sb) = self.net.output_scales(m_hat, &self.coeff);
-        self.coeff[..p].iter_mut().for_each(|c| *c *= sa);
-        self.coeff[p..2 * p].iter_mut().for_each(|c| *c *= sb);
-        let bias = self.net.bias();
-        self.bias = [sa * bias[0], sb * bias[1]];
-        Ok(self.bias)
+        self.net
+            .coefficients_into(m_hat, &mut self.scratch, &mut self.coeff);
+        Ok(())
     }
 
     /// α̂(1, ξ_j), β̂(1, ξ_j) into `out` (length N+1 each).
     pub fn gains_into(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
         out.check_len(self.n)?;
         self.branch(m_hat)?;
-        self.apply(&self.trunk_row, &mut out.alpha, &mut out.beta);
+        let k = self.net.coefficients();
+        self.row
+            .apply(k, &self.coeff, &mut out.alpha, &mut out.beta);
         Ok(())
     }
 
-    /// Trunk features t(1, j/n_c), j = 0..=n_c, for [`NeuralGains::last_gains_at`]: the
-    /// operator's gains on another grid of the row x = 1 (e.g. a coarse check grid).
-    pub fn row_features(&mut self, n_c: usize) -> Result<Vec<f64>> {
+    /// Features of the row x = 1 at ξ_j = j/n_c, j = 0..=n_c, for
+    /// [`NeuralGains::last_gains_at`]: the operator's gains on another grid of the row x = 1
+    /// (e.g. a coarse check grid).
+    pub fn row_features(&mut self, n_c: usize) -> Result<Features> {
         let n_c = check_n(n_c)?;
-        let p = self.net.basis();
-        let mut features = vec![0.0; (n_c + 1) * p];
-        for (j, t) in features.chunks_exact_mut(p).enumerate() {
-            self.net
-                .trunk(1.0, j as f64 / n_c as f64, &mut self.scratch, t);
-        }
-        Ok(features)
+        Ok(Features::row(&self.net, &mut self.scratch, n_c))
     }
 
     /// The gains of the last [`NeuralGains::gains_into`] (or [`GainSource::gains`]) call at
     /// the points of `features` (from [`NeuralGains::row_features`]), without a new branch
     /// pass: α̂ into `alpha`, β̂ into `beta`, one entry per point.
-    pub fn last_gains_at(&self, features: &[f64], alpha: &mut [f64], beta: &mut [f64]) {
-        self.apply(features, alpha, beta);
-    }
-
-    /// α̂ = Σ_k c^α_k t_k + b^α and β̂ likewise for the trunk features `t` ([point][p]).
-    fn apply(&self, t: &[f64], alpha: &mut [f64], beta: &mut [f64]) {
-        let p = self.net.basis();
-        let (c_alpha, c_beta) = self.coeff[..2 * p].split_at(p);
-        matvec(t, p, c_alpha, alpha);
-        matvec(t, p, c_beta, beta);
-        alpha.iter_mut().for_each(|a| *a += self.bias[0]);
-        beta.iter_mut().for_each(|b| *b += self.bias[1]);
+    pub fn last_gains_at(&self, features: &Features, alpha: &mut [f64], beta: &mut [f64]) {
+        features.apply(self.net.coefficients(), &self.coeff, alpha, beta);
     }
 
     /// α̂, β̂ on the whole triangle into `out` (which must have `out.n == N`).
     ///
-    /// The first call caches the trunk features of all (N+1)(N+2)/2 points (p f64 each) if
-    /// they fit in [`TRUNK_CACHE_BYTES`]; the result is the same either way.
+    /// The first call caches the features of all (N+1)(N+2)/2 points (K f64 each, per kernel
+    /// unless shared) if they fit in [`TRUNK_CACHE_BYTES`]; the result is the same either way.
     pub fn kernels(&mut self, m: &[f64; 4], out: &mut Kernels) -> Result<()> {
         let len = Triangle { n: self.n }.len();
         if out.n != self.n || out.alpha.len() != len || out.beta.len() != len {
@@ -144,42 +171,33 @@ impl NeuralGains {
                 got: out.n,
             });
         }
-        let p = self.net.basis();
-        let cache_fits = (len as f64) * (p as f64) * 8.0 <= TRUNK_CACHE_BYTES as f64;
+        let k = self.net.coefficients();
+        let copies = if self.net.shared_features() { 1.0 } else { 2.0 };
+        let cache_fits = copies * (len as f64) * (k as f64) * 8.0 <= TRUNK_CACHE_BYTES as f64;
+        self.branch(m)?;
         if !cache_fits {
-            self.branch(m)?;
-            let mut t = vec![0.0; p];
             let nf = self.n as f64;
             for i in 0..=self.n {
                 for j in 0..=i {
-                    let k = Triangle::index(i, j);
-                    self.net
-                        .trunk(i as f64 / nf, j as f64 / nf, &mut self.scratch, &mut t);
-                    self.apply(&t, &mut out.alpha[k..=k], &mut out.beta[k..=k]);
+                    let at = Triangle::index(i, j);
+                    let point = [(i as f64 / nf, j as f64 / nf)];
+                    let f = Features::of(&self.net, &mut self.scratch, &point);
+                    f.apply(
+                        k,
+                        &self.coeff,
+                        &mut out.alpha[at..=at],
+                        &mut out.beta[at..=at],
+                    );
                 }
             }
             return Ok(());
         }
-        if self.trunk_triangle.is_none() {
-            let mut t_all = vec![0.0; len * p];
+        if self.triangle.is_none() {
             // Same coordinates as the row cache, so the row x = 1 agrees bit for bit.
-            let nf = self.n as f64;
-            for i in 0..=self.n {
-                for j in 0..=i {
-                    let k = Triangle::index(i, j);
-                    self.net.trunk(
-                        i as f64 / nf,
-                        j as f64 / nf,
-                        &mut self.scratch,
-                        &mut t_all[k * p..(k + 1) * p],
-                    );
-                }
-            }
-            self.trunk_triangle = Some(t_all);
+            self.triangle = Some(Features::triangle(&self.net, &mut self.scratch, self.n));
         }
-        self.branch(m)?;
-        let t_all = self.trunk_triangle.as_deref().expect("filled above");
-        self.apply(t_all, &mut out.alpha, &mut out.beta);
+        let features = self.triangle.as_ref().expect("filled above");
+        features.apply(k, &self.coeff, &mut out.alpha, &mut out.beta);
         Ok(())
     }
 }

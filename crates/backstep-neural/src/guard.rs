@@ -24,7 +24,7 @@ use backstep::{GainSource, Gains, NumericalGains};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::gains::NeuralGains;
+use crate::gains::{Features, NeuralGains};
 use crate::metrics::Accuracy;
 
 /// Default coarse grid N_c of the on-line check.
@@ -152,8 +152,8 @@ pub struct GuardedGains {
     half: NumericalGains,
     config: GuardConfig,
     tolerance: f64,
-    /// Trunk features of the coarse points.
-    features: Vec<f64>,
+    /// The operator's features at the coarse points.
+    features: Features,
     /// Operator gains at the coarse points, and the two coarse solves.
     g_hat: Gains,
     g_coarse: Gains,

@@ -117,12 +117,32 @@ enum BranchNet {
     Conv2d([Conv; 2], Vec<Dense>),
 }
 
-/// Work buffers of the forward pass (two ping-pong vectors sized for the widest layer).
+/// Work buffers of the forward pass (two ping-pong vectors sized for the widest layer, the raw
+/// branch outputs, and the head's features or the trunk features with their constant).
 #[derive(Debug, Clone)]
 pub struct Scratch {
     a: Vec<f64>,
     b: Vec<f64>,
+    raw: Vec<f64>,
+    feat: Vec<f64>,
 }
+
+/// The least-squares head of a model folder (`head.safetensors`, `docs/neural-operator.md`,
+/// "Least-squares head"): the branch's last layer replaced by u = W (h1, h2, m/m̄, 1), and
+/// per kernel r basis functions f_k(x, ξ) = Σ_j [t(x, ξ), 1]_j B_jk.
+#[derive(Debug, Clone)]
+struct Head {
+    /// Modes r per kernel.
+    modes: usize,
+    /// u = W φ + w₀ for φ = (h1, h2, m/m̄): 2r coefficients and the two log-sizes.
+    weight: Dense,
+    /// B^α, B^β, row-major `[p + 1][r]`.
+    alpha_basis: Vec<f64>,
+    beta_basis: Vec<f64>,
+}
+
+/// File of the least-squares head inside a model folder.
+pub const HEAD_FILE: &str = "head.safetensors";
 
 /// A trained DeepONet evaluated in plain Rust.
 #[derive(Debug, Clone)]
@@ -131,6 +151,7 @@ pub struct PlainDeepOnet {
     branch: BranchNet,
     trunk: Vec<Dense>,
     bias: [f64; 2],
+    head: Option<Head>,
     scratch_len: usize,
 }
 
@@ -140,7 +161,75 @@ impl PlainDeepOnet {
         let info = ModelInfo::load(dir)?;
         let path = weights_path(dir);
         let bytes = io::read_model_file(&path)?;
-        Self::from_safetensors(info, &bytes).map_err(|reason| Error::corrupt(&path, reason))
+        let mut net =
+            Self::from_safetensors(info, &bytes).map_err(|reason| Error::corrupt(&path, reason))?;
+        if let Some(head) = &net.info.head {
+            let path = dir.join(HEAD_FILE);
+            let bytes = io::read_model_file(&path)?;
+            let modes = head.modes;
+            net.set_head(modes, &bytes)
+                .map_err(|reason| Error::corrupt(&path, reason))?;
+        }
+        Ok(net)
+    }
+
+    /// Use the least-squares head in the safetensors `bytes` (tensors `weight`
+    /// `[2 bw + 5, 2r + 2]` with the constant's row last, `alpha_basis` and `beta_basis`
+    /// `[p + 1, r]`, all F64). Only MLP branches have one.
+    pub fn set_head(&mut self, modes: usize, bytes: &[u8]) -> std::result::Result<(), String> {
+        let BranchNet::Mlp(_) = self.branch else {
+            return Err("a least-squares head needs an MLP branch".into());
+        };
+        let (bw, p) = (self.info.model.branch_width, self.basis());
+        if modes == 0 || modes > p + 1 {
+            return Err(format!(
+                "head modes {modes} must be between 1 and p + 1 = {}",
+                p + 1
+            ));
+        }
+        let st = SafeTensors::deserialize(bytes).map_err(|e| format!("not safetensors: {e}"))?;
+        let get = |name: &str, shape: &[usize]| -> std::result::Result<Vec<f64>, String> {
+            let view = st
+                .tensor(name)
+                .map_err(|_| format!("missing tensor {name}"))?;
+            if view.dtype() != Dtype::F64 || view.shape() != shape {
+                return Err(format!(
+                    "tensor {name}: expected F64 {shape:?}, found {:?} {:?}",
+                    view.dtype(),
+                    view.shape()
+                ));
+            }
+            let data: Vec<f64> = view
+                .data()
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                .collect();
+            if data.iter().any(|v| !v.is_finite()) {
+                return Err(format!("tensor {name} has non-finite entries"));
+            }
+            Ok(data)
+        };
+        let (n_in, n_out) = (2 * bw + 4, 2 * modes + 2);
+        let w_in_out = get("weight", &[n_in + 1, n_out])?;
+        let mut w = vec![0.0; n_in * n_out];
+        for i in 0..n_in {
+            for o in 0..n_out {
+                w[o * n_in + i] = w_in_out[i * n_out + o];
+            }
+        }
+        self.head = Some(Head {
+            modes,
+            weight: Dense {
+                n_in,
+                n_out,
+                w: Weights::Double(w),
+                b: w_in_out[n_in * n_out..].to_vec(),
+            },
+            alpha_basis: get("alpha_basis", &[p + 1, modes])?,
+            beta_basis: get("beta_basis", &[p + 1, modes])?,
+        });
+        self.scratch_len = self.scratch_len.max(n_in + 1).max(n_out);
+        Ok(())
     }
 
     /// Build from the model info and the bytes of a safetensors file saved by burn.
@@ -256,7 +345,7 @@ impl PlainDeepOnet {
             BranchKind::Conv1d => s,
             BranchKind::Conv2d => s * s,
         };
-        let scratch_len = [bw, tw, p2, 4 * conv_len, cw * conv_len, 4]
+        let scratch_len = [bw, tw, p2, c.basis + 1, 4 * conv_len, cw * conv_len, 4]
             .into_iter()
             .max()
             .unwrap_or(4);
@@ -265,6 +354,7 @@ impl PlainDeepOnet {
             info,
             branch,
             trunk,
+            head: None,
             scratch_len,
         })
     }
@@ -284,14 +374,106 @@ impl PlainDeepOnet {
         Scratch {
             a: vec![0.0; self.scratch_len],
             b: vec![0.0; self.scratch_len],
+            raw: vec![0.0; self.scratch_len],
+            feat: vec![0.0; self.scratch_len],
         }
+    }
+
+    /// Coefficients per kernel K of the output form α̂ = Σ_k c^α_k f^α_k(x, ξ): p + 1 (the
+    /// trunk features and the constant of the bias), or the head's r modes.
+    pub fn coefficients(&self) -> usize {
+        self.head.as_ref().map_or(self.basis() + 1, |h| h.modes)
+    }
+
+    /// Whether β uses α's features f^β = f^α (no head).
+    pub fn shared_features(&self) -> bool {
+        self.head.is_none()
+    }
+
+    /// The coefficients c^α (`out[..K]`) and c^β (`out[K..2K]`) for the raw parameters m,
+    /// output factors m̃3 s e^{ℓ} included; `out` has length 2K.
+    pub fn coefficients_into(&self, m: &[f64; 4], scratch: &mut Scratch, out: &mut [f64]) {
+        let k = self.coefficients();
+        let mut raw = std::mem::take(&mut scratch.raw);
+        let (sa, sb) = match &self.head {
+            None => {
+                let p = self.basis();
+                self.branch(m, scratch, &mut raw);
+                let (sa, sb) = self.output_scales(m, &raw);
+                out[..p].copy_from_slice(&raw[..p]);
+                out[p] = self.bias[0];
+                out[k..k + p].copy_from_slice(&raw[p..2 * p]);
+                out[k + p] = self.bias[1];
+                (sa, sb)
+            }
+            Some(head) => {
+                self.head_features(m, scratch);
+                head.weight.apply(&scratch.feat, &mut raw, None);
+                let m3 = self.info.m3_factor(m);
+                out[..2 * k].copy_from_slice(&raw[..2 * k]);
+                (
+                    m3 * self.info.alpha_scale * raw[2 * k].exp(),
+                    m3 * self.info.beta_scale * raw[2 * k + 1].exp(),
+                )
+            }
+        };
+        scratch.raw = raw;
+        out[..k].iter_mut().for_each(|c| *c *= sa);
+        out[k..2 * k].iter_mut().for_each(|c| *c *= sb);
+    }
+
+    /// The head's input (h1, h2, m/m̄) into `scratch.feat`.
+    fn head_features(&self, m: &[f64; 4], scratch: &mut Scratch) {
+        let mut feat = std::mem::take(&mut scratch.feat);
+        self.head_features_into(m, scratch, &mut feat);
+        scratch.feat = feat;
+    }
+
+    /// The activations h1, h2 of an MLP branch's two hidden layers and the branch input m/m̄,
+    /// into `out` (2 bw + 4 entries; nothing for other branches).
+    pub(crate) fn head_features_into(&self, m: &[f64; 4], scratch: &mut Scratch, out: &mut [f64]) {
+        let BranchNet::Mlp(layers) = &self.branch else {
+            return;
+        };
+        let act = self.info.model.activation;
+        let bw = self.info.model.branch_width;
+        let a = &mut scratch.a;
+        a[..4].copy_from_slice(&self.info.branch_input(m));
+        layers[0].apply(a, &mut out[..bw], Some(act));
+        let (h1, rest) = out.split_at_mut(bw);
+        layers[1].apply(h1, &mut rest[..bw], Some(act));
+        rest[bw..bw + 4].copy_from_slice(&a[..4]);
+    }
+
+    /// The features f^α (`fa`, K entries) and, unless [`PlainDeepOnet::shared_features`],
+    /// f^β (`fb`) at (x, ξ).
+    pub fn features(&self, x: f64, xi: f64, scratch: &mut Scratch, fa: &mut [f64], fb: &mut [f64]) {
+        let p = self.basis();
+        let mut t = std::mem::take(&mut scratch.feat);
+        self.trunk(x, xi, scratch, &mut t[..p]);
+        t[p] = 1.0;
+        match &self.head {
+            None => fa[..=p].copy_from_slice(&t[..=p]),
+            Some(head) => {
+                // f_k = Σ_j t_j B_jk: B is [p + 1][r], so f = Bᵀ t.
+                let r = head.modes;
+                for (f, basis) in [(&mut *fa, &head.alpha_basis), (&mut *fb, &head.beta_basis)] {
+                    f[..r].fill(0.0);
+                    for (j, &tj) in t[..=p].iter().enumerate() {
+                        let row = &basis[j * r..(j + 1) * r];
+                        f[..r].iter_mut().zip(row).for_each(|(fk, b)| *fk += tj * b);
+                    }
+                }
+            }
+        }
+        scratch.feat = t;
     }
 
     /// Branch outputs (b ∈ R^{2p}, then ℓ ∈ R² with the scale head) for the raw parameters m;
     /// `out` has length [`DeepOnetConfig::branch_outputs`](crate::config::DeepOnetConfig::branch_outputs).
     pub fn branch(&self, m: &[f64; 4], scratch: &mut Scratch, out: &mut [f64]) {
         let act = self.info.model.activation;
-        let Scratch { a, b } = scratch;
+        let Scratch { a, b, .. } = scratch;
         let m_scaled = self.info.branch_input(m);
         let s = self.info.model.conv_size;
         let stack = |layers: &[Dense], a: &mut Vec<f64>, b: &mut Vec<f64>, out: &mut [f64]| {
@@ -332,7 +514,7 @@ impl PlainDeepOnet {
     /// Trunk features t(x, ξ) ∈ R^p.
     pub fn trunk(&self, x: f64, xi: f64, scratch: &mut Scratch, out: &mut [f64]) {
         let act = self.info.model.activation;
-        let Scratch { a, b } = scratch;
+        let Scratch { a, b, .. } = scratch;
         a[..2].copy_from_slice(&self.info.trunk_input(x, xi));
         let last = self.trunk.len() - 1;
         for (k, layer) in self.trunk.iter().enumerate() {
@@ -365,18 +547,18 @@ impl PlainDeepOnet {
 
     /// α̂, β̂ at arbitrary points (allocates; for tests and one-off evaluations).
     pub fn eval_points(&self, m: &[f64; 4], x: &[f64], xi: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let p = self.basis();
+        let k = self.coefficients();
         let mut scratch = self.scratch();
-        let mut coeff = vec![0.0; self.info.model.branch_outputs()];
-        self.branch(m, &mut scratch, &mut coeff);
-        let mut t = vec![0.0; p];
-        let (sa, sb) = self.output_scales(m, &coeff);
+        let mut c = vec![0.0; 2 * k];
+        self.coefficients_into(m, &mut scratch, &mut c);
+        let (mut fa, mut fb) = (vec![0.0; k], vec![0.0; k]);
         let mut alpha = Vec::with_capacity(x.len());
         let mut beta = Vec::with_capacity(x.len());
         for (&xk, &xik) in x.iter().zip(xi) {
-            self.trunk(xk, xik, &mut scratch, &mut t);
-            alpha.push(sa * (dot(&coeff[..p], &t) + self.bias[0]));
-            beta.push(sb * (dot(&coeff[p..2 * p], &t) + self.bias[1]));
+            self.features(xk, xik, &mut scratch, &mut fa, &mut fb);
+            let fb = if self.shared_features() { &fa } else { &fb };
+            alpha.push(dot(&c[..k], &fa));
+            beta.push(dot(&c[k..], fb));
         }
         (alpha, beta)
     }

@@ -7,6 +7,7 @@ use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
 use backstep::plant::KnownPlant;
 use backstep::{ClosedLoop, GainSource, Gains, SimConfig};
 use backstep_neural::guard::{Fallback, GuardConfig, GuardedGains};
+use backstep_neural::inference::HEAD_FILE;
 use backstep_neural::metrics::relative_l2;
 use backstep_neural::{default_model_dir, ModelInfo, NeuralGains, PlainDeepOnet};
 use rand::{Rng, SeedableRng};
@@ -14,23 +15,39 @@ use rand_chacha::ChaCha8Rng;
 use safetensors::tensor::TensorView;
 use safetensors::{Dtype, SafeTensors};
 
-/// The bundled network with the weights of the branch's last layer multiplied by `scale`.
-fn perturbed(scale: f32) -> PlainDeepOnet {
+/// The bundled network with the weights of its output layer (the least-squares head)
+/// multiplied by `scale`.
+fn perturbed(scale: f64) -> PlainDeepOnet {
     let dir = default_model_dir();
-    let bytes = std::fs::read(dir.join("model.safetensors")).unwrap();
-    let st = SafeTensors::deserialize(&bytes).unwrap();
+    let info = ModelInfo::load(&dir).unwrap();
+    let modes = info
+        .head
+        .as_ref()
+        .expect("the bundled model has a head")
+        .modes;
+    let weights = std::fs::read(dir.join("model.safetensors")).unwrap();
+    let mut net = PlainDeepOnet::from_safetensors(info, &weights).unwrap();
+    let bytes = std::fs::read(dir.join(HEAD_FILE)).unwrap();
+    net.set_head(modes, &scaled_tensor(&bytes, "weight", scale))
+        .unwrap();
+    net
+}
+
+/// The safetensors `bytes` with the F64 tensor `name` multiplied by `scale`.
+fn scaled_tensor(bytes: &[u8], name: &str, scale: f64) -> Vec<u8> {
+    let st = SafeTensors::deserialize(bytes).unwrap();
     let tensors: Vec<(String, Vec<usize>, Vec<u8>)> = st
         .tensors()
         .into_iter()
-        .map(|(name, view)| {
+        .map(|(n, view)| {
             let mut data = view.data().to_vec();
-            if name == "branch.Mlp.2.weight" {
-                for c in data.chunks_exact_mut(4) {
-                    let v = f32::from_le_bytes(c.try_into().unwrap()) * scale;
+            if n == name {
+                for c in data.chunks_exact_mut(8) {
+                    let v = f64::from_le_bytes(c.try_into().unwrap()) * scale;
                     c.copy_from_slice(&v.to_le_bytes());
                 }
             }
-            (name, view.shape().to_vec(), data)
+            (n, view.shape().to_vec(), data)
         })
         .collect();
     let views: Vec<(&str, TensorView)> = tensors
@@ -38,12 +55,11 @@ fn perturbed(scale: f32) -> PlainDeepOnet {
         .map(|(n, s, d)| {
             (
                 n.as_str(),
-                TensorView::new(Dtype::F32, s.clone(), d).unwrap(),
+                TensorView::new(Dtype::F64, s.clone(), d).unwrap(),
             )
         })
         .collect();
-    let bytes = safetensors::serialize(views, None).unwrap();
-    PlainDeepOnet::from_safetensors(ModelInfo::load(&dir).unwrap(), &bytes).unwrap()
+    safetensors::serialize(views, None).unwrap()
 }
 
 fn guarded(net: PlainDeepOnet, plant: &KnownPlant, n: usize, config: GuardConfig) -> GuardedGains {

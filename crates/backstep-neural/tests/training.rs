@@ -149,3 +149,69 @@ fn plain_forward_matches_burn_and_save_load_is_bit_identical_for_every_branch() 
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+/// The least-squares head: on a fresh test set it is at least as accurate as the trained last
+/// layer it replaces (measured here: median errors 12 % → 2.6 % for α, 21 % → 6 % for β), and a saved head
+/// loads back to the same outputs, bit for bit.
+#[test]
+fn the_least_squares_head_beats_the_trained_layer_and_round_trips() {
+    use backstep_neural::metrics::evaluate;
+    use backstep_neural::train::{fit_head, save_head};
+    use backstep_neural::{DatasetConfig, KernelDataset};
+
+    let data = common::tiny_data();
+    let trained = train(
+        &data,
+        &common::tiny_config(BranchKind::Mlp, 60),
+        &ProgressBar::hidden(),
+    )
+    .unwrap();
+    let dir = common::temp_dir("head");
+    trained.save(&dir).unwrap();
+    let plant = KnownPlant::paper();
+    let n = data.config.n;
+    let m_bar = data.config.m_bar;
+    let before = {
+        let mut g = NeuralGains::load(&dir, &plant, n).unwrap();
+        evaluate(&mut g, &plant, m_bar, 40, 99).unwrap()
+    };
+    let fit_data = KernelDataset::generate(&DatasetConfig {
+        samples: 400,
+        n,
+        seed: 8,
+        ..data.config.clone()
+    })
+    .unwrap();
+    let net = PlainDeepOnet::load(&dir).unwrap();
+    let head = fit_head(&net, &fit_data, 12).unwrap();
+    assert_eq!(head.info.modes, 12);
+    save_head(&dir, &head).unwrap();
+    let loaded = PlainDeepOnet::load(&dir).unwrap();
+    assert_eq!(loaded.coefficients(), 12);
+    let mut g = NeuralGains::load(&dir, &plant, n).unwrap();
+    let after = evaluate(&mut g, &plant, m_bar, 40, 99).unwrap();
+    println!(
+        "median α, β before {:.3e} {:.3e}, after {:.3e} {:.3e}",
+        before.alpha_triangle.median,
+        before.beta_triangle.median,
+        after.alpha_triangle.median,
+        after.beta_triangle.median
+    );
+    assert!(after.alpha_triangle.median <= before.alpha_triangle.median);
+    assert!(after.beta_triangle.median <= before.beta_triangle.median);
+
+    let (x, xi) = triangle_coordinates(n);
+    let m = [0.4, -1.5, 2.0, 0.8];
+    let again = PlainDeepOnet::load(&dir).unwrap();
+    assert_eq!(
+        loaded.eval_points(&m, &x, &xi),
+        again.eval_points(&m, &x, &xi)
+    );
+    // The kernels from the gains source agree with the point evaluation to rounding.
+    let mut k = Kernels::zeros(n);
+    g.kernels(&m, &mut k).unwrap();
+    let (a, _) = loaded.eval_points(&m, &x, &xi);
+    for (u, v) in a.iter().zip(&k.alpha) {
+        assert!((u - v).abs() <= 1e-9 * (1.0 + v.abs()), "{u} vs {v}");
+    }
+}

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 /// Arguments of `backstep train`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct TrainArgs {
-    /// Data set written by `backstep dataset`.
-    #[arg(long)]
-    pub data: PathBuf,
+    /// Data set written by `backstep dataset` (not read with --head-only).
+    #[arg(long, required_unless_present = "head_only")]
+    pub data: Option<PathBuf>,
     /// Training configuration (TOML).
     #[arg(long, default_value = "experiments/train.toml")]
     pub config: PathBuf,
@@ -23,11 +23,31 @@ pub struct TrainArgs {
     /// Override the number of phase-2 epochs (branch alone) of the configuration.
     #[arg(long, allow_hyphen_values = true)]
     pub branch_epochs: Option<usize>,
+    /// After training, fit the least-squares head on this data set (docs/neural-operator.md,
+    /// "Least-squares head"; a larger set than the training data is best).
+    #[arg(long, value_name = "FILE")]
+    pub head_data: Option<PathBuf>,
+    /// Modes per kernel of the least-squares head.
+    #[arg(long, default_value_t = 24, allow_hyphen_values = true)]
+    pub head_modes: usize,
+    /// Do not train: fit the head (--head-data) on the model already in --out.
+    #[arg(long)]
+    pub head_only: bool,
 }
 
-/// Refuse to overwrite a model folder unless asked to.
+/// Refuse to overwrite a model folder unless asked to; `--head-only` needs a model there and
+/// a head data set.
 fn check_out(args: &TrainArgs) -> anyhow::Result<()> {
     let config = args.out.join(backstep_neural::store::CONFIG_FILE);
+    if args.head_only {
+        if args.head_data.is_none() {
+            anyhow::bail!("--head-only needs --head-data FILE");
+        }
+        if !config.exists() {
+            anyhow::bail!("--head-only: {} holds no trained model", args.out.display());
+        }
+        return Ok(());
+    }
     if !args.force && config.exists() {
         anyhow::bail!(
             "{} already holds a trained model; pass --force to replace it or choose another --out",
@@ -55,7 +75,8 @@ mod with_burn {
 
     use backstep::KnownPlant;
     use backstep_neural::metrics::{evaluate, Accuracy};
-    use backstep_neural::{DatasetConfig, KernelDataset, NeuralGains, TrainConfig};
+    use backstep_neural::train::{fit_head, save_head};
+    use backstep_neural::{DatasetConfig, KernelDataset, NeuralGains, PlainDeepOnet, TrainConfig};
 
     use super::{check_out, TrainArgs};
     use crate::output::write_json;
@@ -70,6 +91,34 @@ mod with_burn {
     /// Train the DeepONet, save it, and report its accuracy on a fresh test set.
     pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         check_out(args)?;
+        let data_config = if args.head_only {
+            backstep_neural::ModelInfo::load(&args.out)?.dataset
+        } else {
+            train(args)?
+        };
+        if let Some(path) = &args.head_data {
+            let data = KernelDataset::load(path)?;
+            let net = PlainDeepOnet::load(&args.out)?;
+            let head = fit_head(&net, &data, args.head_modes)?;
+            save_head(&args.out, &head)?;
+            eprintln!(
+                "fitted the least-squares head ({} modes per kernel) on {} samples in {:.1} s ({} of {} feature directions below the cutoff)",
+                head.info.modes,
+                data.len(),
+                head.info.seconds,
+                head.info.dropped,
+                2 * net.info().model.branch_width + 5
+            );
+        }
+        let accuracy = accuracy_of(&args.out, &data_config)?;
+        write_json(&args.out.join("accuracy.json"), &accuracy)?;
+        report(&accuracy);
+        eprintln!("saved model to {}", args.out.display());
+        Ok(())
+    }
+
+    /// Train and save; the training data's configuration.
+    fn train(args: &TrainArgs) -> anyhow::Result<DatasetConfig> {
         let mut config = TrainConfig::from_toml_file(&args.config)?;
         if let Some(epochs) = args.epochs {
             config.epochs = epochs;
@@ -78,7 +127,11 @@ mod with_burn {
             config.branch_epochs = epochs;
         }
         config.check()?;
-        let data = KernelDataset::load(&args.data)?;
+        let path = args
+            .data
+            .as_deref()
+            .expect("clap: --data is required without --head-only");
+        let data = KernelDataset::load(path)?;
         let bar = Bar::shown(
             config.epochs as u64,
             "epoch {bar:40} {pos}/{len} [{elapsed_precise}<{eta_precise}] {msg}",
@@ -92,11 +145,7 @@ mod with_burn {
             "trained {} parameters for {} + {} epochs in {:.1} s: train loss {:.3e}, test loss {:.3e}",
             s.parameters, s.epochs, s.branch_epochs, s.seconds, s.final_train_loss, s.final_test_loss
         );
-        let accuracy = accuracy_of(&args.out, &data.config)?;
-        write_json(&args.out.join("accuracy.json"), &accuracy)?;
-        report(&accuracy);
-        eprintln!("saved model to {}", args.out.display());
-        Ok(())
+        Ok(data.config)
     }
 
     /// Accuracy of the saved model on [`ACCURACY_SAMPLES`] fresh vectors at the data set's N.

@@ -24,6 +24,7 @@ use rand_chacha::ChaCha8Rng;
 
 mod batch;
 pub mod curve;
+pub mod head;
 mod loss;
 mod phase;
 mod projection;
@@ -38,6 +39,7 @@ use crate::io;
 use crate::model::DeepOnet;
 use crate::store::save_model;
 pub use curve::{loss_curve_csv, EpochRecord};
+pub use head::{fit_head, save_head, FittedHead};
 use phase::{LoopState, Phase};
 use projection::Projected;
 pub use split::split_indices;
@@ -160,6 +162,7 @@ pub fn train(
             test_samples: test_idx.len(),
             parameters,
         },
+        head: None,
     };
     Ok(TrainedModel { model, info, curve })
 }

@@ -280,3 +280,58 @@ fn negative_values_are_taken_in_their_natural_spelling() {
     assert_eq!(v["config"]["sim"]["plant"]["q"], -0.5);
     assert!(v["final_norm"].as_f64().unwrap() < 1e-2);
 }
+
+/// `dataset --shard I/N` then `dataset merge` writes the file one unsharded run writes, byte
+/// for byte, whatever the order of the shard files; a missing shard is an error.
+#[test]
+fn dataset_shards_merge_into_the_unsharded_file() {
+    let dir = scratch("shards");
+    let common = [
+        "--samples",
+        "41",
+        "--n",
+        "9",
+        "--seed",
+        "3",
+        "--m-bar",
+        "2.5",
+    ];
+    let file = |name: &str| dir.join(name).display().to_string();
+    let mut args: Vec<String> = ["dataset"]
+        .iter()
+        .chain(&common)
+        .map(|s| s.to_string())
+        .collect();
+    args.extend(["--out".into(), file("whole.safetensors")]);
+    assert_ok(&backstep(&args));
+    for i in 0..4 {
+        let mut a = args[..args.len() - 2].to_vec();
+        a.extend([
+            "--shard".into(),
+            format!("{i}/4"),
+            "--out".into(),
+            file(&format!("part{i}.safetensors")),
+        ]);
+        assert_ok(&backstep(&a));
+    }
+    let parts: Vec<String> = [3, 1, 0, 2]
+        .iter()
+        .map(|i| file(&format!("part{i}.safetensors")))
+        .collect();
+    let mut merge: Vec<String> = vec!["dataset".into(), "merge".into()];
+    merge.extend(parts.iter().cloned());
+    merge.extend(["--out".into(), file("merged.safetensors")]);
+    assert_ok(&backstep(&merge));
+    let whole = std::fs::read(dir.join("whole.safetensors")).unwrap();
+    let merged = std::fs::read(dir.join("merged.safetensors")).unwrap();
+    assert!(
+        whole == merged,
+        "merged file differs from the unsharded one"
+    );
+    let out = file("bad.safetensors");
+    assert_fails_with(
+        &["dataset", "merge", &parts[0], &parts[1], "--out", &out],
+        "must be every shard",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -86,12 +86,22 @@ impl DatasetConfig {
 
     /// The S parameter vectors, drawn in order from the seeded generator.
     pub fn draw_m(&self) -> Vec<[f64; 4]> {
+        (0..self.samples).map(|s| self.draw_m_at(s)).collect()
+    }
+
+    /// Parameter vector `s`: four uniform draws from the seeded ChaCha8 stream at word
+    /// [`WORDS_PER_SAMPLE`] · s, the same values as drawing samples 0..s first, so that any
+    /// part of the data set can be generated alone.
+    pub fn draw_m_at(&self, s: usize) -> [f64; 4] {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
-        (0..self.samples)
-            .map(|_| std::array::from_fn(|i| rng.gen_range(-self.m_bar[i]..=self.m_bar[i])))
-            .collect()
+        rng.set_word_pos(WORDS_PER_SAMPLE * s as u128);
+        std::array::from_fn(|i| rng.gen_range(-self.m_bar[i]..=self.m_bar[i]))
     }
 }
+
+/// 32-bit words of the generator's stream one parameter vector uses: a uniform f64 in a closed
+/// range takes one 64-bit draw, and m has four.
+pub const WORDS_PER_SAMPLE: u128 = 8;
 
 fn check_m_bar(m_bar: &[f64; 4]) -> Result<()> {
     for &b in m_bar {
@@ -559,6 +569,31 @@ mod tests {
             ..c.clone()
         };
         assert_ne!(c.draw_m(), d.draw_m());
+    }
+
+    /// Drawing sample s alone gives the value of one generator drawing samples 0..=s in
+    /// order (how data sets were drawn before samples could be drawn alone), for several
+    /// seeds and boxes.
+    #[test]
+    fn each_sample_alone_continues_the_sequential_stream() {
+        for (seed, m_bar) in [
+            (0, [4.0; 4]),
+            (7, [0.5, 3.0, 1e-3, 20.0]),
+            (u64::MAX, [1.0; 4]),
+        ] {
+            let c = DatasetConfig {
+                samples: 3000,
+                seed,
+                m_bar,
+                ..Default::default()
+            };
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            for s in 0..c.samples {
+                let sequential: [f64; 4] =
+                    std::array::from_fn(|i| rng.gen_range(-m_bar[i]..=m_bar[i]));
+                assert_eq!(c.draw_m_at(s), sequential, "seed {seed}, sample {s}");
+            }
+        }
     }
 
     #[test]

@@ -11,12 +11,17 @@
 //! beta   F64 [S, P]     β(x_i, ξ_j) packed by rows
 //! x      F64 [P]        x_i of each packed entry
 //! xi     F64 [P]        ξ_j of each packed entry
-//! metadata: format = "backstep-kernels/1", config = DatasetConfig as JSON
+//! metadata: format = "backstep-kernels/1", config = DatasetConfig as JSON,
+//!           shard = "I/N" (only in a shard file)
 //! ```
 //!
-//! so that Python reads it with `safetensors.numpy.load_file`.
+//! so that Python reads it with `safetensors.numpy.load_file`. Sample s's m comes from its own
+//! place in the seeded stream ([`DatasetConfig::draw_m_at`]), so [`Shard`] I of N can be
+//! generated alone and [`KernelDataset::merge`] joins the shards into the data set that one
+//! run writes, byte for byte.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
+use std::ops::Range;
 use std::path::Path;
 
 use backstep::grid::Triangle;
@@ -31,11 +36,79 @@ use crate::io;
 /// Format tag stored in the safetensors metadata.
 pub const DATASET_FORMAT: &str = "backstep-kernels/1";
 
-/// Parameter vectors and their kernels on one triangle grid.
+/// Part `index` (from 0) of `count` of a data set: the samples
+/// ⌊index·S/count⌋ ≤ s < ⌊(index+1)·S/count⌋.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// Which part, 0 ≤ index < count.
+    pub index: usize,
+    /// Number of parts, ≥ 1.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Validated constructor: `index < count`.
+    pub fn new(index: usize, count: usize) -> Result<Self> {
+        if index >= count {
+            return Err(Error::InvalidConfig {
+                name: "shard",
+                value: format!("{index}/{count}"),
+                reason: "must be I/N with 0 ≤ I < N (shards count from 0)",
+            });
+        }
+        Ok(Self { index, count })
+    }
+
+    /// The sample indices of this shard of `samples`.
+    pub fn range(&self, samples: usize) -> Range<usize> {
+        let at = |i: usize| (i as u128 * samples as u128 / self.count as u128) as usize;
+        at(self.index)..at(self.index + 1)
+    }
+
+    /// Check that every shard of `samples` holds at least one sample.
+    pub fn check(&self, samples: usize) -> Result<()> {
+        Self::new(self.index, self.count)?;
+        if self.count > samples {
+            return Err(Error::InvalidConfig {
+                name: "shard",
+                value: self.to_string(),
+                reason: "needs at least one sample per shard: N ≤ samples",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = Error;
+
+    /// `I/N`, e.g. `0/4`.
+    fn from_str(text: &str) -> Result<Self> {
+        let bad = || Error::InvalidConfig {
+            name: "shard",
+            value: text.to_string(),
+            reason: "must be I/N with 0 ≤ I < N, e.g. 0/4",
+        };
+        let (i, n) = text.split_once('/').ok_or_else(bad)?;
+        let parse = |v: &str| v.trim().parse::<usize>().map_err(|_| bad());
+        Self::new(parse(i)?, parse(n)?)
+    }
+}
+
+/// Parameter vectors and their kernels on one triangle grid: the whole data set, or one
+/// [`Shard`] of it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KernelDataset {
-    /// How the data was generated.
+    /// How the data set was generated (`samples` counts the whole set, not just this shard).
     pub config: DatasetConfig,
+    /// Which part of the data set this is; `None` for the whole set.
+    pub shard: Option<Shard>,
     /// Parameter vectors m, one per sample.
     pub m: Vec<[f64; 4]>,
     /// α packed by rows, sample after sample: `alpha[s * P + k]`.
@@ -55,9 +128,24 @@ impl KernelDataset {
     /// The result does not depend on the number of threads: m is drawn sequentially first.
     /// If the solver fails, the error ([`Error::Sample`]) names the first failing sample.
     pub fn generate_with_progress(config: &DatasetConfig, progress: &ProgressBar) -> Result<Self> {
+        Self::generate_part(config, None, progress)
+    }
+
+    /// Generate shard `shard` of the data set (all of it for `None`), advancing `progress`
+    /// once per sample. Its samples equal those of the whole set at the same indices.
+    pub fn generate_part(
+        config: &DatasetConfig,
+        shard: Option<Shard>,
+        progress: &ProgressBar,
+    ) -> Result<Self> {
         config.check()?;
+        if let Some(sh) = shard {
+            sh.check(config.samples)?;
+        }
         let plant = config.plant()?;
-        let m = config.draw_m();
+        let range = shard.map_or(0..config.samples, |sh| sh.range(config.samples));
+        let first = range.start;
+        let m: Vec<[f64; 4]> = range.map(|s| config.draw_m_at(s)).collect();
         let p_len = Triangle { n: config.n }.len();
         progress.set_length(m.len() as u64);
         let kernels: Vec<backstep::Result<backstep::Kernels>> = m
@@ -75,7 +163,7 @@ impl KernelDataset {
         let mut beta = Vec::with_capacity(m.len() * p_len);
         for (index, k) in kernels.into_iter().enumerate() {
             let k = k.map_err(|source| Error::Sample {
-                index,
+                index: first + index,
                 m: m[index],
                 source: Box::new(source),
             })?;
@@ -84,23 +172,99 @@ impl KernelDataset {
         }
         Ok(Self {
             config: config.clone(),
+            shard,
             m,
             alpha,
             beta,
         })
     }
 
+    /// Join the shards of one data set (each of 0..N once, in any order) into the whole set,
+    /// equal to generating it in one run. A single unsharded data set is returned as it is.
+    pub fn merge(mut parts: Vec<KernelDataset>) -> Result<Self> {
+        let bad = |value: String, reason: &'static str| Error::InvalidConfig {
+            name: "shards",
+            value,
+            reason,
+        };
+        let Some(first) = parts.first() else {
+            return Err(bad("none".into(), "need at least one data set"));
+        };
+        if parts.len() == 1 && first.shard.is_none() {
+            return Ok(parts.remove(0));
+        }
+        let config = first.config.clone();
+        let mut listed = Vec::with_capacity(parts.len());
+        for part in &parts {
+            part.check()?;
+            if part.config != config {
+                return Err(bad(
+                    serde_json::to_string(&part.config).expect("config serialises"),
+                    "must all be shards of one data set (same samples, n, seed, m_bar, lambda, mu, q)",
+                ));
+            }
+            let Some(sh) = part.shard else {
+                return Err(bad(
+                    "a whole data set".into(),
+                    "cannot be merged with others: only shards (dataset --shard I/N) can",
+                ));
+            };
+            listed.push(sh);
+        }
+        parts.sort_by_key(|p| p.shard.map(|sh| sh.index));
+        let count = listed[0].count;
+        let complete = parts.len() == count
+            && parts
+                .iter()
+                .enumerate()
+                .all(|(i, p)| p.shard == Some(Shard { index: i, count }));
+        if !complete {
+            let mut names: Vec<String> = listed.iter().map(Shard::to_string).collect();
+            names.sort();
+            return Err(bad(
+                names.join(", "),
+                "must be every shard 0/N … (N−1)/N of the data set exactly once",
+            ));
+        }
+        let mut whole = Self {
+            config,
+            shard: None,
+            m: Vec::with_capacity(parts.iter().map(|p| p.m.len()).sum()),
+            alpha: Vec::new(),
+            beta: Vec::new(),
+        };
+        let p_len = whole.points();
+        whole.alpha.reserve(whole.config.samples * p_len);
+        whole.beta.reserve(whole.config.samples * p_len);
+        for part in parts {
+            whole.m.extend_from_slice(&part.m);
+            whole.alpha.extend_from_slice(&part.alpha);
+            whole.beta.extend_from_slice(&part.beta);
+        }
+        whole.check()?;
+        Ok(whole)
+    }
+
+    /// The sample indices this data set holds: all S, or its shard's.
+    pub fn range(&self) -> Range<usize> {
+        self.shard
+            .map_or(0..self.config.samples, |sh| sh.range(self.config.samples))
+    }
+
     /// Check that the buffers agree with the configuration (S samples, P points each) and
     /// hold finite values only.
     pub fn check(&self) -> Result<()> {
         self.config.check()?;
-        let (s, p) = (self.config.samples, self.points());
+        if let Some(sh) = self.shard {
+            sh.check(self.config.samples)?;
+        }
+        let (s, p) = (self.range().len(), self.points());
         let bad = |name: &'static str, got: usize, want: usize| {
             Err(Error::InvalidConfig {
                 name,
                 value: format!("{got} values"),
                 reason: if want == s {
-                    "must have one entry per sample (config.samples)"
+                    "must have one entry per sample (config.samples, or the shard's part)"
                 } else {
                     "must have samples × (N+1)(N+2)/2 values"
                 },
@@ -181,13 +345,20 @@ impl KernelDataset {
             })
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(serialise)?;
-        let mut meta = HashMap::new();
+        let mut meta = BTreeMap::new();
         meta.insert("format".to_string(), DATASET_FORMAT.to_string());
         meta.insert(
             "config".to_string(),
             serde_json::to_string(&self.config).expect("config serialises"),
         );
-        safetensors::serialize(views, Some(meta)).map_err(serialise)
+        if let Some(sh) = self.shard {
+            meta.insert("shard".to_string(), sh.to_string());
+        }
+        let hashed: HashMap<String, String> = meta.clone().into_iter().collect();
+        let written = serde_json::to_string(&hashed).expect("metadata serialises");
+        let mut bytes = safetensors::serialize(views, Some(hashed)).map_err(serialise)?;
+        sorted_metadata(&mut bytes, &written, &meta);
+        Ok(bytes)
     }
 
     /// Write the data set as safetensors, atomically.
@@ -214,9 +385,18 @@ impl KernelDataset {
             serde_json::from_str(meta.get("config").ok_or("no config in metadata")?)
                 .map_err(|e| format!("config: {e}"))?;
         config.check().map_err(|e| format!("config: {e}"))?;
+        let shard = match meta.get("shard") {
+            Some(text) => {
+                let sh: Shard = text.parse().map_err(|e| format!("shard: {e}"))?;
+                sh.check(config.samples)
+                    .map_err(|e| format!("shard: {e}"))?;
+                Some(sh)
+            }
+            None => None,
+        };
         let st = SafeTensors::deserialize(bytes).map_err(|e| format!("not safetensors: {e}"))?;
         let p = Triangle { n: config.n }.len();
-        let s = config.samples;
+        let s = shard.map_or(config.samples, |sh| sh.range(config.samples).len());
         let m_flat = read_f64(&st, "m", &[s, 4])?;
         let alpha = read_f64(&st, "alpha", &[s, p])?;
         let beta = read_f64(&st, "beta", &[s, p])?;
@@ -226,12 +406,28 @@ impl KernelDataset {
             .collect();
         let data = Self {
             config,
+            shard,
             m,
             alpha,
             beta,
         };
         data.check().map_err(|e| e.to_string())?;
         Ok(data)
+    }
+}
+
+/// Put the metadata entries of a serialised file in key order, so that the same data set
+/// always has the same bytes. The writer emits them in hash-map order: `written` is that
+/// JSON object, `sorted` the same entries; both have the same length.
+fn sorted_metadata(bytes: &mut [u8], written: &str, sorted: &BTreeMap<String, String>) {
+    let sorted = serde_json::to_string(sorted).expect("metadata serialises");
+    let header_len = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let header = &mut bytes[8..8 + header_len];
+    if let Some(at) = header
+        .windows(written.len())
+        .position(|w| w == written.as_bytes())
+    {
+        header[at..at + sorted.len()].copy_from_slice(sorted.as_bytes());
     }
 }
 
@@ -335,6 +531,124 @@ mod tests {
         assert!(data.to_bytes().is_err());
         data.alpha.push(f64::NAN);
         assert!(data.check().unwrap_err().to_string().contains("finite"));
+    }
+
+    fn small() -> DatasetConfig {
+        DatasetConfig {
+            samples: 23,
+            n: 6,
+            seed: 11,
+            m_bar: [3.0, 2.0, 1.5, 0.5],
+            ..Default::default()
+        }
+    }
+
+    fn shards(config: &DatasetConfig, count: usize) -> Vec<KernelDataset> {
+        (0..count)
+            .map(|i| {
+                let sh = Some(Shard::new(i, count).unwrap());
+                KernelDataset::generate_part(config, sh, &ProgressBar::hidden()).unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn shards_partition_the_samples_in_order() {
+        for (samples, count) in [(23, 1), (23, 4), (23, 23), (2000, 3), (usize::MAX, 7)] {
+            let mut next = 0;
+            for i in 0..count {
+                let r = Shard::new(i, count).unwrap().range(samples);
+                assert_eq!(r.start, next);
+                assert!(r.len() >= samples / count && r.len() <= samples / count + 1);
+                next = r.end;
+            }
+            assert_eq!(next, samples);
+        }
+        assert_eq!(
+            "2/5".parse::<Shard>().unwrap(),
+            Shard { index: 2, count: 5 }
+        );
+        for bad in ["5/5", "1", "-1/4", "a/b", "1/0", ""] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        }
+        let err = KernelDataset::generate_part(
+            &small(),
+            Some(Shard::new(0, 24).unwrap()),
+            &ProgressBar::hidden(),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("N ≤ samples"), "{err}");
+    }
+
+    /// The merged shards are the whole data set: equal values and equal file bytes, for shard
+    /// files given in any order; each shard round-trips through its file.
+    #[test]
+    fn merged_shards_equal_the_whole_data_set_byte_for_byte() {
+        let config = small();
+        let whole = KernelDataset::generate(&config).unwrap();
+        let bytes = whole.to_bytes().unwrap();
+        for count in [1, 2, 5, 23] {
+            let mut parts = shards(&config, count);
+            for part in &parts {
+                let back = KernelDataset::from_bytes(&part.to_bytes().unwrap()).unwrap();
+                assert_eq!(&back, part);
+            }
+            parts.reverse();
+            let merged = KernelDataset::merge(parts).unwrap();
+            assert_eq!(merged, whole, "{count} shards");
+            assert_eq!(merged.to_bytes().unwrap(), bytes, "{count} shards");
+        }
+    }
+
+    /// The metadata entries are written in key order, whatever order the hash map holds
+    /// them in: fresh maps (fresh hash keys) give the same bytes each time.
+    #[test]
+    fn the_same_data_set_always_has_the_same_bytes() {
+        let config = small();
+        let data = KernelDataset::generate(&config).unwrap();
+        let first = data.to_bytes().unwrap();
+        for _ in 0..20 {
+            assert_eq!(data.to_bytes().unwrap(), first);
+        }
+        let bytes = shards(&config, 3)[1].to_bytes().unwrap();
+        let len = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+        let header = std::str::from_utf8(&bytes[8..8 + len]).unwrap();
+        let (config_at, format_at, shard_at) = (
+            header.find(r#""config":"#).unwrap(),
+            header.find(r#""format":"#).unwrap(),
+            header.find(r#""shard":"1/3""#).unwrap(),
+        );
+        assert!(config_at < format_at && format_at < shard_at, "{header}");
+    }
+
+    #[test]
+    fn incomplete_or_foreign_shards_are_refused() {
+        let config = small();
+        let msg = |parts: Vec<KernelDataset>| KernelDataset::merge(parts).unwrap_err().to_string();
+        let parts = shards(&config, 3);
+        let e = msg(vec![parts[0].clone(), parts[2].clone()]);
+        assert!(e.contains("0/3, 2/3") && e.contains("exactly once"), "{e}");
+        let e = msg(vec![parts[0].clone(), parts[1].clone(), parts[1].clone()]);
+        assert!(e.contains("1/3, 1/3"), "{e}");
+        let other = shards(
+            &DatasetConfig {
+                seed: 12,
+                ..config.clone()
+            },
+            3,
+        );
+        let e = msg(vec![parts[0].clone(), parts[1].clone(), other[2].clone()]);
+        assert!(
+            e.contains("shards of one data set") && e.contains("\"seed\":12"),
+            "{e}"
+        );
+        let whole = KernelDataset::generate(&config).unwrap();
+        let e = msg(vec![whole.clone(), parts[0].clone()]);
+        assert!(e.contains("only shards"), "{e}");
+        assert!(msg(vec![]).contains("at least one"));
+        // A single whole data set merges to itself; a single shard of several does not.
+        assert_eq!(KernelDataset::merge(vec![whole.clone()]).unwrap(), whole);
+        assert!(KernelDataset::merge(vec![parts[0].clone()]).is_err());
     }
 
     #[test]

@@ -51,7 +51,7 @@ pub mod train;
 pub use config::{
     Activation, BranchKind, DatasetConfig, DeepOnetConfig, InputScaling, ModelInfo, TrainConfig,
 };
-pub use dataset::KernelDataset;
+pub use dataset::{KernelDataset, Shard};
 pub use error::{Error, Result};
 pub use gains::NeuralGains;
 pub use inference::PlainDeepOnet;

@@ -1,18 +1,23 @@
-//! `backstep dataset`: kernels for seeded random couplings, as one safetensors file.
+//! `backstep dataset`: kernels for seeded random couplings, as one safetensors file;
+//! `--shard I/N` writes part I of N, `backstep dataset merge` joins the parts.
 
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
 use backstep::KnownPlant;
-use backstep_neural::{DatasetConfig, KernelDataset};
+use backstep_neural::{DatasetConfig, KernelDataset, Shard};
 
 use crate::args::PlantArgs;
 use crate::progress::Bar;
 
 /// Arguments of `backstep dataset`.
 #[derive(Debug, Clone, clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct DatasetArgs {
+    /// `merge`: join shards.
+    #[command(subcommand)]
+    pub command: Option<DatasetCommand>,
     /// Number of parameter vectors m.
     #[arg(long, default_value_t = 2000, allow_hyphen_values = true)]
     pub samples: usize,
@@ -23,18 +28,76 @@ pub struct DatasetArgs {
     #[arg(long, default_value_t = 0, allow_hyphen_values = true)]
     pub seed: u64,
     /// Output file (safetensors).
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required = true)]
+    pub out: Option<PathBuf>,
     /// m is drawn uniformly from [−m̄, m̄]⁴.
     #[arg(long, default_value_t = 4.0, allow_hyphen_values = true)]
     pub m_bar: f64,
     /// λ, μ, q of the plant the kernels are for.
     #[command(flatten)]
     pub plant: PlantArgs,
+    /// Write only shard I of N (I from 0): samples ⌊I·S/N⌋ ≤ s < ⌊(I+1)·S/N⌋; the same
+    /// --samples, --n, --seed, --m-bar and plant for every shard.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
+}
+
+/// Subcommands of `backstep dataset`.
+#[derive(Debug, Clone, clap::Subcommand)]
+pub enum DatasetCommand {
+    /// Join the shard files of one data set into the file one unsharded run writes.
+    Merge(MergeArgs),
+}
+
+/// Arguments of `backstep dataset merge`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MergeArgs {
+    /// Shard files (every shard 0/N … (N−1)/N once, in any order).
+    #[arg(required = true, num_args = 1..)]
+    pub files: Vec<PathBuf>,
+    /// Output file (safetensors).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Read data sets (whole or shards) and join them into one ([`KernelDataset::merge`]).
+pub fn read_merged(files: &[PathBuf]) -> anyhow::Result<KernelDataset> {
+    let parts = files
+        .iter()
+        .map(|f| KernelDataset::load(f))
+        .collect::<Result<Vec<_>, _>>()?;
+    let names = || {
+        files
+            .iter()
+            .map(|f| f.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    KernelDataset::merge(parts).with_context(|| format!("cannot merge {}", names()))
+}
+
+fn merge(args: &MergeArgs) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let data = read_merged(&args.files)?;
+    data.save(&args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    eprintln!(
+        "merged {} files into {} samples × {} points in {} in {:.2} s",
+        args.files.len(),
+        data.len(),
+        data.points(),
+        args.out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
 }
 
 /// Generate and save a kernel data set.
 pub fn run(args: &DatasetArgs) -> anyhow::Result<()> {
+    if let Some(DatasetCommand::Merge(m)) = &args.command {
+        return merge(m);
+    }
+    let out = args.out.as_ref().context("--out is required")?;
     let plant = args.plant.apply(KnownPlant::paper())?;
     let config = DatasetConfig {
         samples: args.samples,
@@ -51,15 +114,22 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<()> {
         args.samples as u64,
         "kernels {bar:40} {pos}/{len} [{elapsed_precise}]",
     );
-    let data = KernelDataset::generate_with_progress(&config, bar.inner())?;
+    let data = KernelDataset::generate_part(&config, args.shard, bar.inner())?;
     bar.finish();
-    data.save(&args.out)
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    data.save(out)
+        .with_context(|| format!("writing {}", out.display()))?;
+    let part = match args.shard {
+        Some(sh) => {
+            let r = data.range();
+            format!(" (shard {sh}: samples {}..{})", r.start, r.end)
+        }
+        None => String::new(),
+    };
     eprintln!(
-        "wrote {} samples × {} points to {} in {:.2} s",
+        "wrote {} samples{part} × {} points to {} in {:.2} s",
         data.len(),
         data.points(),
-        args.out.display(),
+        out.display(),
         start.elapsed().as_secs_f64()
     );
     Ok(())

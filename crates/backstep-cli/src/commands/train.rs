@@ -5,9 +5,10 @@ use std::path::PathBuf;
 /// Arguments of `backstep train`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct TrainArgs {
-    /// Data set written by `backstep dataset`.
-    #[arg(long)]
-    pub data: PathBuf,
+    /// Data set written by `backstep dataset`, or all the shard files of one
+    /// (`dataset --shard I/N`), which are merged in memory.
+    #[arg(long, required = true, num_args = 1..)]
+    pub data: Vec<PathBuf>,
     /// Training configuration (TOML).
     #[arg(long, default_value = "experiments/train.toml")]
     pub config: PathBuf,
@@ -55,7 +56,7 @@ mod with_burn {
 
     use backstep::KnownPlant;
     use backstep_neural::metrics::{evaluate, Accuracy};
-    use backstep_neural::{DatasetConfig, KernelDataset, NeuralGains, TrainConfig};
+    use backstep_neural::{DatasetConfig, NeuralGains, TrainConfig};
 
     use super::{check_out, TrainArgs};
     use crate::output::write_json;
@@ -78,7 +79,7 @@ mod with_burn {
             config.branch_epochs = epochs;
         }
         config.check()?;
-        let data = KernelDataset::load(&args.data)?;
+        let data = crate::commands::dataset::read_merged(&args.data)?;
         let bar = Bar::shown(
             config.epochs as u64,
             "epoch {bar:40} {pos}/{len} [{elapsed_precise}<{eta_precise}] {msg}",

@@ -255,6 +255,7 @@ mod tests {
                 n: 4,
                 ..Default::default()
             },
+            shard: None,
             m: vec![],
             alpha: vec![],
             beta: vec![],

@@ -6,6 +6,7 @@
 mod args;
 mod commands;
 mod experiment;
+mod limits;
 mod output;
 mod plots;
 mod progress;

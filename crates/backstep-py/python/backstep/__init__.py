@@ -1,0 +1,45 @@
+"""backstep: backstepping boundary control of 2x2 linear hyperbolic PDEs from Python.
+
+    psi_t + lam psi_x = m1 psi + m2 phi,   psi(0, t) = q phi(0, t)
+    phi_t - mu  phi_x = m3 psi + m4 phi,   phi(1, t) = U(t)
+
+The functions call the Rust library the ``backstep`` command line is built on:
+
+* :func:`kernels` -- the gain kernels alpha, beta (``backstep kernel``);
+* :func:`simulate` -- a closed-loop run (``backstep simulate``);
+* :class:`KernelSolver` -- the marching solver, reused across calls;
+* :class:`NeuralOperator` -- a trained DeepONet (default: the bundled model);
+* :class:`Plant` and :func:`backstepping_u` -- the plant stepped with a given U, and the
+  control law;
+* :mod:`backstep.gym` -- the plant as a Gymnasium environment (needs ``gymnasium``).
+
+Bad input raises ``ValueError`` with the command line's one-line message; a missing model
+``FileNotFoundError``; a diverged run :class:`DivergedError`. Long calls release the GIL, so
+threads run in parallel.
+"""
+
+from backstep._backstep import (
+    CONTROLLERS,
+    DEFAULT_MODEL_DIR,
+    DivergedError,
+    KernelSolver,
+    NeuralOperator,
+    Plant,
+    __version__,
+    backstepping_u,
+    kernels,
+    simulate,
+)
+
+__all__ = [
+    "CONTROLLERS",
+    "DEFAULT_MODEL_DIR",
+    "DivergedError",
+    "KernelSolver",
+    "NeuralOperator",
+    "Plant",
+    "__version__",
+    "backstepping_u",
+    "kernels",
+    "simulate",
+]

@@ -1,0 +1,173 @@
+"""Type stubs of the native module ``backstep._backstep`` (re-exported by ``backstep``)."""
+
+import os
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+Array = npt.NDArray[np.float64]
+PathLike = Union[str, "os.PathLike[str]"]
+
+__version__: str
+CONTROLLERS: List[str]
+"""The controller names: ``adaptive``, ``adaptive-neural``, ``exact``, ``open-loop``."""
+DEFAULT_MODEL_DIR: str
+"""The bundled operator folder (``models/deeponet``)."""
+
+class DivergedError(RuntimeError):
+    """The closed loop diverged. ``args[0]`` is the message, ``args[1]`` the result dict of
+    :func:`simulate` up to the last good sample (with ``diverged``: ``time``, ``reason``)."""
+
+def kernels(
+    lam: float = 1.0,
+    mu: float = 1.0,
+    q: float = 1.0,
+    m: Sequence[float] = (0.4, 0.6, 1.0, 0.8),
+    n: int = 50,
+    full: bool = False,
+    source: str = "numerical",
+    model: Optional[PathLike] = None,
+) -> Dict[str, Any]:
+    """Solve the kernels alpha, beta for the plant (lam, mu, q, m) on N intervals, as
+    ``backstep kernel`` does.
+
+    Returns the command's JSON keys: ``n``, ``xi`` (the grid, N+1), ``alpha_row``,
+    ``beta_row`` (the gains alpha(1, xi_j), beta(1, xi_j)), ``alpha_max_abs``,
+    ``beta_max_abs`` (over the triangle), ``solve_seconds``; with ``full=True`` also
+    ``alpha``, ``beta`` as (N+1, N+1) arrays ``k[i, j] = k(x_i, xi_j)``, NaN above the
+    diagonal (outside the triangle). ``source="neural"`` evaluates the trained operator in
+    ``model`` (default: the bundled one). Raises ``ValueError`` for bad input.
+    """
+
+def simulate(
+    controller: str = "adaptive",
+    config: Union[None, PathLike, Mapping[str, Any]] = None,
+    *,
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
+    m: Optional[Sequence[float]] = None,
+    n: Optional[int] = None,
+    dt: Optional[float] = None,
+    t_final: Optional[float] = None,
+    scheme: Optional[str] = None,
+    max_steps: Optional[int] = None,
+    model: Optional[PathLike] = None,
+    snapshots: int = 200,
+) -> Dict[str, Any]:
+    """Run the closed loop as ``backstep simulate`` does, without writing files.
+
+    ``controller`` is one of :data:`CONTROLLERS`. ``config`` is an experiment TOML path
+    (as ``--config``) or a dict of the same shape (``{"sim": {...}, "adaptive": {...}}``);
+    missing values take the paper's. Keyword arguments override it as the command's flags
+    do. The GIL is released during the run.
+
+    Returns the ``summary.json`` keys -- ``controller``, ``gain_source``, ``n``, ``dt``,
+    ``steps``, ``t_final``, ``scheme``, ``t``, ``norm`` (psi and phi L2 norms summed), ``u``,
+    ``final_norm``, ``kernel_seconds_total``, ``wall_seconds``, ``run_seconds``, ``m_true``,
+    ``m_hat_final`` (adaptive), ``evaluation_seconds``, ``kernel_error_mean``,
+    ``kernel_error_integral``, ``model`` (neural), ``config`` -- and the trajectory:
+    ``psi_norm``, ``phi_norm``, ``kernel_seconds``, ``m_hat`` (steps+1, 4; adaptive),
+    ``kernel_error`` (neural), the grid ``x``, and ``snapshots`` states ``psi``, ``phi``
+    (K, N+1) at the times ``snapshot_t`` (every steps/snapshots steps and the last).
+
+    Raises ``ValueError`` for bad input, ``FileNotFoundError`` for a missing model and
+    :class:`DivergedError` (carrying the partial result) if the run diverges.
+    """
+
+def backstepping_u(alpha: Array, beta: Array, psi: Array, phi: Array) -> float:
+    """The control law U = int alpha(1, xi) psi + int beta(1, xi) phi (trapezoidal rule,
+    phi(1) = U solved exactly; ``phi[N]`` is not read). All arrays have length N+1."""
+
+class KernelSolver:
+    """The marching kernel solver for one known plant (lam, mu, q) on N intervals; reuse it
+    for repeated solves (no allocation per call beyond the returned arrays)."""
+
+    def __init__(self, n: int = 50, lam: float = 1.0, mu: float = 1.0, q: float = 1.0) -> None: ...
+    @property
+    def n(self) -> int:
+        """Intervals N."""
+    @property
+    def xi(self) -> Array:
+        """The grid xi_j = j/N."""
+    def gains(self, m: Sequence[float]) -> Tuple[Array, Array]:
+        """The gains (alpha(1, xi_j), beta(1, xi_j)) for couplings m, in O(N) memory."""
+    def kernels(self, m: Sequence[float]) -> Tuple[Array, Array]:
+        """Both kernels as (N+1, N+1) arrays, NaN above the diagonal."""
+    def gains_batch(self, m: Array) -> Tuple[Array, Array]:
+        """Gains for each row of an (S, 4) array: two (S, N+1) arrays. Releases the GIL."""
+
+class NeuralOperator:
+    """A trained DeepONet from a model folder (default: the bundled ``models/deeponet``),
+    evaluated on N intervals for the plant (lam, mu, q) it was trained for."""
+
+    def __init__(
+        self,
+        model: Optional[PathLike] = None,
+        n: int = 50,
+        lam: float = 1.0,
+        mu: float = 1.0,
+        q: float = 1.0,
+    ) -> None: ...
+    @property
+    def n(self) -> int:
+        """Intervals N."""
+    @property
+    def model(self) -> str:
+        """The model folder."""
+    @property
+    def info(self) -> Dict[str, Any]:
+        """The model's saved configuration (``config.json``)."""
+    def gains(self, m: Sequence[float]) -> Tuple[Array, Array]:
+        """The operator's gains (alpha^(1, xi_j), beta^(1, xi_j))."""
+    def kernels(self, m: Sequence[float]) -> Tuple[Array, Array]:
+        """The operator's kernels as (N+1, N+1) arrays, NaN above the diagonal."""
+    def gains_batch(self, m: Array) -> Tuple[Array, Array]:
+        """Gains for each row of an (S, 4) array: two (S, N+1) arrays. Releases the GIL."""
+
+class Plant:
+    """The plant (lam, mu, q, m) on N intervals, advanced one control step dt per
+    :meth:`step` with phi(1) = U held over the step."""
+
+    def __init__(
+        self,
+        lam: float = 1.0,
+        mu: float = 1.0,
+        q: float = 1.0,
+        m: Sequence[float] = (0.4, 0.6, 1.0, 0.8),
+        n: int = 50,
+        dt: float = 0.005,
+        scheme: str = "characteristic",
+    ) -> None: ...
+    def reset(self, psi: Array, phi: Array) -> None:
+        """Set the state on the grid (length N+1 each) and the time to 0."""
+    def step(self, u: float) -> None:
+        """Hold phi(1) = U over [t, t + dt] and advance. Releases the GIL."""
+    @property
+    def psi(self) -> Array:
+        """psi(x_j), a copy."""
+    @property
+    def phi(self) -> Array:
+        """phi(x_j), a copy."""
+    @property
+    def psi_norm(self) -> float:
+        """The L2 norm of psi (trapezoidal rule)."""
+    @property
+    def phi_norm(self) -> float:
+        """The L2 norm of phi (trapezoidal rule)."""
+    @property
+    def t(self) -> float:
+        """Time since the last reset."""
+    @property
+    def n(self) -> int:
+        """Intervals N."""
+    @property
+    def dt(self) -> float:
+        """Control step."""
+    @property
+    def m(self) -> Tuple[float, float, float, float]:
+        """The true couplings."""
+    @property
+    def x(self) -> Array:
+        """The grid x_j = j/N."""

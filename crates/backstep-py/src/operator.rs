@@ -1,0 +1,130 @@
+//! `backstep.NeuralOperator`: the trained DeepONet's gains and kernels.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use backstep::grid::check_triangle;
+use backstep::{Gains, Kernels, KnownPlant};
+use backstep_neural::{default_model_dir, NeuralGains};
+use numpy::PyReadonlyArray2;
+use pyo3::prelude::*;
+
+use crate::arrays::{four, rows, triangle, vec1, Pair1, Pair2};
+use crate::errors::IntoPy;
+use crate::kernels::m_rows;
+
+/// The model folder: `model` if given, else the bundled one.
+pub fn model_dir(model: Option<&Path>) -> PathBuf {
+    model
+        .map(Path::to_path_buf)
+        .unwrap_or_else(default_model_dir)
+}
+
+/// Load the operator in `model` (default: the bundled one) for this plant and grid, with the
+/// command line's message on failure.
+pub fn load(model: Option<&Path>, plant: &KnownPlant, n: usize) -> anyhow::Result<NeuralGains> {
+    let dir = model_dir(model);
+    NeuralGains::load(&dir, plant, n)
+        .with_context(|| format!("cannot use the model in {}", dir.display()))
+}
+
+/// A trained operator loaded from a model folder, evaluated on N intervals.
+#[pyclass(module = "backstep")]
+pub struct NeuralOperator {
+    neural: NeuralGains,
+    dir: PathBuf,
+    n: usize,
+}
+
+#[pymethods]
+impl NeuralOperator {
+    /// Load `model` (default: the bundled `models/deeponet`) for λ, μ, q on N intervals.
+    #[new]
+    #[pyo3(signature = (model=None, n=50, lam=1.0, mu=1.0, q=1.0))]
+    fn new(
+        py: Python<'_>,
+        model: Option<PathBuf>,
+        n: usize,
+        lam: f64,
+        mu: f64,
+        q: f64,
+    ) -> PyResult<Self> {
+        let plant = KnownPlant::new(lam, mu, q).py()?;
+        let dir = model_dir(model.as_deref());
+        let neural = py.detach(|| load(Some(&dir), &plant, n)).py()?;
+        Ok(Self { neural, dir, n })
+    }
+
+    /// Intervals N of the grid.
+    #[getter]
+    fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The model folder.
+    #[getter]
+    fn model(&self) -> PathBuf {
+        self.dir.clone()
+    }
+
+    /// The model's saved configuration (`config.json`) as a dict.
+    #[getter]
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let text = serde_json::to_string(self.neural.info()).py()?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
+    /// The operator's gains (α̂(1, ξ_j), β̂(1, ξ_j)) for couplings m.
+    fn gains<'py>(&mut self, py: Python<'py>, m: Vec<f64>) -> PyResult<Pair1<'py>> {
+        let m = four("m", m)?;
+        let mut g = Gains::zeros(self.n);
+        self.neural.gains_into(&m, &mut g).py()?;
+        Ok((vec1(py, g.alpha), vec1(py, g.beta)))
+    }
+
+    /// The operator's kernels on the triangle as (N+1) × (N+1) arrays, NaN above the diagonal.
+    fn kernels<'py>(&mut self, py: Python<'py>, m: Vec<f64>) -> PyResult<Pair2<'py>> {
+        let m = four("m", m)?;
+        check_triangle(self.n).py()?;
+        let mut k = Kernels::zeros(self.n);
+        let neural = &mut self.neural;
+        py.detach(|| neural.kernels(&m, &mut k)).py()?;
+        Ok((
+            triangle(py, self.n, &k.alpha),
+            triangle(py, self.n, &k.beta),
+        ))
+    }
+
+    /// Gains for each row of an S × 4 array of couplings: two S × (N+1) arrays.
+    fn gains_batch<'py>(
+        &mut self,
+        py: Python<'py>,
+        m: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Pair2<'py>> {
+        let ms = m_rows(&m)?;
+        let n = self.n;
+        let neural = &mut self.neural;
+        let (a, b) = py
+            .detach(|| -> backstep_neural::Result<(Vec<f64>, Vec<f64>)> {
+                let mut a = Vec::with_capacity(ms.len() * (n + 1));
+                let mut b = Vec::with_capacity(ms.len() * (n + 1));
+                let mut g = Gains::zeros(n);
+                for mi in &ms {
+                    neural.gains_into(mi, &mut g)?;
+                    a.extend_from_slice(&g.alpha);
+                    b.extend_from_slice(&g.beta);
+                }
+                Ok((a, b))
+            })
+            .py()?;
+        Ok((rows(py, a, n + 1)?, rows(py, b, n + 1)?))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "NeuralOperator(model={:?}, n={})",
+            self.dir.display().to_string(),
+            self.n
+        )
+    }
+}

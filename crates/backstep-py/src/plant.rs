@@ -1,0 +1,185 @@
+//! `backstep.Plant`: the plant stepped one control interval at a time with a given U, and
+//! `backstep.backstepping_u`, the control law; together they make the Gymnasium environment.
+
+use backstep::grid::l2_norm;
+use backstep::sim::{PlantSim, PlantState};
+use backstep::transport::Scheme;
+use backstep::{Gains, PlantParams};
+use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::arrays::{four, to_vec, vec1};
+use crate::errors::IntoPy;
+
+/// The plant (λ, μ, q, m) on N intervals, advanced by one control step dt per call.
+#[pyclass(module = "backstep")]
+pub struct Plant {
+    params: PlantParams,
+    sim: PlantSim,
+    state: PlantState,
+    n: usize,
+    dt: f64,
+    steps: u64,
+}
+
+impl Plant {
+    fn checked_state(&self, psi: Vec<f64>, phi: Vec<f64>) -> PyResult<PlantState> {
+        let state = PlantState { psi, phi };
+        state.check_len(self.n).py()?;
+        if !state.is_finite() {
+            return Err(PyValueError::new_err(
+                "invalid state: every psi and phi value must be finite",
+            ));
+        }
+        Ok(state)
+    }
+}
+
+#[pymethods]
+impl Plant {
+    /// The plant with true couplings m; the state starts at ψ = φ = 0.
+    #[new]
+    #[pyo3(signature = (lam=1.0, mu=1.0, q=1.0, m=vec![0.4, 0.6, 1.0, 0.8], n=50, dt=0.005, scheme="characteristic"))]
+    fn new(
+        lam: f64,
+        mu: f64,
+        q: f64,
+        m: Vec<f64>,
+        n: usize,
+        dt: f64,
+        scheme: &str,
+    ) -> PyResult<Self> {
+        let params = PlantParams::new(lam, mu, q, four("m", m)?).py()?;
+        let scheme: Scheme = scheme.parse().map_err(PyValueError::new_err)?;
+        let n = backstep::grid::check_n(n).py()?;
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "invalid parameter dt = {dt}: must be finite and > 0"
+            )));
+        }
+        let sim = PlantSim::new(&params, n, dt, scheme).py()?;
+        Ok(Self {
+            params,
+            sim,
+            state: PlantState {
+                psi: vec![0.0; n + 1],
+                phi: vec![0.0; n + 1],
+            },
+            n,
+            dt,
+            steps: 0,
+        })
+    }
+
+    /// Set the state (ψ(x_j), φ(x_j)), j = 0..=N, and the time to 0.
+    fn reset(
+        &mut self,
+        psi: PyReadonlyArray1<'_, f64>,
+        phi: PyReadonlyArray1<'_, f64>,
+    ) -> PyResult<()> {
+        self.state = self.checked_state(to_vec("psi", &psi)?, to_vec("phi", &phi)?)?;
+        self.steps = 0;
+        Ok(())
+    }
+
+    /// Hold φ(1) = U over one control step [t, t + dt] and advance the plant.
+    fn step(&mut self, py: Python<'_>, u: f64) -> PyResult<()> {
+        if !u.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "invalid control U = {u}: must be finite"
+            )));
+        }
+        let (sim, state) = (&mut self.sim, &mut self.state);
+        state.phi[self.n] = u;
+        py.detach(|| sim.step(state, u));
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// ψ(x_j) (a copy).
+    #[getter]
+    fn psi<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vec1(py, self.state.psi.clone())
+    }
+
+    /// φ(x_j) (a copy).
+    #[getter]
+    fn phi<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vec1(py, self.state.phi.clone())
+    }
+
+    /// ‖ψ‖ (L², trapezoidal rule).
+    #[getter]
+    fn psi_norm(&self) -> f64 {
+        l2_norm(&self.state.psi)
+    }
+
+    /// ‖φ‖ (L², trapezoidal rule).
+    #[getter]
+    fn phi_norm(&self) -> f64 {
+        l2_norm(&self.state.phi)
+    }
+
+    /// Time t = steps · dt since the last reset.
+    #[getter]
+    fn t(&self) -> f64 {
+        self.steps as f64 * self.dt
+    }
+
+    /// Intervals N.
+    #[getter]
+    fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Control step dt.
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The true couplings m.
+    #[getter]
+    fn m(&self) -> [f64; 4] {
+        self.params.m
+    }
+
+    /// The grid x_j = j/N.
+    #[getter]
+    fn x<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vec1(py, backstep::grid::points(self.n))
+    }
+
+    fn __repr__(&self) -> String {
+        let p = &self.params;
+        format!(
+            "Plant(lam={}, mu={}, q={}, m={:?}, n={}, dt={})",
+            p.lambda, p.mu, p.q, p.m, self.n, self.dt
+        )
+    }
+}
+
+/// U = ∫₀¹ α(1,ξ) ψ dξ + ∫₀¹ β(1,ξ) φ dξ on the grid (trapezoidal rule, φ(1) = U solved
+/// exactly; `phi[N]` is not read).
+#[pyfunction]
+pub fn backstepping_u(
+    alpha: PyReadonlyArray1<'_, f64>,
+    beta: PyReadonlyArray1<'_, f64>,
+    psi: PyReadonlyArray1<'_, f64>,
+    phi: PyReadonlyArray1<'_, f64>,
+) -> PyResult<f64> {
+    let g = Gains {
+        alpha: to_vec("alpha", &alpha)?,
+        beta: to_vec("beta", &beta)?,
+    };
+    backstep::backstepping_u(
+        &g,
+        psi.as_slice()
+            .map_err(|e| PyValueError::new_err(format!("psi: {e}")))?,
+        phi.as_slice()
+            .map_err(|e| PyValueError::new_err(format!("phi: {e}")))?,
+        0.0,
+    )
+    .py()
+}

@@ -1,0 +1,322 @@
+//! `backstep.simulate`: the closed loop of `backstep simulate`, returned as numpy arrays.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use backstep::adaptive::AdaptiveController;
+use backstep::sim::{ClosedLoop, Controller, ExactBackstepping, OpenLoop, Trajectory};
+use backstep::transport::Scheme;
+use backstep::{GainSource, NumericalGains, ParamBounds, Timed};
+use backstep_neural::metrics::{kernel_errors, time_average};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString};
+
+use crate::arrays::{four, rows, vec1};
+use crate::errors::{one_line, DivergedError, IntoPy};
+use crate::experiment::Experiment;
+use crate::operator::{load, model_dir};
+
+/// The controllers, by their command-line names.
+pub const CONTROLLERS: [&str; 4] = ["adaptive", "adaptive-neural", "exact", "open-loop"];
+
+/// Keyword overrides of the experiment, as `backstep simulate`'s flags.
+#[derive(Debug, Default)]
+struct Overrides {
+    lam: Option<f64>,
+    mu: Option<f64>,
+    q: Option<f64>,
+    m: Option<[f64; 4]>,
+    n: Option<usize>,
+    dt: Option<f64>,
+    t_final: Option<f64>,
+    scheme: Option<Scheme>,
+    max_steps: Option<usize>,
+}
+
+impl Overrides {
+    /// Apply to `exp` and validate it, as the command line does.
+    fn apply(&self, mut exp: Experiment) -> anyhow::Result<Experiment> {
+        let base = exp.sim.plant;
+        let known = backstep::KnownPlant {
+            lambda: self.lam.unwrap_or(base.lambda),
+            mu: self.mu.unwrap_or(base.mu),
+            q: self.q.unwrap_or(base.q),
+        }
+        .check()?;
+        exp.sim.plant = known.with_m(self.m.unwrap_or(base.m))?;
+        if let Some(n) = self.n {
+            exp.sim.n = n;
+        }
+        if let Some(dt) = self.dt {
+            exp.sim.dt = dt;
+        }
+        if let Some(t) = self.t_final {
+            exp.sim.t_final = t;
+        }
+        if let Some(s) = self.scheme {
+            exp.sim.scheme = s;
+        }
+        if let Some(s) = self.max_steps {
+            exp.sim.max_steps = s;
+        }
+        exp.check()?;
+        Ok(exp)
+    }
+}
+
+/// ψ and φ every `stride` steps and at the end.
+#[derive(Debug, Default)]
+struct Snapshots {
+    t: Vec<f64>,
+    psi: Vec<f64>,
+    phi: Vec<f64>,
+}
+
+/// Everything a run produced.
+struct Run {
+    exp: Experiment,
+    controller: &'static str,
+    gain_source: String,
+    tr: Trajectory,
+    snaps: Snapshots,
+    failure: Option<anyhow::Error>,
+    run_seconds: f64,
+    wall_seconds: f64,
+    evaluation_seconds: Option<f64>,
+    kernel_error: Option<Vec<f64>>,
+    model: Option<PathBuf>,
+}
+
+fn controller_name(name: &str) -> anyhow::Result<&'static str> {
+    CONTROLLERS
+        .iter()
+        .copied()
+        .find(|c| *c == name)
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "unknown controller {name:?}: use one of {}",
+                CONTROLLERS.join(", ")
+            )
+        })
+}
+
+/// The closed loop of `backstep simulate --controller NAME`, without files.
+fn run(
+    name: &'static str,
+    exp: Experiment,
+    model: Option<PathBuf>,
+    snapshots: usize,
+) -> anyhow::Result<Run> {
+    if model.is_some() && name != "adaptive-neural" {
+        anyhow::bail!("model is only read by controller=\"adaptive-neural\"");
+    }
+    let sim = ClosedLoop::new(exp.sim.clone())?;
+    let setup = *sim.setup();
+    let adaptive = name.starts_with("adaptive");
+    if adaptive && !ParamBounds::new(exp.adaptive.m_bar)?.contains(&exp.sim.plant.m) {
+        eprintln!(
+            "warning: the true m = {:?} lies outside the adaptive bound m̄ = {:?}; the estimates cannot reach it",
+            exp.sim.plant.m, exp.adaptive.m_bar
+        );
+    }
+    let mut neural = match name {
+        "adaptive-neural" => Some(load(model.as_deref(), &setup.plant, setup.n)?),
+        _ => None,
+    };
+    let steps = exp.sim.steps();
+    let stride = steps.checked_div(snapshots).unwrap_or(1).max(1);
+    let mut snaps = Snapshots::default();
+    let start = Instant::now();
+    let (tr, outcome, gain_source) = {
+        let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
+            Some(nn) => Box::new(nn),
+            None => Box::new(NumericalGains::new(&setup.plant, setup.n)?),
+        });
+        let gain_source = match name {
+            "open-loop" => "none".to_string(),
+            _ => source.name().to_string(),
+        };
+        let clock = source.clock();
+        let mut controller: Box<dyn Controller + '_> = match name {
+            "open-loop" => Box::new(OpenLoop),
+            "exact" => Box::new(ExactBackstepping::new(&setup, &exp.sim.plant.m, source)?),
+            _ => Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?),
+        };
+        let (tr, outcome) =
+            sim.with_kernel_clock(clock)
+                .run_partial(controller.as_mut(), |k, t, state| {
+                    if snapshots > 0 && (k % stride == 0 || k == steps) {
+                        snaps.t.push(t);
+                        snaps.psi.extend_from_slice(&state.psi);
+                        snaps.phi.extend_from_slice(&state.phi);
+                    }
+                });
+        (tr, outcome, gain_source)
+    };
+    let run_seconds = start.elapsed().as_secs_f64();
+    let failure = outcome.err().map(anyhow::Error::from);
+    let evaluation = Instant::now();
+    let kernel_error = match (neural.as_mut(), &failure) {
+        (Some(nn), None) => Some(kernel_errors(&setup.plant, nn, &tr.m_hat, 1)?),
+        _ => None,
+    };
+    let evaluation_seconds = kernel_error
+        .as_ref()
+        .map(|_| evaluation.elapsed().as_secs_f64());
+    Ok(Run {
+        controller: name,
+        gain_source,
+        tr,
+        snaps,
+        failure,
+        run_seconds,
+        wall_seconds: start.elapsed().as_secs_f64(),
+        evaluation_seconds,
+        kernel_error,
+        model: neural.map(|_| model_dir(model.as_deref())),
+        exp,
+    })
+}
+
+/// The experiment from a path, a dict or nothing (the paper's case).
+fn experiment(py: Python<'_>, config: Option<&Bound<'_, PyAny>>) -> PyResult<Experiment> {
+    let Some(config) = config else {
+        return Ok(Experiment::default());
+    };
+    if config.is_instance_of::<PyDict>() {
+        let text: String = py
+            .import("json")?
+            .call_method1("dumps", (config,))?
+            .extract()?;
+        return serde_json::from_str(&text)
+            .map_err(|e| PyValueError::new_err(format!("malformed config dict: {e}")));
+    }
+    let path: PathBuf = py
+        .import("os")?
+        .call_method1("fspath", (config,))?
+        .extract()?;
+    Experiment::load(&path).py()
+}
+
+fn json_value<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(value).py()?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// The summary keys of `summary.json` and the trajectory, as a dict of numpy arrays.
+fn result<'py>(py: Python<'py>, r: Run) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let cfg = &r.exp.sim;
+    let n = cfg.n;
+    let tr = r.tr;
+    d.set_item("controller", r.controller)?;
+    d.set_item("gain_source", &r.gain_source)?;
+    d.set_item("n", n)?;
+    d.set_item("dt", cfg.dt)?;
+    d.set_item("steps", cfg.steps())?;
+    d.set_item("t_final", cfg.t_final)?;
+    d.set_item("scheme", json_value(py, &cfg.scheme)?)?;
+    d.set_item("final_norm", tr.norm.last().copied().unwrap_or(f64::NAN))?;
+    d.set_item("kernel_seconds_total", tr.kernel_seconds_total())?;
+    d.set_item("wall_seconds", r.wall_seconds)?;
+    d.set_item("run_seconds", r.run_seconds)?;
+    if let Some(e) = r.evaluation_seconds {
+        d.set_item("evaluation_seconds", e)?;
+    }
+    d.set_item("m_true", vec1(py, cfg.plant.m.to_vec()))?;
+    if let Some(m) = tr.m_hat.last() {
+        d.set_item("m_hat_final", vec1(py, m.to_vec()))?;
+    }
+    if let Some(e) = &r.kernel_error {
+        let mean = time_average(&tr.t, e);
+        d.set_item("kernel_error_mean", mean)?;
+        d.set_item("kernel_error_integral", mean / 2.0)?;
+    }
+    if let Some(m) = &r.model {
+        d.set_item("model", m.display().to_string())?;
+    }
+    if let Some(e) = &r.failure {
+        let diverged = PyDict::new(py);
+        let time = match e.downcast_ref::<backstep::Error>() {
+            Some(backstep::Error::Diverged { time, .. }) => *time,
+            _ => tr.t.last().copied().unwrap_or(0.0),
+        };
+        diverged.set_item("time", time)?;
+        diverged.set_item("reason", e.to_string())?;
+        d.set_item("diverged", diverged)?;
+    }
+    d.set_item("config", json_value(py, &r.exp)?)?;
+    d.set_item("x", vec1(py, backstep::grid::points(n)))?;
+    if !tr.m_hat.is_empty() {
+        let flat: Vec<f64> = tr.m_hat.iter().flatten().copied().collect();
+        d.set_item("m_hat", rows(py, flat, 4)?)?;
+    }
+    if let Some(e) = r.kernel_error {
+        d.set_item("kernel_error", vec1(py, e))?;
+    }
+    d.set_item("snapshot_t", vec1(py, r.snaps.t))?;
+    d.set_item("psi", rows(py, r.snaps.psi, n + 1)?)?;
+    d.set_item("phi", rows(py, r.snaps.phi, n + 1)?)?;
+    d.set_item("t", vec1(py, tr.t))?;
+    d.set_item("norm", vec1(py, tr.norm))?;
+    d.set_item("u", vec1(py, tr.u))?;
+    d.set_item("psi_norm", vec1(py, tr.psi_norm))?;
+    d.set_item("phi_norm", vec1(py, tr.phi_norm))?;
+    d.set_item("kernel_seconds", vec1(py, tr.kernel_seconds))?;
+    Ok(d)
+}
+
+/// Run the closed loop as `backstep simulate` does and return its summary and trajectory;
+/// see the stub file for the keys. The GIL is released for the run.
+#[pyfunction]
+#[pyo3(signature = (controller="adaptive", config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200))]
+#[allow(clippy::too_many_arguments)]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    controller: &str,
+    config: Option<&Bound<'py, PyAny>>,
+    lam: Option<f64>,
+    mu: Option<f64>,
+    q: Option<f64>,
+    m: Option<Vec<f64>>,
+    n: Option<usize>,
+    dt: Option<f64>,
+    t_final: Option<f64>,
+    scheme: Option<&str>,
+    max_steps: Option<usize>,
+    model: Option<PathBuf>,
+    snapshots: usize,
+) -> PyResult<Bound<'py, PyDict>> {
+    let name = controller_name(controller).py()?;
+    let overrides = Overrides {
+        lam,
+        mu,
+        q,
+        m: m.map(|m| four("m", m)).transpose()?,
+        n,
+        dt,
+        t_final,
+        scheme: scheme
+            .map(|s| s.parse::<Scheme>().map_err(PyValueError::new_err))
+            .transpose()?,
+        max_steps,
+    };
+    let exp = overrides.apply(experiment(py, config)?).py()?;
+    if name.starts_with("adaptive") {
+        crate::limits::check_kernel_work(exp.sim.steps(), exp.sim.n).py()?;
+    }
+    let r = py.detach(move || run(name, exp, model, snapshots)).py()?;
+    let failure = r
+        .failure
+        .as_ref()
+        .map(|e| format!("{name} run failed: {}", one_line(e)));
+    let d = result(py, r)?;
+    match failure {
+        Some(msg) => Err(DivergedError::new_err((
+            PyString::new(py, &msg).unbind(),
+            d.unbind(),
+        ))),
+        None => Ok(d),
+    }
+}

@@ -1,0 +1,95 @@
+"""Closed loop: the command line's summaries exactly, convergence of the paper's run, configs
+from a path, a dict or keywords, snapshots, and a diverged run's partial result."""
+
+import numpy as np
+import pytest
+
+import backstep
+from conftest import ROOT, reference
+
+TIMINGS = {"wall_seconds", "run_seconds", "evaluation_seconds", "kernel_seconds_total"}
+
+
+@pytest.mark.parametrize(
+    "file, controller, overrides",
+    [
+        ("summary_adaptive_t1.json", "adaptive", dict(t_final=1)),
+        ("summary_adaptive_neural_t1.json", "adaptive-neural", dict(t_final=1)),
+        ("summary_exact_t2.json", "exact", dict(m=[1, 2, 1.5, -1], n=40, dt=0.01, t_final=2)),
+    ],
+)
+def test_runs_equal_the_command_lines_summary(file, controller, overrides):
+    ref = reference(file)
+    r = backstep.simulate(controller, **overrides)
+    for key, want in ref.items():
+        got = r[key]
+        if isinstance(want, list):
+            np.testing.assert_array_equal(got, want, err_msg=key)
+        else:
+            assert got == want, key
+    assert TIMINGS - {"evaluation_seconds"} <= set(r)
+    assert ("evaluation_seconds" in r) == (controller == "adaptive-neural")
+
+
+def test_the_paper_run_converges_and_estimates_m3_m4():
+    r = backstep.simulate("adaptive")
+    assert r["steps"] == 2000 and r["t"].shape == (2001,)
+    assert r["norm"][0] > 3 and r["final_norm"] < 1e-6 * r["norm"][0]
+    np.testing.assert_array_equal(r["norm"], r["psi_norm"] + r["phi_norm"])
+    assert r["m_hat"].shape == (2001, 4)
+    np.testing.assert_array_equal(r["m_hat"][-1], r["m_hat_final"])
+    # m3 and m4 are identified to 1e-3; m1, m2 need not be (the state decays first).
+    assert np.all(np.abs(r["m_hat_final"][2:] - [1.0, 0.8]) < 1e-3), r["m_hat_final"]
+    assert r["kernel_seconds"].shape == (2001,) and r["kernel_seconds_total"] > 0
+    open_loop = backstep.simulate("open-loop")
+    assert open_loop["final_norm"] > 1e3 * open_loop["norm"][0]
+    assert "m_hat" not in open_loop and open_loop["gain_source"] == "none"
+
+
+def test_config_from_a_path_a_dict_or_keywords_is_the_same_run(tmp_path):
+    path = tmp_path / "exp.toml"
+    path.write_text("[sim]\nn = 30\nt_final = 0.5\n[sim.plant]\nlambda = 1.0\nmu = 1.0\nq = 1.0\n"
+                    "m = [1.0, 0.5, 2.0, -1.0]\n[adaptive]\nrho = [20.0, 20.0, 20.0, 20.0]\n")
+    from_path = backstep.simulate("adaptive", path)
+    from_str = backstep.simulate("adaptive", str(path))
+    plant = {"lambda": 1.0, "mu": 1.0, "q": 1.0, "m": [1.0, 0.5, 2.0, -1.0]}
+    as_dict = {"sim": {"n": 30, "t_final": 0.5, "plant": plant},
+               "adaptive": {"rho": [20.0] * 4}}
+    from_dict = backstep.simulate("adaptive", as_dict)
+    over = backstep.simulate("adaptive", {"adaptive": {"rho": [20.0] * 4}}, n=30, t_final=0.5,
+                             m=[1.0, 0.5, 2.0, -1.0])
+    for r in (from_str, from_dict, over):
+        np.testing.assert_array_equal(r["u"], from_path["u"])
+        assert r["config"] == from_path["config"]
+    assert from_path["config"]["adaptive"]["rho"] == [20.0] * 4
+    paper = backstep.simulate("adaptive", ROOT / "experiments" / "paper.toml", t_final=0.5)
+    np.testing.assert_array_equal(paper["u"], backstep.simulate("adaptive", t_final=0.5)["u"])
+
+
+def test_snapshots_hold_the_state_on_the_grid():
+    r = backstep.simulate("exact", t_final=1, snapshots=10)
+    assert r["psi"].shape == (11, 51) and r["phi"].shape == (11, 51)
+    np.testing.assert_allclose(r["snapshot_t"], np.linspace(0, 1, 11), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(r["x"], np.arange(51) / 50)
+    np.testing.assert_array_equal(r["psi"][0], 1.0)
+    np.testing.assert_allclose(r["phi"][0][:-1], 2 * np.sin(10 * r["x"][:-1]) + 3, rtol=1e-15)
+    # The recorded norms are the trapezoidal L2 norms of the snapshots.
+    h = 1 / 50
+    w = np.full(51, h)
+    w[[0, -1]] = h / 2
+    for k, t_index in ((0, 0), (10, -1)):
+        assert np.sqrt(w @ r["psi"][k] ** 2) == pytest.approx(r["psi_norm"][t_index], rel=1e-13)
+        assert np.sqrt(w @ r["phi"][k] ** 2) == pytest.approx(r["phi_norm"][t_index], rel=1e-13)
+    assert backstep.simulate("open-loop", t_final=0.1, snapshots=0)["psi"].shape == (0, 51)
+
+
+def test_a_diverged_run_raises_with_its_partial_result():
+    with pytest.raises(backstep.DivergedError) as info:
+        backstep.simulate("open-loop", m=[3, 3, 3, 3], t_final=30)
+    message, partial = info.value.args
+    assert isinstance(info.value, RuntimeError)
+    assert message.startswith("open-loop run failed: simulation diverged at t = 2.97")
+    assert partial["diverged"]["time"] == pytest.approx(2.97)
+    # The trajectory ends at the last sample within the bound, t = 2.965.
+    assert len(partial["t"]) == 594 and partial["t"][-1] == pytest.approx(2.965)
+    assert partial["norm"][-1] < 1e8

@@ -1,6 +1,6 @@
 //! The Python module `backstep._backstep`, re-exported by the `backstep` package
 //! (`python/backstep/__init__.py`): kernels, closed-loop runs, the plant stepper and the
-//! trained operator, with numpy arrays in and out.
+//! trained operator and the operator's data sets, with numpy arrays in and out.
 //!
 //! The module calls the same library functions as the `backstep` command line; the
 //! experiment files and the limit on kernel work are the command line's own code
@@ -8,6 +8,7 @@
 //! config file, a refusal and an error read the same from both. Long calls release the GIL.
 
 mod arrays;
+mod dataset;
 mod errors;
 #[path = "../../backstep-cli/src/experiment.rs"]
 mod experiment;
@@ -26,6 +27,8 @@ fn _backstep(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(kernels::kernels, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(plant::backstepping_u, m)?)?;
+    m.add_function(wrap_pyfunction!(dataset::dataset, m)?)?;
+    m.add_function(wrap_pyfunction!(dataset::merge_datasets, m)?)?;
     m.add_class::<kernels::KernelSolver>()?;
     m.add_class::<operator::NeuralOperator>()?;
     m.add_class::<plant::Plant>()?;

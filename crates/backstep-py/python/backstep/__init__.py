@@ -9,6 +9,8 @@ The functions call the Rust library the ``backstep`` command line is built on:
 * :func:`simulate` -- a closed-loop run (``backstep simulate``);
 * :class:`KernelSolver` -- the marching solver, reused across calls;
 * :class:`NeuralOperator` -- a trained DeepONet (default: the bundled model);
+* :func:`dataset`, :func:`merge_datasets` -- the operator's training data, whole or in
+  shards (``backstep dataset [--shard I/N]``, ``backstep dataset merge``);
 * :class:`Plant` and :func:`backstepping_u` -- the plant stepped with a given U, and the
   control law;
 * :mod:`backstep.gym` -- the plant as a Gymnasium environment (needs ``gymnasium``).
@@ -27,7 +29,9 @@ from backstep._backstep import (
     Plant,
     __version__,
     backstepping_u,
+    dataset,
     kernels,
+    merge_datasets,
     simulate,
 )
 
@@ -40,6 +44,8 @@ __all__ = [
     "Plant",
     "__version__",
     "backstepping_u",
+    "dataset",
     "kernels",
+    "merge_datasets",
     "simulate",
 ]

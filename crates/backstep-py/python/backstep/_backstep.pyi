@@ -76,6 +76,31 @@ def simulate(
     :class:`DivergedError` (carrying the partial result) if the run diverges.
     """
 
+def dataset(
+    samples: int = 2000,
+    n: int = 50,
+    seed: int = 0,
+    m_bar: float = 4.0,
+    lam: float = 1.0,
+    mu: float = 1.0,
+    q: float = 1.0,
+    shard: Optional[str] = None,
+    out: Optional[PathLike] = None,
+) -> Dict[str, Any]:
+    """Kernels for seeded couplings m uniform in [-m_bar, m_bar]^4, as ``backstep dataset``
+    makes them (in parallel, GIL released): all ``samples``, or ``shard="I/N"`` of them
+    (samples floor(I S/N) to floor((I+1) S/N) - 1, equal to those of the whole set). Written to
+    ``out`` (safetensors) when given.
+
+    Returns ``m`` (S, 4), ``alpha``, ``beta`` (S, P) packed by rows (P = (N+1)(N+2)/2), the
+    coordinates ``x``, ``xi`` (P), ``config``, ``shard`` (``"I/N"`` or None) and ``first``
+    (the index of the first sample)."""
+
+def merge_datasets(files: Sequence[PathLike], out: Optional[PathLike] = None) -> Dict[str, Any]:
+    """Join data-set files (every shard of one data set once, any order) into the whole set,
+    as ``backstep dataset merge`` does; written to ``out`` when given. Same keys as
+    :func:`dataset`."""
+
 def backstepping_u(alpha: Array, beta: Array, psi: Array, phi: Array) -> float:
     """The control law U = int alpha(1, xi) psi + int beta(1, xi) phi (trapezoidal rule,
     phi(1) = U solved exactly; ``phi[N]`` is not read). All arrays have length N+1."""

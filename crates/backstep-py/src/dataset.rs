@@ -1,0 +1,108 @@
+//! `backstep.dataset` and `backstep.merge_datasets`: the data sets of `backstep dataset`
+//! (whole or one shard) and `backstep dataset merge`, as numpy arrays and files.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use backstep::KnownPlant;
+use backstep_neural::dataset::triangle_coordinates;
+use backstep_neural::{DatasetConfig, KernelDataset, Shard};
+use indicatif::ProgressBar;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::arrays::{rows, vec1};
+use crate::errors::IntoPy;
+
+fn to_dict<'py>(py: Python<'py>, data: KernelDataset) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let p = data.points();
+    let (x, xi) = triangle_coordinates(data.config.n);
+    let r = data.range();
+    d.set_item("first", r.start)?;
+    d.set_item("shard", data.shard.map(|sh| sh.to_string()))?;
+    let config = serde_json::to_string(&data.config).py()?;
+    d.set_item(
+        "config",
+        py.import("json")?.call_method1("loads", (config,))?,
+    )?;
+    d.set_item(
+        "m",
+        rows(py, data.m.iter().flatten().copied().collect(), 4)?,
+    )?;
+    d.set_item("alpha", rows(py, data.alpha, p)?)?;
+    d.set_item("beta", rows(py, data.beta, p)?)?;
+    d.set_item("x", vec1(py, x))?;
+    d.set_item("xi", vec1(py, xi))?;
+    Ok(d)
+}
+
+/// Kernels for seeded random couplings, as `backstep dataset` makes them: all samples, or
+/// shard "I/N" of them; written to `out` (safetensors) when given. The GIL is released and
+/// the samples are solved in parallel.
+#[pyfunction]
+#[pyo3(signature = (samples=2000, n=50, seed=0, m_bar=4.0, lam=1.0, mu=1.0, q=1.0, shard=None, out=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn dataset<'py>(
+    py: Python<'py>,
+    samples: usize,
+    n: usize,
+    seed: u64,
+    m_bar: f64,
+    lam: f64,
+    mu: f64,
+    q: f64,
+    shard: Option<&str>,
+    out: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let plant = KnownPlant::new(lam, mu, q).py()?;
+    let shard: Option<Shard> = shard.map(str::parse).transpose().py()?;
+    let config = DatasetConfig {
+        samples,
+        n,
+        seed,
+        m_bar: [m_bar; 4],
+        lambda: plant.lambda,
+        mu: plant.mu,
+        q: plant.q,
+    };
+    let data = py
+        .detach(|| -> anyhow::Result<KernelDataset> {
+            let data = KernelDataset::generate_part(&config, shard, &ProgressBar::hidden())?;
+            if let Some(out) = &out {
+                data.save(out)
+                    .with_context(|| format!("writing {}", out.display()))?;
+            }
+            Ok(data)
+        })
+        .py()?;
+    to_dict(py, data)
+}
+
+/// Join data-set files (every shard of one data set once, in any order) as
+/// `backstep dataset merge` does; written to `out` when given.
+#[pyfunction]
+#[pyo3(signature = (files, out=None))]
+pub fn merge_datasets<'py>(
+    py: Python<'py>,
+    files: Vec<PathBuf>,
+    out: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let data = py
+        .detach(|| -> anyhow::Result<KernelDataset> {
+            let parts = files
+                .iter()
+                .map(|f| KernelDataset::load(f))
+                .collect::<Result<Vec<_>, _>>()?;
+            let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+            let data = KernelDataset::merge(parts)
+                .with_context(|| format!("cannot merge {}", names.join(", ")))?;
+            if let Some(out) = &out {
+                data.save(out)
+                    .with_context(|| format!("writing {}", out.display()))?;
+            }
+            Ok(data)
+        })
+        .py()?;
+    to_dict(py, data)
+}

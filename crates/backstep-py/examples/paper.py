@@ -56,11 +56,14 @@ def main():
     p.add_argument("--repeat", type=int, default=5, help="runs of each, the best counts")
     args = p.parse_args()
 
-    py = []
+    py, best = [], None
     for _ in range(args.repeat):
         start = time.perf_counter()
         r = backstep.simulate("adaptive-neural", "experiments/paper.toml", snapshots=600)
         py.append(time.perf_counter() - start)
+        if py[-1] == min(py):
+            best = r
+    r = best
     figures(r, args.out)
     print(f"final ‖ψ‖+‖φ‖ = {r['final_norm']:.3e}, m̂(T) = {np.round(r['m_hat_final'], 4)}, "
           f"kernel error (time-averaged mean) {r['kernel_error_mean']:.3e}")

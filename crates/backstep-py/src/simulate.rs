@@ -1,5 +1,6 @@
 //! `backstep.simulate`: the closed loop of `backstep simulate`, returned as numpy arrays.
 
+use std::ffi::CString;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -8,7 +9,7 @@ use backstep::sim::{ClosedLoop, Controller, ExactBackstepping, OpenLoop, Traject
 use backstep::transport::Scheme;
 use backstep::{GainSource, NumericalGains, ParamBounds, Timed};
 use backstep_neural::metrics::{kernel_errors, time_average};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyUserWarning, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
@@ -113,13 +114,6 @@ fn run(
     }
     let sim = ClosedLoop::new(exp.sim.clone())?;
     let setup = *sim.setup();
-    let adaptive = name.starts_with("adaptive");
-    if adaptive && !ParamBounds::new(exp.adaptive.m_bar)?.contains(&exp.sim.plant.m) {
-        eprintln!(
-            "warning: the true m = {:?} lies outside the adaptive bound m̄ = {:?}; the estimates cannot reach it",
-            exp.sim.plant.m, exp.adaptive.m_bar
-        );
-    }
     let mut neural = match name {
         "adaptive-neural" => Some(load(model.as_deref(), &setup.plant, setup.n)?),
         _ => None,
@@ -305,6 +299,17 @@ pub fn simulate<'py>(
     let exp = overrides.apply(experiment(py, config)?).py()?;
     if name.starts_with("adaptive") {
         crate::limits::check_kernel_work(exp.sim.steps(), exp.sim.n).py()?;
+        if !ParamBounds::new(exp.adaptive.m_bar)
+            .py()?
+            .contains(&exp.sim.plant.m)
+        {
+            let msg = format!(
+                "the true m = {:?} lies outside the adaptive bound m̄ = {:?}; the estimates cannot reach it",
+                exp.sim.plant.m, exp.adaptive.m_bar
+            );
+            let msg = CString::new(msg).expect("no NUL in the message");
+            PyErr::warn(py, &py.get_type::<PyUserWarning>(), &msg, 1)?;
+        }
     }
     let r = py.detach(move || run(name, exp, model, snapshots)).py()?;
     let failure = r

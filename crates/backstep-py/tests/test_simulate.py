@@ -93,3 +93,8 @@ def test_a_diverged_run_raises_with_its_partial_result():
     # The trajectory ends at the last sample within the bound, t = 2.965.
     assert len(partial["t"]) == 594 and partial["t"][-1] == pytest.approx(2.965)
     assert partial["norm"][-1] < 1e8
+
+
+def test_a_true_m_outside_the_adaptive_bound_is_warned_about():
+    with pytest.warns(UserWarning, match=r"the true m = \[5.0, 0.0, 0.0, 0.0\] lies outside"):
+        backstep.simulate("adaptive", m=[5, 0, 0, 0], t_final=0.1)

@@ -41,9 +41,17 @@ enum Command {
     Table(table::TableArgs),
 }
 
-/// clap's multi-line message as one line: the error, then its tips.
+/// clap's multi-line message as one line: the error with the lines that continue it (e.g. the
+/// missing arguments), then its tips.
 fn one_line(e: &clap::Error) -> String {
     let text = e.to_string();
+    let continued: Vec<&str> = text
+        .lines()
+        .skip(1)
+        .take_while(|l| !l.trim().is_empty())
+        .map(str::trim)
+        .filter(|l| !l.starts_with("tip:"))
+        .collect();
     let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
     let first = lines
         .next()
@@ -51,6 +59,10 @@ fn one_line(e: &clap::Error) -> String {
         .trim_start_matches("error: ");
     let tips: Vec<&str> = lines.filter(|l| l.starts_with("tip:")).collect();
     let mut line = first.to_string();
+    for more in continued {
+        line.push(' ');
+        line.push_str(more);
+    }
     for tip in tips {
         line.push_str("; ");
         line.push_str(tip);

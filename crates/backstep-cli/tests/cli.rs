@@ -335,3 +335,24 @@ fn dataset_shards_merge_into_the_unsharded_file() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A missing argument is named on the one error line (status 2).
+#[test]
+fn missing_arguments_are_named() {
+    for (args, needle) in [
+        (
+            &["dataset", "merge", "--out", "x.safetensors"][..],
+            "<FILES>",
+        ),
+        (&["dataset", "--samples", "3"][..], "--out <OUT>"),
+    ] {
+        let out = backstep(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("required arguments were not provided") && err.contains(needle),
+            "{err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+}

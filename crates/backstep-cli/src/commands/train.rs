@@ -5,9 +5,10 @@ use std::path::PathBuf;
 /// Arguments of `backstep train`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct TrainArgs {
-    /// Data set written by `backstep dataset` (not read with --head-only).
-    #[arg(long, required_unless_present = "head_only")]
-    pub data: Option<PathBuf>,
+    /// Data set written by `backstep dataset`, or all the shard files of one
+    /// (`dataset --shard I/N`), which are merged in memory (not read with --head-only).
+    #[arg(long, required_unless_present = "head_only", num_args = 1..)]
+    pub data: Vec<PathBuf>,
     /// Training configuration (TOML).
     #[arg(long, default_value = "experiments/train.toml")]
     pub config: PathBuf,
@@ -127,11 +128,7 @@ mod with_burn {
             config.branch_epochs = epochs;
         }
         config.check()?;
-        let path = args
-            .data
-            .as_deref()
-            .expect("clap: --data is required without --head-only");
-        let data = KernelDataset::load(path)?;
+        let data = crate::commands::dataset::read_merged(&args.data)?;
         let bar = Bar::shown(
             config.epochs as u64,
             "epoch {bar:40} {pos}/{len} [{elapsed_precise}<{eta_precise}] {msg}",

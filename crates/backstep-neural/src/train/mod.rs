@@ -258,6 +258,7 @@ mod tests {
                 n: 4,
                 ..Default::default()
             },
+            shard: None,
             m: vec![],
             alpha: vec![],
             beta: vec![],

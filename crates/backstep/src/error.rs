@@ -16,6 +16,16 @@ pub enum Error {
         /// What the valid range is.
         reason: &'static str,
     },
+    /// A coefficient of x that does not parse, is not finite, or leaves its range.
+    #[error("invalid coefficient {name} = {text}: {reason}")]
+    InvalidCoefficient {
+        /// Field name, e.g. `mu` or `m3`.
+        name: String,
+        /// The coefficient as written.
+        text: String,
+        /// What is wrong, with the offending point when there is one.
+        reason: String,
+    },
     /// A grid size is too small for the method.
     #[error("invalid grid size {name} = {value}: {reason}")]
     InvalidGrid {

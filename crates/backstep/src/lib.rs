@@ -8,7 +8,8 @@
 //! Modules, in the order a reader meets them:
 //!
 //! * [`plant`] — [`PlantParams`] (λ, μ, q, m), its known part [`KnownPlant`] (λ, μ, q) and
-//!   the prior bounds [`ParamBounds`], validated.
+//!   the prior bounds [`ParamBounds`], validated; [`GeneralPlant`] with coefficients that vary
+//!   in x (numbers or expressions of x), sampled on a grid as [`PlantGrid`].
 //! * [`grid`] — the uniform line and kernel-triangle grids, trapezoidal quadrature.
 //! * [`kernel`] — the Goursat solver for α, β (marching, O(N²)), inverse kernels, closed forms.
 //! * [`transport`] — time stepping of transport equations (characteristic shift, upwind).
@@ -48,5 +49,5 @@ pub mod transport;
 pub use control::{backstepping_u, GainSource, KernelClock, NumericalGains, Timed};
 pub use error::{Error, Result};
 pub use kernel::{solve_gains, solve_kernels, Gains, KernelSolver, Kernels};
-pub use plant::{KnownPlant, ParamBounds, PlantParams};
+pub use plant::{Coefficient, GeneralPlant, KnownPlant, ParamBounds, PlantGrid, PlantParams};
 pub use sim::{ClosedLoop, Setup, SimConfig};

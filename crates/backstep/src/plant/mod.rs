@@ -4,6 +4,17 @@
 //! ψ_t + λ ψ_x = m1 ψ + m2 φ,   ψ(0,t) = q φ(0,t)
 //! φ_t − μ φ_x = m3 ψ + m4 φ,   φ(1,t) = U(t)
 //! ```
+//!
+//! [`PlantParams`] holds constant coefficients; [`GeneralPlant`] lets each coefficient be an
+//! expression of x ([`coefficient`]), and [`PlantGrid`] is its known part sampled on a grid.
+
+pub mod coefficient;
+pub mod general;
+pub mod on_grid;
+
+pub use coefficient::{Coefficient, CoefficientFn};
+pub use general::{GeneralPlant, PlantFns};
+pub use on_grid::PlantGrid;
 
 use serde::{Deserialize, Serialize};
 

@@ -1,0 +1,242 @@
+//! The general plant: coefficients that vary in x.
+//!
+//! ```text
+//! ψ_t + λ(x) ψ_x = m1(x) g1(x) ψ + m2(x) g2(x) φ,   ψ(0,t) = q φ(0,t)
+//! φ_t − μ(x) φ_x = m3(x) g3(x) ψ + m4(x) g4(x) φ,   φ(1,t) = U(t)
+//! ```
+//!
+//! The couplings are written as m_i · g_i: the shapes g_i (default 1) are known to the
+//! controller, and when the m_i are numbers they are the constants θ_i = m_i that the adaptive
+//! controller estimates. With g ≡ 1 the m_i are simply the couplings m_i(x).
+
+use serde::{Deserialize, Serialize};
+
+use super::coefficient::{Coefficient, CoefficientFn};
+use super::on_grid::PlantGrid;
+use super::{KnownPlant, PlantParams};
+use crate::error::{finite, Error, Result};
+
+/// Points x = k/4096 at which a plant's coefficients are checked (λ, μ > 0, everything finite).
+pub const CHECK_POINTS: usize = 4096;
+
+/// λ(x), μ(x), q, m_i(x) and the shapes g_i(x), each coefficient a number or an expression of x.
+///
+/// Unchecked as read from a file: [`GeneralPlant::compile`] validates it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GeneralPlant {
+    /// Speed of ψ (rightwards), λ(x) > 0 on [0, 1]. Default 1.
+    pub lambda: Coefficient,
+    /// Speed of φ (leftwards), μ(x) > 0 on [0, 1]. Default 1.
+    pub mu: Coefficient,
+    /// Reflection at x = 0, finite. Default 1.
+    pub q: f64,
+    /// Couplings (m1, m2, m3, m4), finite on [0, 1]; numbers when the adaptive controller is to
+    /// estimate them. Default (0.4, 0.6, 1.0, 0.8).
+    pub m: [Coefficient; 4],
+    /// Known shapes g_i(x) multiplying m_i, finite on [0, 1]. Default 1 each (and then not
+    /// written out).
+    #[serde(default = "unit_shapes", skip_serializing_if = "is_unit_shapes")]
+    pub g: [Coefficient; 4],
+}
+
+fn unit_shapes() -> [Coefficient; 4] {
+    std::array::from_fn(|_| Coefficient::Constant(1.0))
+}
+
+fn is_unit_shapes(g: &[Coefficient; 4]) -> bool {
+    g.iter().all(|c| c.as_number() == Some(1.0))
+}
+
+impl Default for GeneralPlant {
+    fn default() -> Self {
+        PlantParams::paper().into()
+    }
+}
+
+impl From<PlantParams> for GeneralPlant {
+    fn from(p: PlantParams) -> Self {
+        Self {
+            lambda: p.lambda.into(),
+            mu: p.mu.into(),
+            q: p.q,
+            m: p.m.map(Coefficient::Constant),
+            g: unit_shapes(),
+        }
+    }
+}
+
+/// The compiled coefficients of a [`GeneralPlant`], checked on [`CHECK_POINTS`] points.
+#[derive(Debug, Clone)]
+pub struct PlantFns {
+    /// λ(x).
+    pub lambda: CoefficientFn,
+    /// μ(x).
+    pub mu: CoefficientFn,
+    /// q.
+    pub q: f64,
+    /// m_i(x).
+    pub m: [CoefficientFn; 4],
+    /// g_i(x).
+    pub g: [CoefficientFn; 4],
+}
+
+impl GeneralPlant {
+    /// Parse every expression and check it on x = k/[`CHECK_POINTS`]: λ, μ > 0 and
+    /// finite with finite derivatives, m_i and g_i finite. Errors name the coefficient and
+    /// the point.
+    pub fn compile(&self) -> Result<PlantFns> {
+        finite("q", self.q)?;
+        let fns = PlantFns {
+            lambda: self.lambda.compile("lambda")?,
+            mu: self.mu.compile("mu")?,
+            q: self.q,
+            m: compile4(&self.m, "m")?,
+            g: compile4(&self.g, "g")?,
+        };
+        let speeds = [
+            ("lambda", &self.lambda, &fns.lambda),
+            ("mu", &self.mu, &fns.mu),
+        ];
+        for k in 0..=CHECK_POINTS {
+            let x = k as f64 / CHECK_POINTS as f64;
+            for (name, text, f) in speeds {
+                let v = f.eval(x);
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(out_of_range(name, text, x, v, "must be finite and > 0"));
+                }
+                let d = f.derivative(x);
+                if !d.is_finite() {
+                    return Err(out_of_range(
+                        name,
+                        text,
+                        x,
+                        d,
+                        "must have a finite derivative",
+                    ));
+                }
+            }
+            for (prefix, texts, f) in [("m", &self.m, &fns.m), ("g", &self.g, &fns.g)] {
+                for i in 0..4 {
+                    let v = f[i].eval(x);
+                    if !v.is_finite() {
+                        let name = format!("{prefix}{}", i + 1);
+                        return Err(out_of_range(&name, &texts[i], x, v, "must be finite"));
+                    }
+                }
+            }
+        }
+        Ok(fns)
+    }
+
+    /// Validate (see [`GeneralPlant::compile`]).
+    pub fn check(&self) -> Result<()> {
+        self.compile().map(|_| ())
+    }
+
+    /// The constant plant, when every coefficient is a number and every shape is 1.
+    pub fn as_constant(&self) -> Option<PlantParams> {
+        if !is_unit_shapes(&self.g) {
+            return None;
+        }
+        let m = [0, 1, 2, 3].map(|i| self.m[i].as_number());
+        Some(PlantParams {
+            lambda: self.lambda.as_number()?,
+            mu: self.mu.as_number()?,
+            q: self.q,
+            m: [m[0]?, m[1]?, m[2]?, m[3]?],
+        })
+    }
+
+    /// θ = (m1, …, m4) when all four are numbers: what the adaptive controller estimates.
+    pub fn theta(&self) -> Option<[f64; 4]> {
+        let m = [0, 1, 2, 3].map(|i| self.m[i].as_number());
+        Some([m[0]?, m[1]?, m[2]?, m[3]?])
+    }
+
+    /// The known constant part (λ, μ, q) when the speeds are numbers.
+    pub fn known_constant(&self) -> Option<KnownPlant> {
+        Some(KnownPlant {
+            lambda: self.lambda.as_number()?,
+            mu: self.mu.as_number()?,
+            q: self.q,
+        })
+    }
+
+    /// t_F = ∫₀¹ dx/μ(x) + ∫₀¹ dx/λ(x): the finite time of the exact closed loop.
+    pub fn finite_time(&self) -> Result<f64> {
+        let grid = PlantGrid::known(&self.compile()?, 64)?;
+        Ok(grid.t_lambda[64] + grid.t_mu[64])
+    }
+}
+
+impl PlantFns {
+    /// The true couplings m_i(x) g_i(x) at x.
+    pub fn coupling(&self, i: usize, x: f64) -> f64 {
+        self.m[i].eval(x) * self.g[i].eval(x)
+    }
+}
+
+fn compile4(c: &[Coefficient; 4], prefix: &str) -> Result<[CoefficientFn; 4]> {
+    let [a, b, d, e] = [0, 1, 2, 3].map(|i| c[i].compile(&format!("{prefix}{}", i + 1)));
+    Ok([a?, b?, d?, e?])
+}
+
+fn out_of_range(name: &str, text: &Coefficient, x: f64, v: f64, reason: &str) -> Error {
+    Error::InvalidCoefficient {
+        name: name.to_string(),
+        text: text.to_string(),
+        reason: format!("{reason}, but its value at x = {x} is {v}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn expr(s: &str) -> Coefficient {
+        Coefficient::Expression(s.into())
+    }
+
+    #[test]
+    fn bad_coefficients_are_named_with_the_point() {
+        let p = GeneralPlant {
+            mu: expr("0.5 - x"),
+            ..GeneralPlant::default()
+        };
+        let e = p.check().unwrap_err().to_string();
+        assert!(
+            e.contains("mu") && e.contains("\"0.5 - x\"") && e.contains("> 0"),
+            "{e}"
+        );
+        let p = GeneralPlant {
+            lambda: expr("1 + sqrt(x - 0.5)"),
+            ..GeneralPlant::default()
+        };
+        let e = p.check().unwrap_err().to_string();
+        assert!(e.contains("lambda") && e.contains("x = 0"), "{e}");
+        let mut p = GeneralPlant::default();
+        p.m[2] = expr("1/(x - 0.25)");
+        let e = p.check().unwrap_err().to_string();
+        assert!(e.contains("m3") && e.contains("x = 0.25"), "{e}");
+        p.m[2] = expr("sin(");
+        assert!(p.check().unwrap_err().to_string().contains("m3"));
+        assert!(GeneralPlant::default().check().is_ok());
+        assert_eq!(
+            GeneralPlant::default().as_constant(),
+            Some(PlantParams::paper())
+        );
+    }
+
+    #[test]
+    fn finite_time_is_the_sum_of_the_travel_times() {
+        // ∫₀¹ dx/(1 + x) = ln 2, ∫₀¹ dx/2 = 1/2.
+        let p = GeneralPlant {
+            lambda: expr("1 + x"),
+            mu: 2.0.into(),
+            ..GeneralPlant::default()
+        };
+        let t = p.finite_time().unwrap();
+        assert!((t - (2f64.ln() + 0.5)).abs() < 1e-10, "{t}");
+    }
+}

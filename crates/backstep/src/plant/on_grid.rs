@@ -1,0 +1,162 @@
+//! The known part of a general plant sampled on the grid x_k = k/N, with its travel times
+//!
+//! ```text
+//! T_λ(x) = ∫₀ˣ dy/λ(y),   T_μ(x) = ∫₀ˣ dy/μ(y)
+//! ```
+//!
+//! computed by 3-point Gauss–Legendre quadrature on each cell (error O(h⁶) per cell), so that
+//! the kernel march and the transport schemes read characteristic positions off exact-to-
+//! rounding tables instead of integrating them again.
+
+use super::general::PlantFns;
+use super::KnownPlant;
+use crate::error::{Error, Result};
+use crate::grid::check_n;
+
+/// λ, μ, their derivatives, the shapes g_i and the travel times on x_k = k/N, k = 0..=N.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantGrid {
+    /// Intervals N.
+    pub n: usize,
+    /// Reflection q at x = 0.
+    pub q: f64,
+    /// λ(x_k) > 0.
+    pub lambda: Vec<f64>,
+    /// μ(x_k) > 0.
+    pub mu: Vec<f64>,
+    /// λ′(x_k).
+    pub dlambda: Vec<f64>,
+    /// μ′(x_k).
+    pub dmu: Vec<f64>,
+    /// Coupling shapes g_i(x_k): the couplings are θ_i g_i(x) for constants θ.
+    pub shape: [Vec<f64>; 4],
+    /// T_λ(x_k), increasing from 0.
+    pub t_lambda: Vec<f64>,
+    /// T_μ(x_k), increasing from 0.
+    pub t_mu: Vec<f64>,
+}
+
+/// Gauss–Legendre nodes and weights on [0, 1].
+const GAUSS3: [(f64, f64); 3] = [
+    (0.112_701_665_379_258_31, 5.0 / 18.0),
+    (0.5, 8.0 / 18.0),
+    (0.887_298_334_620_741_7, 5.0 / 18.0),
+];
+
+impl PlantGrid {
+    /// What the controller knows: λ, μ, q and the shapes g_i.
+    pub fn known(f: &PlantFns, n: usize) -> Result<Self> {
+        Self::build(f, n, |i, x| f.g[i].eval(x))
+    }
+
+    /// The true plant: shapes m_i(x) g_i(x), so that θ = (1, 1, 1, 1) gives the couplings.
+    pub fn actual(f: &PlantFns, n: usize) -> Result<Self> {
+        Self::build(f, n, |i, x| f.coupling(i, x))
+    }
+
+    /// A constant plant λ, μ, q with constant shapes `g`.
+    pub fn constant(p: &KnownPlant, g: [f64; 4], n: usize) -> Result<Self> {
+        let p = p.check()?;
+        check_n(n)?;
+        let v = |c: f64| vec![c; n + 1];
+        let x = |c: f64| (0..=n).map(|k| k as f64 / n as f64 / c).collect::<Vec<_>>();
+        Ok(Self {
+            n,
+            q: p.q,
+            lambda: v(p.lambda),
+            mu: v(p.mu),
+            dlambda: v(0.0),
+            dmu: v(0.0),
+            shape: g.map(v),
+            t_lambda: x(p.lambda),
+            t_mu: x(p.mu),
+        })
+    }
+
+    fn build(f: &PlantFns, n: usize, shape: impl Fn(usize, f64) -> f64) -> Result<Self> {
+        check_n(n)?;
+        let xs: Vec<f64> = (0..=n).map(|k| k as f64 / n as f64).collect();
+        let sample = |name: &str, g: &dyn Fn(f64) -> f64| -> Result<Vec<f64>> {
+            xs.iter()
+                .map(|&x| {
+                    let v = g(x);
+                    if v.is_finite() {
+                        Ok(v)
+                    } else {
+                        Err(Error::InvalidCoefficient {
+                            name: name.to_string(),
+                            text: "(sampled)".into(),
+                            reason: format!("is {v} at the grid point x = {x}"),
+                        })
+                    }
+                })
+                .collect()
+        };
+        let lambda = sample("lambda", &|x| f.lambda.eval(x))?;
+        let mu = sample("mu", &|x| f.mu.eval(x))?;
+        let travel = |name: &str, c: &super::CoefficientFn| -> Result<Vec<f64>> {
+            let h = 1.0 / n as f64;
+            let mut t = vec![0.0; n + 1];
+            for k in 0..n {
+                let mut cell = 0.0;
+                for (node, w) in GAUSS3 {
+                    let v = c.eval((k as f64 + node) * h);
+                    if !(v.is_finite() && v > 0.0) {
+                        return Err(Error::InvalidCoefficient {
+                            name: name.to_string(),
+                            text: "(sampled)".into(),
+                            reason: format!("is {v} at x = {}", (k as f64 + node) * h),
+                        });
+                    }
+                    cell += w / v;
+                }
+                t[k + 1] = t[k] + h * cell;
+            }
+            Ok(t)
+        };
+        let grid = Self {
+            n,
+            q: f.q,
+            dlambda: sample("lambda′", &|x| f.lambda.derivative(x))?,
+            dmu: sample("mu′", &|x| f.mu.derivative(x))?,
+            shape: [
+                sample("m1", &|x| shape(0, x))?,
+                sample("m2", &|x| shape(1, x))?,
+                sample("m3", &|x| shape(2, x))?,
+                sample("m4", &|x| shape(3, x))?,
+            ],
+            t_lambda: travel("lambda", &f.lambda)?,
+            t_mu: travel("mu", &f.mu)?,
+            lambda,
+            mu,
+        };
+        if let Some((k, v)) = grid
+            .lambda
+            .iter()
+            .chain(&grid.mu)
+            .enumerate()
+            .find(|(_, v)| **v <= 0.0)
+        {
+            let name = if k <= n { "lambda" } else { "mu" };
+            return Err(Error::InvalidCoefficient {
+                name: name.into(),
+                text: "(sampled)".into(),
+                reason: format!("must be > 0, but is {v} at x = {}", xs[k % (n + 1)]),
+            });
+        }
+        Ok(grid)
+    }
+
+    /// Largest speed max_k max(λ(x_k), μ(x_k)).
+    pub fn max_speed(&self) -> f64 {
+        self.lambda
+            .iter()
+            .chain(&self.mu)
+            .fold(0.0_f64, |a, &b| a.max(b))
+    }
+
+    /// The finite time T_λ(1) + T_μ(1).
+    pub fn finite_time(&self) -> f64 {
+        self.t_lambda[self.n] + self.t_mu[self.n]
+    }
+}

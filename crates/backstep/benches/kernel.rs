@@ -4,8 +4,11 @@
 //! `cargo bench -p backstep --bench kernel`
 
 use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
+use backstep::plant::{Coefficient, GeneralPlant};
 use backstep::sim::{Controller, PlantSim, SimConfig};
-use backstep::{Gains, KernelSolver, Kernels, NumericalGains, PlantParams};
+use backstep::{
+    GainSource, Gains, GeneralGains, KernelSolver, Kernels, NumericalGains, PlantParams,
+};
 use divan::{black_box, Bencher};
 
 fn main() {
@@ -37,6 +40,35 @@ fn gains_unequal_speeds(bencher: Bencher, n: usize) {
     let mut solver = KernelSolver::new(n).unwrap();
     let mut out = Gains::zeros(n);
     bencher.bench_local(|| solver.gains(black_box(&p), &mut out).unwrap());
+}
+
+/// The sloped-channel plant of experiments/varying.toml's kind: speeds and couplings vary in x.
+fn channel() -> GeneralPlant {
+    let e = |s: &str| Coefficient::Expression(s.into());
+    GeneralPlant {
+        lambda: e("1.5 + 0.5*x"),
+        mu: e("1 - 0.4*x"),
+        q: 0.8,
+        m: [e("0.5"), e("1 + x"), e("-0.8*cos(x)"), e("0.3*x")],
+        ..GeneralPlant::default()
+    }
+}
+
+/// Gains of the paper's plant through [`GeneralGains`] (constant solver behind the seam).
+#[divan::bench(args = [50, 200, 1000])]
+fn gains_general_constant(bencher: Bencher, n: usize) {
+    let mut source = GeneralGains::known(&GeneralPlant::default(), n).unwrap();
+    let mut out = Gains::zeros(n);
+    let theta = PlantParams::paper().m;
+    bencher.bench_local(|| source.gains(black_box(&theta), &mut out).unwrap());
+}
+
+/// Gains of a plant whose coefficients vary in x (the varying-coefficient march).
+#[divan::bench(args = [50, 200, 1000])]
+fn gains_varying(bencher: Bencher, n: usize) {
+    let mut source = GeneralGains::actual(&channel(), n).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| source.gains(black_box(&[1.0; 4]), &mut out).unwrap());
 }
 
 /// One adaptive control step at dt = 0.005: gains from m̂, U, plant step, filters and laws.

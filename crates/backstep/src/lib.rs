@@ -46,8 +46,8 @@ pub mod plant;
 pub mod sim;
 pub mod transport;
 
-pub use control::{backstepping_u, GainSource, KernelClock, NumericalGains, Timed};
+pub use control::{backstepping_u, GainSource, GeneralGains, KernelClock, NumericalGains, Timed};
 pub use error::{Error, Result};
-pub use kernel::{solve_gains, solve_kernels, Gains, KernelSolver, Kernels};
+pub use kernel::{solve_gains, solve_kernels, Gains, KernelSolver, Kernels, VaryingSolver};
 pub use plant::{Coefficient, GeneralPlant, KnownPlant, ParamBounds, PlantGrid, PlantParams};
 pub use sim::{ClosedLoop, Setup, SimConfig};

@@ -2,10 +2,13 @@
 //!
 //! The closed loop asks a [`GainSource`] for α(1,·), β(1,·) from the current parameter
 //! estimate and applies [`backstepping_u`]. It does not know whether the gains come from the
-//! numerical solver ([`NumericalGains`]) or a trained operator.
+//! numerical solver ([`NumericalGains`], [`GeneralGains`] for coefficients that vary in x) or a
+//! trained operator.
 
+mod general;
 mod timed;
 
+pub use general::GeneralGains;
 pub use timed::{KernelClock, Timed};
 
 use crate::error::{Error, Result};

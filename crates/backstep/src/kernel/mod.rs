@@ -6,19 +6,22 @@
 //! ```
 //!
 //! [`march`] solves the Goursat problem by marching in x; [`inverse`] gives α_I, β_I;
-//! [`closed_form`] holds the exact solution for m2 = 0 used by the tests.
+//! [`closed_form`] holds the exact solution for m2 = 0 used by the tests; [`varying`] solves
+//! the equations of the general plant, whose coefficients vary in x.
 
 pub mod closed_form;
 pub mod inverse;
 pub mod march;
+pub mod varying;
 
 pub use march::KernelSolver;
+pub use varying::VaryingSolver;
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::grid::{check_grid_len, check_n, Triangle};
-use crate::plant::PlantParams;
+use crate::plant::{GeneralPlant, PlantGrid, PlantParams};
 
 /// The gains α(1, ξ_j), β(1, ξ_j), j = 0..=N: the only part of the kernels the control law uses.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -161,5 +164,28 @@ pub fn solve_gains(params: &PlantParams, n: usize) -> Result<Gains> {
     let mut solver = KernelSolver::new(n)?;
     let mut out = Gains::zeros(n);
     solver.gains(params, &mut out)?;
+    Ok(out)
+}
+
+/// Both kernels of a general plant on the full triangle: the constant solver when every
+/// coefficient is a number, else [`VaryingSolver`] (allocates).
+pub fn solve_general_kernels(plant: &GeneralPlant, n: usize) -> Result<Kernels> {
+    if let Some(p) = plant.as_constant() {
+        return solve_kernels(&p, n);
+    }
+    let mut solver = VaryingSolver::new(PlantGrid::actual(&plant.compile()?, n)?)?;
+    let mut out = Kernels::zeros(n);
+    solver.kernels(&[1.0; 4], &mut out)?;
+    Ok(out)
+}
+
+/// The gains of a general plant in O(N) memory (see [`solve_general_kernels`]).
+pub fn solve_general_gains(plant: &GeneralPlant, n: usize) -> Result<Gains> {
+    if let Some(p) = plant.as_constant() {
+        return solve_gains(&p, n);
+    }
+    let mut solver = VaryingSolver::new(PlantGrid::actual(&plant.compile()?, n)?)?;
+    let mut out = Gains::zeros(n);
+    solver.gains(&[1.0; 4], &mut out)?;
     Ok(out)
 }

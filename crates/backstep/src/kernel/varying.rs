@@ -1,0 +1,467 @@
+//! Second-order marching solver of the kernel equations with coefficients that vary in x
+//! (docs/model.md#spatially-varying-coefficients):
+//!
+//! ```text
+//! μ(x) α_x − λ(ξ) α_ξ = (λ′(ξ) + m1(ξ) − m4(x)) α + m3(ξ) β,       α(x, x) = −m3(x)/(λ(x)+μ(x))
+//! μ(x) β_x + μ(ξ) β_ξ = m2(ξ) α + (m4(ξ) − m4(x) − μ′(ξ)) β,       β(x, 0) = q λ(0)/μ(0) α(x, 0)
+//! ```
+//!
+//! with m_i = θ_i g_i for the shapes g_i of a [`PlantGrid`].
+//!
+//! **Characteristics in travel time.** Along both families dx/ds = μ(x), so one row step
+//! x_{i−1} → x_i takes s = Δ_i = T_μ(x_i) − T_μ(x_{i−1}). Along α, T_μ(x) + T_λ(ξ) is
+//! constant; along β, T_μ(x) − T_μ(ξ) is. Traced back from (x_i, ξ_j):
+//!
+//! * α lands on row i−1 where T_λ(ξ) = T_λ(ξ_j) + Δ_i, or, when that is past the row's end,
+//!   on the diagonal where T_μ(x_d) + T_λ(x_d) = T_μ(x_i) + T_λ(ξ_j) (the travel-time identity);
+//! * β lands on row i−1 where T_μ(ξ) = T_μ(ξ_j) − Δ_i, or, when that is negative, on ξ = 0 at
+//!   T_μ(x_b) = T_μ(x_i) − T_μ(ξ_j), where β = qλ(0)/μ(0) α(x_b, 0).
+//!
+//! Values at a foot are quadratic Lagrange interpolants in the travel-time variable itself
+//! (T_λ on a row for α, T_μ for β, T_μ + T_λ on the diagonal, T_μ on the column ξ = 0), whose
+//! nodes come from the exact tables of [`PlantGrid`]: no characteristic is integrated and no
+//! equation is solved for a foot. The trapezoid rule along each characteristic couples α_ij and
+//! β_ij in a 2×2 system, solved in closed form. Local errors are O(h³), so the solver is second
+//! order; with constant coefficients it performs the operations of [`super::march`] up to
+//! rounding.
+//!
+//! On the diagonal, β(x, x) solves (μ β)′ = −m2 m3/(λ+μ) (the diagonal is a β characteristic),
+//! integrated by a fourth-order rule on the nodes.
+
+use super::{Gains, Kernels};
+use crate::error::{Error, Result};
+use crate::grid::{check_n, Triangle};
+use crate::plant::PlantGrid;
+
+/// Smallest pivot of a local trapezoid system that the march accepts (as in [`super::march`]).
+const MIN_PIVOT: f64 = 1e-3;
+
+/// Inverse Lagrange denominators for the node triples (t_k, t_{k+1}, t_{k+2}).
+fn denominators(t: &[f64]) -> Vec<[f64; 3]> {
+    t.windows(3)
+        .map(|w| {
+            [
+                1.0 / ((w[0] - w[1]) * (w[0] - w[2])),
+                1.0 / ((w[1] - w[0]) * (w[1] - w[2])),
+                1.0 / ((w[2] - w[0]) * (w[2] - w[1])),
+            ]
+        })
+        .collect()
+}
+
+/// Quadratic (or, on two nodes, linear) interpolation weights at one point.
+#[derive(Debug, Clone, Copy)]
+struct Stencil {
+    k: usize,
+    w: [f64; 3],
+}
+
+impl Stencil {
+    /// Quadratic through t[k..k+3] at `at`.
+    #[inline]
+    fn quadratic(t: &[f64], den: &[[f64; 3]], k: usize, at: f64) -> Self {
+        let (d0, d1, d2) = (at - t[k], at - t[k + 1], at - t[k + 2]);
+        let inv = den[k];
+        Self {
+            k,
+            w: [d1 * d2 * inv[0], d0 * d2 * inv[1], d0 * d1 * inv[2]],
+        }
+    }
+
+    /// Linear through t[k], t[k+1] (for rows with two points).
+    #[inline]
+    fn linear(t: &[f64], k: usize, at: f64) -> Self {
+        let u = (at - t[k]) / (t[k + 1] - t[k]);
+        Self {
+            k,
+            w: [1.0 - u, u, 0.0],
+        }
+    }
+
+    /// Quadratic when `last` ≥ 2 (nodes clamped into 0..=last), linear when `last` = 1.
+    #[inline]
+    fn on(t: &[f64], den: &[[f64; 3]], k: usize, last: usize, at: f64) -> Self {
+        if last >= 2 {
+            Self::quadratic(t, den, k.min(last - 2), at)
+        } else {
+            Self::linear(t, 0, at)
+        }
+    }
+
+    /// Σ w v[k..k+3]; `v` must have at least k+3 entries (callers pass N+1-long buffers,
+    /// where the third weight is zero for a linear stencil).
+    #[inline]
+    fn at(&self, v: &[f64]) -> f64 {
+        let k = self.k;
+        self.w[0] * v[k] + self.w[1] * v[k + 1] + self.w[2] * v[k + 2]
+    }
+}
+
+/// Coefficient tables of one solve, on the nodes x_k.
+#[derive(Debug, Clone, Default)]
+struct Tables {
+    /// λ′ + m1.
+    a: Vec<f64>,
+    m2: Vec<f64>,
+    m3: Vec<f64>,
+    m4: Vec<f64>,
+    /// m4 − μ′.
+    b: Vec<f64>,
+    /// α(x, x) = −m3/(λ+μ).
+    alpha_diag: Vec<f64>,
+    /// β(x, x).
+    beta_diag: Vec<f64>,
+    /// Scratch for the diagonal integral.
+    scratch: Vec<f64>,
+}
+
+/// A characteristic's foot: step s, kernel values and the source coefficients there.
+#[derive(Debug, Clone, Copy)]
+struct Foot {
+    s: f64,
+    alpha: f64,
+    beta: f64,
+    /// For α: λ′ + m1 − m4(x_foot) and m3; for β: m2 and m4 − m4(x_foot) − μ′.
+    c_alpha: f64,
+    c_beta: f64,
+}
+
+/// Reusable workspace for one known general plant on one grid: after
+/// [`VaryingSolver::new`] no solve allocates.
+#[derive(Debug, Clone)]
+pub struct VaryingSolver {
+    grid: PlantGrid,
+    /// T_μ + T_λ on the nodes (the diagonal's travel-time coordinate).
+    t_diag: Vec<f64>,
+    den_lambda: Vec<[f64; 3]>,
+    den_mu: Vec<[f64; 3]>,
+    den_diag: Vec<[f64; 3]>,
+    tables: Tables,
+    prev_alpha: Vec<f64>,
+    prev_beta: Vec<f64>,
+    cur_alpha: Vec<f64>,
+    cur_beta: Vec<f64>,
+    /// α(x_k, 0), k ≤ current row.
+    col0: Vec<f64>,
+}
+
+/// ∫₀^{x_k} f for node values f (k = 0..=N), fourth order: each cell by the cubic through
+/// four neighbouring nodes (one-sided at the ends), the trapezoid rule when N < 3.
+fn cumulative_integral(f: &[f64], out: &mut [f64]) {
+    let n = f.len() - 1;
+    let h = 1.0 / n as f64;
+    out[0] = 0.0;
+    for k in 0..n {
+        let cell = if n < 3 {
+            0.5 * (f[k] + f[k + 1])
+        } else if k == 0 {
+            (9.0 * f[0] + 19.0 * f[1] - 5.0 * f[2] + f[3]) / 24.0
+        } else if k == n - 1 {
+            (f[n - 3] - 5.0 * f[n - 2] + 19.0 * f[n - 1] + 9.0 * f[n]) / 24.0
+        } else {
+            (-f[k - 1] + 13.0 * f[k] + 13.0 * f[k + 1] - f[k + 2]) / 24.0
+        };
+        out[k + 1] = out[k] + h * cell;
+    }
+}
+
+impl VaryingSolver {
+    /// Workspace for the known plant `grid` (λ, μ, q, shapes g_i on N ≥ 2 intervals).
+    pub fn new(grid: PlantGrid) -> Result<Self> {
+        let n = check_n(grid.n)?;
+        let t_diag: Vec<f64> = grid
+            .t_mu
+            .iter()
+            .zip(&grid.t_lambda)
+            .map(|(a, b)| a + b)
+            .collect();
+        let z = vec![0.0; n + 1];
+        let tables = Tables {
+            a: z.clone(),
+            m2: z.clone(),
+            m3: z.clone(),
+            m4: z.clone(),
+            b: z.clone(),
+            alpha_diag: z.clone(),
+            beta_diag: z.clone(),
+            scratch: z.clone(),
+        };
+        Ok(Self {
+            den_lambda: denominators(&grid.t_lambda),
+            den_mu: denominators(&grid.t_mu),
+            den_diag: denominators(&t_diag),
+            t_diag,
+            grid,
+            tables,
+            prev_alpha: z.clone(),
+            prev_beta: z.clone(),
+            cur_alpha: z.clone(),
+            cur_beta: z.clone(),
+            col0: z,
+        })
+    }
+
+    /// Intervals per side.
+    pub fn n(&self) -> usize {
+        self.grid.n
+    }
+
+    /// The known plant on the grid.
+    pub fn grid(&self) -> &PlantGrid {
+        &self.grid
+    }
+
+    /// The gains α(1, ·), β(1, ·) for m_i = θ_i g_i into `out`, O(N) memory, no allocation.
+    pub fn gains(&mut self, theta: &[f64; 4], out: &mut Gains) -> Result<()> {
+        out.check_len(self.grid.n)?;
+        self.march(theta, |_, _, _| {})?;
+        out.alpha.copy_from_slice(&self.cur_alpha);
+        out.beta.copy_from_slice(&self.cur_beta);
+        Ok(())
+    }
+
+    /// The gains as [`VaryingSolver::gains`], and max |α|, max |β| over the triangle.
+    pub fn gains_and_max_abs(&mut self, theta: &[f64; 4], out: &mut Gains) -> Result<(f64, f64)> {
+        out.check_len(self.grid.n)?;
+        let (mut a_max, mut b_max) = (0.0_f64, 0.0_f64);
+        self.march(theta, |_, a, b| {
+            a_max = a.iter().fold(a_max, |m, v| m.max(v.abs()));
+            b_max = b.iter().fold(b_max, |m, v| m.max(v.abs()));
+        })?;
+        out.alpha.copy_from_slice(&self.cur_alpha);
+        out.beta.copy_from_slice(&self.cur_beta);
+        Ok((a_max, b_max))
+    }
+
+    /// Both kernels on the whole triangle into `out` (which must have `out.n == N`).
+    pub fn kernels(&mut self, theta: &[f64; 4], out: &mut Kernels) -> Result<()> {
+        let n = self.grid.n;
+        let len = Triangle { n }.len();
+        if out.n != n || out.alpha.len() != len || out.beta.len() != len {
+            return Err(Error::LengthMismatch {
+                what: "kernels",
+                expected: len,
+                got: out.alpha.len(),
+            });
+        }
+        self.march(theta, |i, a, b| {
+            let s = Triangle::row_start(i);
+            out.alpha[s..=s + i].copy_from_slice(a);
+            out.beta[s..=s + i].copy_from_slice(b);
+        })
+    }
+
+    /// Fill the coefficient tables for θ.
+    fn fill_tables(&mut self, theta: &[f64; 4]) {
+        let g = &self.grid;
+        let t = &mut self.tables;
+        for k in 0..=g.n {
+            let m = [0, 1, 2, 3].map(|i| theta[i] * g.shape[i][k]);
+            t.a[k] = g.dlambda[k] + m[0];
+            t.m2[k] = m[1];
+            t.m3[k] = m[2];
+            t.m4[k] = m[3];
+            t.b[k] = m[3] - g.dmu[k];
+            t.alpha_diag[k] = -m[2] / (g.lambda[k] + g.mu[k]);
+            t.scratch[k] = m[1] * m[2] / (g.lambda[k] + g.mu[k]);
+        }
+        // μ β_d = μ(0) β_d(0) − ∫₀ˣ m2 m3/(λ+μ), β_d(0) = q λ(0)/μ(0) α(0, 0).
+        cumulative_integral(&t.scratch, &mut t.beta_diag);
+        let r = g.q * g.lambda[0] / g.mu[0];
+        let start = g.mu[0] * r * t.alpha_diag[0];
+        for k in 0..=g.n {
+            t.beta_diag[k] = (start - t.beta_diag[k]) / g.mu[k];
+        }
+    }
+
+    /// March rows 0..=N, calling `on_row(i, α_i, β_i)` on each; row N stays in `cur_*`.
+    fn march(
+        &mut self,
+        theta: &[f64; 4],
+        mut on_row: impl FnMut(usize, &[f64], &[f64]),
+    ) -> Result<()> {
+        if let Some((i, v)) = theta.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(Error::InvalidParameter {
+                name: format!("m{}", i + 1),
+                value: *v,
+                reason: "must be finite",
+            });
+        }
+        self.fill_tables(theta);
+        let n = self.grid.n;
+        for buf in [
+            &mut self.prev_alpha,
+            &mut self.prev_beta,
+            &mut self.cur_alpha,
+            &mut self.cur_beta,
+        ] {
+            buf.fill(0.0);
+        }
+        self.cur_alpha[0] = self.tables.alpha_diag[0];
+        self.cur_beta[0] = self.tables.beta_diag[0];
+        self.col0[0] = self.cur_alpha[0];
+        on_row(0, &self.cur_alpha[..1], &self.cur_beta[..1]);
+        for i in 1..=n {
+            std::mem::swap(&mut self.prev_alpha, &mut self.cur_alpha);
+            std::mem::swap(&mut self.prev_beta, &mut self.cur_beta);
+            self.row(i)?;
+            on_row(i, &self.cur_alpha[..=i], &self.cur_beta[..=i]);
+        }
+        if self
+            .cur_alpha
+            .iter()
+            .chain(&self.cur_beta)
+            .all(|v| v.is_finite())
+        {
+            Ok(())
+        } else {
+            Err(Error::KernelOverflow { n })
+        }
+    }
+
+    /// α-foot of (x_i, ξ_j) with `ka`, `kd` the row and diagonal search pointers.
+    #[inline]
+    fn alpha_foot(&self, i: usize, j: usize, ka: &mut usize, kd: &mut usize) -> Foot {
+        let g = &self.grid;
+        let t = &self.tables;
+        let last = i - 1;
+        let delta = g.t_mu[i] - g.t_mu[last];
+        let tl = &g.t_lambda;
+        let target = tl[j] + delta;
+        if last >= 2 && target <= tl[last] + 1e-9 * (tl[last] - tl[last - 1]) {
+            while *ka + 1 < last && tl[*ka + 1] <= target {
+                *ka += 1;
+            }
+            let st = Stencil::quadratic(tl, &self.den_lambda, (*ka).min(last - 2), target);
+            return Foot {
+                s: delta,
+                alpha: st.at(&self.prev_alpha),
+                beta: st.at(&self.prev_beta),
+                c_alpha: st.at(&t.a) - t.m4[last],
+                c_beta: st.at(&t.m3),
+            };
+        }
+        // Reaches the diagonal first: T_μ(x_d) + T_λ(x_d) = T_μ(x_i) + T_λ(ξ_j).
+        let td = &self.t_diag;
+        let target = g.t_mu[i] + tl[j];
+        *kd = (*kd).max(j);
+        while *kd + 1 < i && td[*kd + 1] <= target {
+            *kd += 1;
+        }
+        let st = Stencil::on(td, &self.den_diag, *kd, i, target);
+        Foot {
+            s: g.t_mu[i] - st.at(&g.t_mu),
+            alpha: st.at(&t.alpha_diag),
+            beta: st.at(&t.beta_diag),
+            c_alpha: st.at(&t.a) - st.at(&t.m4),
+            c_beta: st.at(&t.m3),
+        }
+    }
+
+    /// β-foot of (x_i, ξ_j), j ≥ 1, with `kb` the row search pointer; α(x_i, 0) must be in
+    /// `col0[i]`.
+    #[inline]
+    fn beta_foot(&self, i: usize, j: usize, kb: &mut usize) -> Foot {
+        let g = &self.grid;
+        let t = &self.tables;
+        let last = i - 1;
+        let tm = &g.t_mu;
+        let delta = tm[i] - tm[last];
+        let target = tm[j] - delta;
+        if target >= -1e-9 * tm[1] {
+            let target = target.max(0.0);
+            while *kb + 1 < last && tm[*kb + 1] <= target {
+                *kb += 1;
+            }
+            let st = Stencil::on(tm, &self.den_mu, *kb, last, target);
+            return Foot {
+                s: delta,
+                alpha: st.at(&self.prev_alpha),
+                beta: st.at(&self.prev_beta),
+                c_alpha: st.at(&t.m2),
+                c_beta: st.at(&t.b) - t.m4[last],
+            };
+        }
+        // Starts on ξ = 0 at T_μ(x_b) = T_μ(x_i) − T_μ(ξ_j), between rows i−1 and i.
+        let target = tm[i] - tm[j];
+        let st = if i >= 2 {
+            Stencil::quadratic(tm, &self.den_mu, i - 2, target)
+        } else {
+            Stencil::linear(tm, 0, target)
+        };
+        let alpha = st.at(&self.col0);
+        let r = g.q * g.lambda[0] / g.mu[0];
+        Foot {
+            s: tm[j],
+            alpha,
+            beta: r * alpha,
+            c_alpha: t.m2[0],
+            c_beta: t.b[0] - st.at(&t.m4),
+        }
+    }
+
+    /// Row i from row i−1 (in `prev_*`) into `cur_*`.
+    fn row(&mut self, i: usize) -> Result<()> {
+        let n = self.grid.n;
+        let r = self.grid.q * self.grid.lambda[0] / self.grid.mu[0];
+        let (mut ka, mut kd, mut kb) = (0, 0, 0);
+        let m4x = self.tables.m4[i];
+
+        // ξ = 0: β = r α, α from its trapezoid.
+        let f = self.alpha_foot(i, 0, &mut ka, &mut kd);
+        let half = 0.5 * f.s;
+        let a0 = f.alpha + half * (f.c_alpha * f.alpha + f.c_beta * f.beta);
+        let pivot = 1.0 - half * (self.tables.a[0] - m4x) - half * self.tables.m3[0] * r;
+        check_pivot(pivot, i, n)?;
+        let alpha0 = a0 / pivot;
+        self.cur_alpha[0] = alpha0;
+        self.cur_beta[0] = r * alpha0;
+        self.col0[i] = alpha0;
+
+        for j in 1..i {
+            let fa = self.alpha_foot(i, j, &mut ka, &mut kd);
+            let fb = self.beta_foot(i, j, &mut kb);
+            let t = &self.tables;
+            let (ha, hb) = (0.5 * fa.s, 0.5 * fb.s);
+            let a0 = fa.alpha + ha * (fa.c_alpha * fa.alpha + fa.c_beta * fa.beta);
+            let b0 = fb.beta + hb * (fb.c_alpha * fb.alpha + fb.c_beta * fb.beta);
+            let c1 = ha * (t.a[j] - m4x);
+            let c2 = ha * t.m3[j];
+            let d1 = hb * t.m2[j];
+            let d2 = hb * (t.b[j] - m4x);
+            let det = (1.0 - c1) * (1.0 - d2) - c2 * d1;
+            check_pivot(det, i, n)?;
+            self.cur_alpha[j] = (a0 * (1.0 - d2) + c2 * b0) / det;
+            self.cur_beta[j] = (b0 * (1.0 - c1) + d1 * a0) / det;
+        }
+        self.cur_alpha[i] = self.tables.alpha_diag[i];
+        self.cur_beta[i] = self.tables.beta_diag[i];
+        Ok(())
+    }
+}
+
+/// The local trapezoid systems have pivots 1 − O(h); refuse one below [`MIN_PIVOT`] and
+/// suggest the N at which, scaling like 1/N, it would pass.
+fn check_pivot(pivot: f64, i: usize, n: usize) -> Result<()> {
+    if pivot >= MIN_PIVOT {
+        return Ok(());
+    }
+    let suggest = if pivot.is_finite() {
+        ((1.0 - pivot) / (1.0 - 0.5) * n as f64).ceil()
+    } else {
+        f64::INFINITY
+    };
+    Err(Error::GridTooCoarse {
+        pivot: "det of the local trapezoid system (varying coefficients)",
+        value: pivot,
+        n,
+        remedy: if suggest.is_finite() && suggest < 1e8 {
+            format!(
+                "first failing at row x = {}; use N ≥ about {suggest}",
+                i as f64 / n as f64
+            )
+        } else {
+            "the coefficients are far too large for any grid".into()
+        },
+    })
+}

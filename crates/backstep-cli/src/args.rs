@@ -2,7 +2,7 @@
 //! natural spelling (`--q -0.7`, `--m -3,3.5,-2,1`).
 
 use anyhow::{bail, Result};
-use backstep::KnownPlant;
+use backstep::{GeneralPlant, KnownPlant};
 use clap::Args;
 
 /// The known plant data `--lambda`, `--mu`, `--q`; each one not given keeps its base value
@@ -29,6 +29,28 @@ impl PlantArgs {
             q: self.q.unwrap_or(base.q),
         }
         .check()?)
+    }
+}
+
+impl PlantArgs {
+    /// A general plant with the flags given applied (each a number), validated as numbers.
+    pub fn apply_general(&self, mut base: GeneralPlant) -> Result<GeneralPlant> {
+        KnownPlant {
+            lambda: self.lambda.unwrap_or(1.0),
+            mu: self.mu.unwrap_or(1.0),
+            q: self.q.unwrap_or(base.q),
+        }
+        .check()?;
+        if let Some(v) = self.lambda {
+            base.lambda = v.into();
+        }
+        if let Some(v) = self.mu {
+            base.mu = v.into();
+        }
+        if let Some(v) = self.q {
+            base.q = v;
+        }
+        Ok(base)
     }
 }
 

@@ -5,7 +5,7 @@
 
 use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
 use backstep::plant::{Coefficient, GeneralPlant};
-use backstep::sim::{Controller, PlantSim, SimConfig};
+use backstep::sim::{Controller, SimConfig};
 use backstep::{
     GainSource, Gains, GeneralGains, KernelSolver, Kernels, NumericalGains, PlantParams,
 };
@@ -78,10 +78,10 @@ fn adaptive_step(bencher: Bencher, n: usize) {
         n,
         ..SimConfig::default()
     };
-    let setup = cfg.setup();
+    let setup = cfg.setup().unwrap();
     let source = NumericalGains::new(&setup.plant, n).unwrap();
     let mut c = AdaptiveController::new(&setup, AdaptiveConfig::default(), source).unwrap();
-    let mut plant = PlantSim::new(&cfg.plant, n, cfg.dt, cfg.scheme).unwrap();
+    let mut plant = cfg.plant_sim().unwrap();
     let mut state = cfg.initial_state();
     let mut old = state.clone();
     bencher.bench_local(|| {

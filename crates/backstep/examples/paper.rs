@@ -16,7 +16,7 @@ fn main() -> backstep::Result<()> {
         "‖ψ‖ + ‖φ‖: {:.3e} → {:.3e}, m̂(T) = {m_hat:.4?}, true m = {:?}",
         trajectory.norm[0],
         trajectory.norm.last().unwrap(),
-        sim.config().plant.m
+        sim.config().plant.theta().unwrap_or_default()
     );
     Ok(())
 }

@@ -19,7 +19,7 @@ fn main() {
         tried += 1;
         let m: [f64; 4] = std::array::from_fn(|_| rng.gen_range(-2.0..2.0));
         let sim = ClosedLoop::new(SimConfig {
-            plant: PlantParams::new(1.0, 1.0, 1.0, m).unwrap(),
+            plant: PlantParams::new(1.0, 1.0, 1.0, m).unwrap().into(),
             ..SimConfig::default()
         })
         .unwrap();

@@ -86,12 +86,12 @@ fn prediction_errors(n: usize, dt: f64) -> (f64, f64) {
         t_final: 3.0,
         ..SimConfig::default()
     };
-    let p = cfg.plant;
+    let p = cfg.plant.as_constant().unwrap();
     let sim = ClosedLoop::new(cfg).unwrap();
-    let setup = *sim.setup();
+    let setup = sim.setup().clone();
     let source = NumericalGains::new(&setup.plant, setup.n).unwrap();
     let mut probe = FilterProbe {
-        setup,
+        setup: setup.clone(),
         inner: ExactBackstepping::new(&setup, &p.m, source).unwrap(),
         filters: Filters::new(&setup, 2.0).unwrap(),
         plant: p,
@@ -130,7 +130,7 @@ fn prediction_errors_vanish_after_the_transport_time_with_true_parameters() {
 fn paper_run_converges_and_estimates_settle() {
     let cfg = SimConfig::default();
     let tr = adaptive_run(&cfg, AdaptiveConfig::default()).unwrap();
-    let m = cfg.plant.m;
+    let m = cfg.plant.theta().unwrap();
     let m6 = value_at(&tr, &tr.m_hat, 6.0);
     let m10 = *tr.m_hat.last().unwrap();
     let n10 = *tr.norm.last().unwrap();

@@ -14,7 +14,7 @@ fn exact_run(cfg: &SimConfig) -> Trajectory {
     let sim = ClosedLoop::new(cfg.clone()).unwrap();
     let setup = sim.setup();
     let source = NumericalGains::new(&setup.plant, setup.n).unwrap();
-    let mut c = ExactBackstepping::new(setup, &cfg.plant.m, source).unwrap();
+    let mut c = ExactBackstepping::new(setup, &cfg.plant.theta().unwrap(), source).unwrap();
     sim.run(&mut c).unwrap()
 }
 
@@ -53,7 +53,9 @@ fn exact_backstepping_converges_with_the_upwind_scheme_and_for_unequal_speeds() 
     assert!(norm_at(&tr, 10.0) < 1e-6);
 
     let cfg = SimConfig {
-        plant: PlantParams::new(1.5, 0.8, 0.7, [0.5, 1.2, 2.0, -0.3]).unwrap(),
+        plant: PlantParams::new(1.5, 0.8, 0.7, [0.5, 1.2, 2.0, -0.3])
+            .unwrap()
+            .into(),
         n: 100,
         dt: 0.004,
         ..SimConfig::default()
@@ -101,7 +103,9 @@ fn exact_backstepping_converges_at_integer_cfl_numbers() {
 #[test]
 fn a_diverging_run_stops_with_an_error_naming_the_time() {
     let cfg = SimConfig {
-        plant: PlantParams::new(1.0, 1.0, 1.0, [4.0, 4.0, 4.0, 4.0]).unwrap(),
+        plant: PlantParams::new(1.0, 1.0, 1.0, [4.0, 4.0, 4.0, 4.0])
+            .unwrap()
+            .into(),
         divergence_bound: 1e3,
         ..SimConfig::default()
     };
@@ -115,7 +119,9 @@ fn a_diverging_run_stops_with_an_error_naming_the_time() {
 #[test]
 fn a_diverged_run_keeps_its_trajectory_up_to_the_failure() {
     let cfg = SimConfig {
-        plant: PlantParams::new(1.0, 1.0, 1.0, [4.0, 4.0, 4.0, 4.0]).unwrap(),
+        plant: PlantParams::new(1.0, 1.0, 1.0, [4.0, 4.0, 4.0, 4.0])
+            .unwrap()
+            .into(),
         divergence_bound: 1e3,
         ..SimConfig::default()
     };
@@ -136,7 +142,7 @@ fn a_diverged_run_keeps_its_trajectory_up_to_the_failure() {
 #[test]
 fn a_controller_built_for_another_setup_is_refused() {
     let sim = ClosedLoop::new(SimConfig::default()).unwrap();
-    let mut other = *sim.setup();
+    let mut other = sim.setup().clone();
     other.dt = 0.0025;
     let gains = NumericalGains::new(&other.plant, other.n).unwrap();
     let mut c = AdaptiveController::new(&other, AdaptiveConfig::default(), gains).unwrap();
@@ -147,7 +153,7 @@ fn a_controller_built_for_another_setup_is_refused() {
     );
     assert!(err.to_string().contains("0.0025"), "{err}");
 
-    let mut other = *sim.setup();
+    let mut other = sim.setup().clone();
     other.plant.q = 0.5;
     let gains = NumericalGains::new(&other.plant, other.n).unwrap();
     let mut c = AdaptiveController::new(&other, AdaptiveConfig::default(), gains).unwrap();

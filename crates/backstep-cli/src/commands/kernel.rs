@@ -6,7 +6,8 @@ use std::time::Instant;
 
 use anyhow::{bail, Result};
 use backstep::grid::check_triangle;
-use backstep::{GainSource, Gains, KernelSolver, Kernels, KnownPlant, PlantParams};
+use backstep::plant::Coefficient;
+use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, KernelSolver, Kernels, PlantParams};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
@@ -34,12 +35,16 @@ pub enum Source {
 /// Arguments of `backstep kernel`.
 #[derive(Debug, Args)]
 pub struct KernelArgs {
+    /// Read the plant from the [sim.plant] table of an experiment file (its coefficients may
+    /// be expressions of x); the flags below override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// λ, μ, q.
     #[command(flatten)]
     pub plant: PlantArgs,
-    /// Couplings m1,m2,m3,m4.
-    #[arg(long, value_delimiter = ',', default_values_t = [0.4, 0.6, 1.0, 0.8], allow_hyphen_values = true)]
-    pub m: Vec<f64>,
+    /// Couplings m1,m2,m3,m4 [default: 0.4,0.6,1.0,0.8; with --config: the file's].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub m: Option<Vec<f64>>,
     /// Intervals per side of the kernel grid (2 ≤ N ≤ 100000; with --full the triangle must
     /// fit in 4 GiB, N ≤ 23168).
     #[arg(long, default_value_t = 50, allow_hyphen_values = true)]
@@ -98,16 +103,33 @@ impl Solved {
     }
 }
 
+/// The plant: the paper's, or the config file's [sim.plant], with the flags applied.
+fn plant(args: &KernelArgs) -> Result<GeneralPlant> {
+    let base = match &args.config {
+        Some(path) => crate::experiment::Experiment::load(path)?.sim.plant,
+        None => GeneralPlant::default(),
+    };
+    let mut plant = args.plant.apply_general(base)?;
+    if let Some(m) = &args.m {
+        plant.m = parse_m(m)?.map(Coefficient::Constant);
+    }
+    plant.check()?;
+    Ok(plant)
+}
+
 /// Run `backstep kernel`.
 pub fn run(args: &KernelArgs) -> Result<()> {
-    let known = args.plant.apply(KnownPlant::paper())?;
-    let p = known.with_m(parse_m(&args.m)?)?;
+    let plant = plant(args)?;
     if args.model.is_some() && args.source != Source::Neural {
         bail!("--model is only read with --source neural");
     }
-    let solved = match args.source {
-        Source::Numerical => solve_numerical(&p, args)?,
-        Source::Neural => solve_neural(&p, args)?,
+    let solved = match (args.source, plant.as_constant()) {
+        (Source::Numerical, Some(p)) => solve_numerical(&p, args)?,
+        (Source::Numerical, None) => solve_general(&plant, args)?,
+        (Source::Neural, Some(p)) => solve_neural(&p, args)?,
+        (Source::Neural, None) => bail!(
+            "the neural operator is trained for constant coefficients; this plant's vary in x (use --source numerical)"
+        ),
     };
     let mut out = BufWriter::new(std::io::stdout().lock());
     write_report(&mut out, args, &solved)?;
@@ -130,6 +152,30 @@ fn solve_numerical(p: &PlantParams, args: &KernelArgs) -> Result<Solved> {
     solver.gains(p, &mut gains)?;
     let seconds = t0.elapsed().as_secs_f64();
     let max_abs = solver.gains_and_max_abs(p, &mut gains)?;
+    Ok(Solved {
+        gains,
+        max_abs,
+        kernels: None,
+        seconds,
+    })
+}
+
+/// The varying-coefficient march: the gains (and triangle maxima) in O(N) memory, or the
+/// full triangle.
+fn solve_general(plant: &GeneralPlant, args: &KernelArgs) -> Result<Solved> {
+    let mut solver = GeneralGains::actual(plant, args.n)?;
+    if args.full {
+        check_triangle(args.n)?;
+        let mut k = Kernels::zeros(args.n);
+        let t0 = Instant::now();
+        solver.kernels(&[1.0; 4], &mut k)?;
+        return Ok(Solved::from_kernels(k, t0.elapsed().as_secs_f64()));
+    }
+    let mut gains = Gains::zeros(args.n);
+    let t0 = Instant::now();
+    solver.gains(&[1.0; 4], &mut gains)?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let max_abs = solver.gains_and_max_abs(&[1.0; 4], &mut gains)?;
     Ok(Solved {
         gains,
         max_abs,

@@ -6,9 +6,10 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use backstep::adaptive::AdaptiveController;
+use backstep::plant::Coefficient;
 use backstep::sim::{ClosedLoop, Controller, ExactBackstepping, OpenLoop, Trajectory};
 use backstep::transport::Scheme;
-use backstep::{GainSource, KnownPlant, NumericalGains, ParamBounds, Timed};
+use backstep::{GainSource, GeneralGains, KnownPlant, ParamBounds, Timed};
 use backstep_neural::metrics::{kernel_errors_observed, time_average};
 use backstep_neural::NeuralGains;
 use clap::{Args, ValueEnum};
@@ -116,7 +117,7 @@ struct Summary<'a> {
     /// Neural runs: the after-the-run kernel-error evaluation (numerical kernels at every step).
     #[serde(skip_serializing_if = "Option::is_none")]
     evaluation_seconds: Option<f64>,
-    m_true: [f64; 4],
+    m_true: &'a [Coefficient; 4],
     #[serde(skip_serializing_if = "Option::is_none")]
     m_hat_final: Option<[f64; 4]>,
     /// Neural runs: time average of the triangle mean of |α − α̂| + |β − β̂|.
@@ -139,12 +140,10 @@ pub fn experiment(args: &SimulateArgs) -> Result<Experiment> {
         Some(p) => Experiment::load(p)?,
         None => Experiment::default(),
     };
-    let known = args.plant.apply(exp.sim.plant.known())?;
-    let m = match &args.m {
-        Some(m) => parse_m(m)?,
-        None => exp.sim.plant.m,
-    };
-    exp.sim.plant = known.with_m(m)?;
+    exp.sim.plant = args.plant.apply_general(exp.sim.plant)?;
+    if let Some(m) = &args.m {
+        exp.sim.plant.m = parse_m(m)?.map(Coefficient::Constant);
+    }
     if let Some(n) = args.n {
         exp.sim.n = n;
     }
@@ -172,22 +171,29 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         bail!("--model is only read by --controller adaptive-neural");
     }
     let sim = ClosedLoop::new(exp.sim.clone())?;
-    let setup = *sim.setup();
+    let setup = sim.setup().clone();
+    let plant = &exp.sim.plant;
     let adaptive = matches!(
         args.controller,
         ControllerKind::Adaptive | ControllerKind::AdaptiveNeural
     );
     if adaptive {
         check_kernel_work(exp.sim.steps(), exp.sim.n)?;
-        if !ParamBounds::new(exp.adaptive.m_bar)?.contains(&exp.sim.plant.m) {
+        let Some(theta) = plant.theta() else {
+            bail!("the adaptive controller estimates constants θ_i in m_i(x) = θ_i g_i(x): write [sim.plant] m as four numbers and put the x-dependence in the shapes g");
+        };
+        if !ParamBounds::new(exp.adaptive.m_bar)?.contains(&theta) {
             eprintln!(
                 "warning: the true m = {:?} lies outside the adaptive bound m̄ = {:?}; the estimates cannot reach it",
-                exp.sim.plant.m, exp.adaptive.m_bar
+                theta, exp.adaptive.m_bar
             );
         }
     }
     let mut neural = match args.controller {
         ControllerKind::AdaptiveNeural => {
+            if setup.profile.is_some() {
+                bail!("the neural operator is trained for constant λ, μ and shapes g = 1; this plant's vary in x (use --controller adaptive)");
+            }
             Some(load_neural(args.model.as_deref(), &setup.plant, setup.n)?)
         }
         _ => None,
@@ -206,7 +212,10 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let (tr, outcome, gain_source) = {
         let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
             Some(nn) => Box::new(nn),
-            None => Box::new(NumericalGains::new(&setup.plant, setup.n)?),
+            None if args.controller == ControllerKind::Exact => {
+                Box::new(GeneralGains::actual(plant, setup.n)?)
+            }
+            None => Box::new(GeneralGains::known(plant, setup.n)?),
         });
         let gain_source = match args.controller {
             ControllerKind::OpenLoop => "none".to_string(),
@@ -216,7 +225,8 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         let mut controller: Box<dyn Controller + '_> = match args.controller {
             ControllerKind::OpenLoop => Box::new(OpenLoop),
             ControllerKind::Exact => {
-                Box::new(ExactBackstepping::new(&setup, &exp.sim.plant.m, source)?)
+                // The true couplings are the exact source's shapes (θ = 1).
+                Box::new(ExactBackstepping::new(&setup, &[1.0; 4], source)?)
             }
             ControllerKind::Adaptive | ControllerKind::AdaptiveNeural => {
                 Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?)
@@ -270,7 +280,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         wall_seconds: start.elapsed().as_secs_f64(),
         run_seconds,
         evaluation_seconds,
-        m_true: exp.sim.plant.m,
+        m_true: &plant.m,
         m_hat_final: tr.m_hat.last().copied(),
         kernel_error_mean,
         kernel_error_integral: kernel_error_mean.map(|e| e / 2.0),
@@ -308,7 +318,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 }
             }
             None => {
-                let mut numerical = NumericalGains::new(&setup.plant, setup.n)?;
+                let mut numerical = GeneralGains::known(plant, setup.n)?;
                 write_plots(&args.out, &exp, &tr, &snaps, &mut numerical, &mut done)?;
             }
         }
@@ -329,7 +339,10 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         total
     );
     if let Some(m) = summary.m_hat_final {
-        let _ = writeln!(text, "m̂(T) = {:.4?}  (true m = {:?})", m, exp.sim.plant.m);
+        let truth = plant
+            .theta()
+            .map_or_else(|| format!("{:?}", plant.m), |t| format!("{t:?}"));
+        let _ = writeln!(text, "m̂(T) = {:.4?}  (true m = {truth})", m);
     }
     if let Some(e) = kernel_error_mean {
         let _ = writeln!(

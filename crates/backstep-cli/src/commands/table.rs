@@ -90,7 +90,12 @@ pub fn run(args: &TableArgs) -> Result<()> {
     if exps.is_empty() {
         anyhow::bail!("--dx needs at least one grid spacing");
     }
-    let known = base.sim.plant.known();
+    let known = base
+        .sim
+        .plant
+        .known_constant()
+        .filter(|_| base.sim.plant.as_constant().is_some())
+        .context("the table compares against the neural operator, which is trained for constant coefficients: [sim.plant] must hold numbers")?;
     // Fail on a missing or mismatched model before any run.
     load_neural(args.model.as_deref(), &known, exps[0].1.sim.n)?;
     let bar = Bar::new(2 * exps.len() as u64, "{bar:30} {pos}/{len} runs  {msg}");

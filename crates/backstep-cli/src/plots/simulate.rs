@@ -197,7 +197,7 @@ pub fn write_plots(
 ) -> Result<()> {
     let sim = &exp.sim;
     let plant = &sim.plant;
-    let transport = 1.0 / plant.lambda + 1.0 / plant.mu;
+    let transport = plant.finite_time()?;
     let t_end = transient_end(&tr.t, &tr.norm, transport, sim.t_final);
     let all: Vec<usize> = spread(snaps.t.len(), MAX_ROWS);
     let in_window = snaps.t.iter().filter(|&&t| t <= t_end + 1e-9).count();
@@ -274,6 +274,8 @@ pub fn write_plots(
     if tr.m_hat.is_empty() {
         return Ok(());
     }
+    // Adaptive runs estimate constants θ (the m of the plant).
+    let theta = plant.theta().unwrap_or([f64::NAN; 4]);
     let mut s = Vec::new();
     for i in 0..4 {
         s.push(series(
@@ -286,7 +288,7 @@ pub fn write_plots(
             series(
                 &format!("m{} true", i + 1),
                 &tr.t,
-                tr.t.iter().map(|_| plant.m[i]),
+                tr.t.iter().map(|_| theta[i]),
                 i,
             )
             .stroked(Dash::Dashed, 1),

@@ -6,7 +6,10 @@
 //! n3_t + λ n3_x = 0,  n3(0) = φ(0)     z3_t − μ z3_x = 0,  z3(1) = U
 //! ```
 //!
-//! so that ψ = m1 n1 + m2 n2 + q n3 after 1/λ and φ = m3 z1 + m4 z2 + z3 after 1/μ.
+//! so that ψ = m1 n1 + m2 n2 + q n3 after 1/λ and φ = m3 z1 + m4 z2 + z3 after 1/μ. When the
+//! setup has a profile (speeds λ(x), μ(x), couplings m_i = θ_i g_i(x)), the filters transport
+//! with the varying speeds and their sources carry the shapes: n1 takes g1 ψ, n2 g2 φ, z1 g3 ψ,
+//! z2 g4 φ (docs/model.md#spatially-varying-coefficients).
 
 use crate::error::Result;
 use crate::sim::{PlantState, Setup};
@@ -30,6 +33,8 @@ pub struct Filters {
     right: Advection,
     left: Advection,
     substeps: usize,
+    /// Shapes g1..g4 on the nodes, when not all 1, with scratch for the shaped sources.
+    shapes: Option<Box<Shaped>>,
     zero: Vec<f64>,
     scratch: Vec<f64>,
     /// Plant state interpolated to the start and end of an internal step.
@@ -37,18 +42,49 @@ pub struct Filters {
     sub_new: PlantState,
 }
 
+/// The shapes and the shaped sources g1 ψ, g2 φ, g3 ψ, g4 φ at both ends of a step.
+#[derive(Debug, Clone)]
+struct Shaped {
+    g: [Vec<f64>; 4],
+    old: [Vec<f64>; 4],
+    new: [Vec<f64>; 4],
+}
+
 impl Filters {
     /// Filters for the setup's λ, μ, N, dt and scheme, all starting at `initial`.
     pub fn new(setup: &Setup, initial: f64) -> Result<Self> {
         let Setup {
             plant,
+            profile,
             n,
             dt,
             scheme,
         } = setup.check()?;
         let v = vec![initial; n + 1];
-        let substeps = substeps(plant.lambda.max(plant.mu), n, dt, scheme);
+        let max_speed = profile
+            .as_ref()
+            .map_or(plant.lambda.max(plant.mu), |p| p.max_speed());
+        let substeps = substeps(max_speed, n, dt, scheme);
         let h = dt / substeps as f64;
+        let (right, left) = match &profile {
+            Some(p) => (
+                Advection::varying(&p.lambda, &p.t_lambda, true, h, scheme)?,
+                Advection::varying(&p.mu, &p.t_mu, false, h, scheme)?,
+            ),
+            None => (
+                Advection::new(plant.lambda, n, h, scheme)?,
+                Advection::new(-plant.mu, n, h, scheme)?,
+            ),
+        };
+        let shapes = profile
+            .filter(|p| p.shape.iter().flatten().any(|&g| g != 1.0))
+            .map(|p| {
+                Box::new(Shaped {
+                    g: p.shape.clone(),
+                    old: std::array::from_fn(|_| vec![0.0; n + 1]),
+                    new: std::array::from_fn(|_| vec![0.0; n + 1]),
+                })
+            });
         let z = PlantState {
             psi: vec![0.0; n + 1],
             phi: vec![0.0; n + 1],
@@ -60,9 +96,10 @@ impl Filters {
             z1: v.clone(),
             z2: v.clone(),
             z3: v,
-            right: Advection::new(plant.lambda, n, h, scheme)?,
-            left: Advection::new(-plant.mu, n, h, scheme)?,
+            right,
+            left,
             substeps,
+            shapes,
             zero: vec![0.0; n + 1],
             scratch: vec![0.0; n + 1],
             sub_old: z.clone(),
@@ -96,6 +133,19 @@ impl Filters {
     }
 
     fn substep(&mut self, old: &PlantState, new: &PlantState, u: f64) {
+        if let Some(sh) = self.shapes.as_deref_mut() {
+            for (i, (so, sn)) in sh.old.iter_mut().zip(sh.new.iter_mut()).enumerate() {
+                let (uo, un) = if i % 2 == 0 {
+                    (&old.psi, &new.psi)
+                } else {
+                    (&old.phi, &new.phi)
+                };
+                for j in 0..so.len() {
+                    so[j] = sh.g[i][j] * uo[j];
+                    sn[j] = sh.g[i][j] * un[j];
+                }
+            }
+        }
         let (r, l, z, s) = (&self.right, &self.left, &self.zero, &mut self.scratch);
         let adv = |op: &Advection,
                    f: &mut Vec<f64>,
@@ -107,11 +157,21 @@ impl Filters {
             op.step(f, s_old, s_new, g0, g1, s);
             std::mem::swap(f, s);
         };
-        adv(r, &mut self.n1, &old.psi, &new.psi, 0.0, 0.0, s);
-        adv(r, &mut self.n2, &old.phi, &new.phi, 0.0, 0.0, s);
+        // Sources of n1, n2, z1, z2: ψ, φ, ψ, φ, times the shapes when there are any.
+        let sources: [(&[f64], &[f64]); 4] = match self.shapes.as_deref() {
+            Some(sh) => std::array::from_fn(|i| (&sh.old[i][..], &sh.new[i][..])),
+            None => [
+                (&old.psi, &new.psi),
+                (&old.phi, &new.phi),
+                (&old.psi, &new.psi),
+                (&old.phi, &new.phi),
+            ],
+        };
+        adv(r, &mut self.n1, sources[0].0, sources[0].1, 0.0, 0.0, s);
+        adv(r, &mut self.n2, sources[1].0, sources[1].1, 0.0, 0.0, s);
         adv(r, &mut self.n3, z, z, old.phi[0], new.phi[0], s);
-        adv(l, &mut self.z1, &old.psi, &new.psi, 0.0, 0.0, s);
-        adv(l, &mut self.z2, &old.phi, &new.phi, 0.0, 0.0, s);
+        adv(l, &mut self.z1, sources[2].0, sources[2].1, 0.0, 0.0, s);
+        adv(l, &mut self.z2, sources[3].0, sources[3].1, 0.0, 0.0, s);
         adv(l, &mut self.z3, z, z, u, u, s);
     }
 

@@ -8,10 +8,13 @@
 //! With the characteristic scheme the coupling sources are treated by Heun's predictor–corrector
 //! along the characteristics (second order in time); with the upwind scheme by explicit Euler.
 //! The characteristic scheme splits each control step into [`substeps`] internal steps.
+//! For a [`PlantGrid`] the speeds and couplings vary in x (the couplings are node values, the
+//! transport follows the travel times) and the number of internal steps is set by the largest
+//! speed.
 
 use crate::error::{Error, Result};
 use crate::grid::{check_grid_len, l2_norm};
-use crate::plant::PlantParams;
+use crate::plant::{PlantGrid, PlantParams};
 use crate::transport::{substeps, Advection, Scheme};
 
 /// The plant state on the grid x_j = j/N.
@@ -43,7 +46,9 @@ impl PlantState {
 /// Stepper for the plant on a fixed grid and time step; owns its scratch buffers.
 #[derive(Debug, Clone)]
 pub struct PlantSim {
-    params: PlantParams,
+    /// Couplings m_i(x_j) on the nodes.
+    m: [Vec<f64>; 4],
+    q: f64,
     scheme: Scheme,
     substeps: usize,
     psi_adv: Advection,
@@ -82,9 +87,43 @@ impl PlantSim {
         let psi_adv = Advection::new(params.lambda, n, h, scheme)?;
         let phi_adv = Advection::new(-params.mu, n, h, scheme)?;
         check_coupling_step(&params.m, dt)?;
+        let m = params.m.map(|v| vec![v; n + 1]);
+        Ok(Self::with(m, params.q, substeps, psi_adv, phi_adv, scheme))
+    }
+
+    /// Stepper for a plant sampled on its grid, with couplings θ_i g_i(x) for θ = 1, i.e. the
+    /// shapes of `grid` are the couplings m_i(x) (see [`PlantGrid::actual`]).
+    pub fn general(grid: &PlantGrid, dt: f64, scheme: Scheme) -> Result<Self> {
+        let n = grid.n;
+        let substeps = substeps(grid.max_speed(), n, dt, scheme);
+        let h = dt / substeps as f64;
+        let psi_adv = Advection::varying(&grid.lambda, &grid.t_lambda, true, h, scheme)?;
+        let phi_adv = Advection::varying(&grid.mu, &grid.t_mu, false, h, scheme)?;
+        let max_abs = |v: &[f64]| v.iter().fold(0.0_f64, |a, b| a.max(b.abs()));
+        check_coupling_step(&grid.shape.each_ref().map(|v| max_abs(v)), dt)?;
+        Ok(Self::with(
+            grid.shape.clone(),
+            grid.q,
+            substeps,
+            psi_adv,
+            phi_adv,
+            scheme,
+        ))
+    }
+
+    fn with(
+        m: [Vec<f64>; 4],
+        q: f64,
+        substeps: usize,
+        psi_adv: Advection,
+        phi_adv: Advection,
+        scheme: Scheme,
+    ) -> Self {
+        let n = m[0].len() - 1;
         let z = vec![0.0; n + 1];
-        Ok(Self {
-            params,
+        Self {
+            m,
+            q,
             scheme,
             substeps,
             psi_adv,
@@ -103,7 +142,7 @@ impl PlantSim {
                 psi: z.clone(),
                 phi: z,
             },
-        })
+        }
     }
 
     /// The state before the last [`PlantSim::step`].
@@ -111,10 +150,10 @@ impl PlantSim {
         &self.start
     }
 
-    fn sources(m: &[f64; 4], psi: &[f64], phi: &[f64], s_psi: &mut [f64], s_phi: &mut [f64]) {
+    fn sources(m: &[Vec<f64>; 4], psi: &[f64], phi: &[f64], s_psi: &mut [f64], s_phi: &mut [f64]) {
         for j in 0..psi.len() {
-            s_psi[j] = m[0] * psi[j] + m[1] * phi[j];
-            s_phi[j] = m[2] * psi[j] + m[3] * phi[j];
+            s_psi[j] = m[0][j] * psi[j] + m[1][j] * phi[j];
+            s_phi[j] = m[2][j] * psi[j] + m[3][j] * phi[j];
         }
     }
 
@@ -136,10 +175,10 @@ impl PlantSim {
 
     /// One internal step from `self.old` into `state`.
     fn substep(&mut self, state: &mut PlantState, u: f64) {
-        let m = self.params.m;
-        let q = self.params.q;
+        let m = &self.m;
+        let q = self.q;
         let old = &self.old;
-        Self::sources(&m, &old.psi, &old.phi, &mut self.s_psi, &mut self.s_phi);
+        Self::sources(m, &old.psi, &old.phi, &mut self.s_psi, &mut self.s_phi);
         let g_psi_old = q * old.phi[0];
         match self.scheme {
             Scheme::Upwind => {
@@ -167,7 +206,7 @@ impl PlantSim {
                     &mut self.psi_pred,
                 );
                 Self::sources(
-                    &m,
+                    m,
                     &self.psi_pred,
                     &self.phi_pred,
                     &mut self.s_psi_pred,

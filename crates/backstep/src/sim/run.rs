@@ -9,7 +9,7 @@ use super::setup::Setup;
 use crate::control::KernelClock;
 use crate::error::{positive, Error, Result};
 use crate::grid::l2_norm;
-use crate::plant::PlantParams;
+use crate::plant::{GeneralPlant, PlantGrid};
 use crate::transport::Scheme;
 
 /// Default largest number of control steps of one run ([`SimConfig::max_steps`]).
@@ -19,8 +19,9 @@ pub const DEFAULT_MAX_STEPS: usize = 10_000_000;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
-    /// True plant parameters. Default: [`PlantParams::paper`].
-    pub plant: PlantParams,
+    /// True plant: λ, μ, q, m (each a number or an expression of x) and shapes g. Default:
+    /// the paper's constants ([`crate::PlantParams::paper`]).
+    pub plant: GeneralPlant,
     /// Intervals of the spatial grid, N ≥ 4. Default 50 (dx = 0.02).
     pub n: usize,
     /// Time step (= control step), > 0. Default 0.005.
@@ -43,7 +44,7 @@ pub struct SimConfig {
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
-            plant: PlantParams::paper(),
+            plant: GeneralPlant::default(),
             n: 50,
             dt: 0.005,
             t_final: 10.0,
@@ -63,8 +64,7 @@ impl Default for SimConfig {
 impl SimConfig {
     /// Validate every field, and that the run stays within [`SimConfig::max_steps`].
     pub fn check(&self) -> Result<()> {
-        self.plant.check()?;
-        self.setup().check()?;
+        self.setup()?;
         positive("t_final", self.t_final)?;
         positive("divergence_bound", self.divergence_bound)?;
         self.psi0.check("psi0")?;
@@ -98,13 +98,35 @@ impl SimConfig {
         (self.t_final / self.dt).round() as usize
     }
 
-    /// What a controller for this run is built from: λ, μ, q, N, dt and the scheme.
-    pub fn setup(&self) -> Setup {
-        Setup {
-            plant: self.plant.known(),
-            n: self.n,
-            dt: self.dt,
-            scheme: self.scheme,
+    /// What a controller for this run is built from: λ, μ, q (and the shapes g when the
+    /// known plant varies in x), N, dt and the scheme. Validates the plant and the grid.
+    pub fn setup(&self) -> Result<Setup> {
+        let f = self.plant.compile()?;
+        match (
+            f.lambda.constant(),
+            f.mu.constant(),
+            unit_shapes(&self.plant),
+        ) {
+            (Some(lambda), Some(mu), true) => Setup::constant(
+                crate::KnownPlant::new(lambda, mu, self.plant.q)?,
+                self.n,
+                self.dt,
+                self.scheme,
+            )
+            .check(),
+            _ => Setup::general(PlantGrid::known(&f, self.n)?, self.dt, self.scheme),
+        }
+    }
+
+    /// The plant stepper of this run: the constant one when every coefficient is a number.
+    pub fn plant_sim(&self) -> Result<PlantSim> {
+        match self.plant.as_constant() {
+            Some(p) => PlantSim::new(&p, self.n, self.dt, self.scheme),
+            None => PlantSim::general(
+                &PlantGrid::actual(&self.plant.compile()?, self.n)?,
+                self.dt,
+                self.scheme,
+            ),
         }
     }
 
@@ -115,6 +137,11 @@ impl SimConfig {
             phi: self.phi0.sample(self.n),
         }
     }
+}
+
+/// Whether every shape g_i is the number 1.
+fn unit_shapes(p: &GeneralPlant) -> bool {
+    p.g.iter().all(|g| g.as_number() == Some(1.0))
 }
 
 /// Per-step record of a run, sampled at t_k = k dt, k = 0..=steps.
@@ -171,7 +198,7 @@ impl ClosedLoop {
     pub fn new(cfg: SimConfig) -> Result<Self> {
         cfg.check()?;
         Ok(Self {
-            setup: cfg.setup(),
+            setup: cfg.setup()?,
             cfg,
             clock: None,
         })
@@ -233,7 +260,7 @@ impl ClosedLoop {
         }
         let cfg = &self.cfg;
         let n = cfg.n;
-        let mut plant = PlantSim::new(&cfg.plant, n, cfg.dt, cfg.scheme)?;
+        let mut plant = cfg.plant_sim()?;
         let mut state = cfg.initial_state();
         let steps = cfg.steps();
         let mut clock_seen = 0.0;

@@ -2,7 +2,9 @@
 
 use crate::error::{positive, Error, Result};
 use crate::grid::check_n;
-use crate::plant::KnownPlant;
+use std::sync::Arc;
+
+use crate::plant::{KnownPlant, PlantGrid};
 use crate::transport::Scheme;
 
 /// The known plant (λ, μ, q), grid, control step and transport scheme of a closed loop.
@@ -10,10 +12,15 @@ use crate::transport::Scheme;
 /// Controllers are built from the [`Setup`] of the loop that runs them
 /// ([`crate::sim::ClosedLoop::setup`]); the loop refuses a controller built for another one.
 /// The true couplings m are not part of it: the adaptive controller never sees them.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Setup {
-    /// λ, μ, q.
+    /// λ, μ, q; for a plant whose speeds or coupling shapes vary in x, their values at x = 0
+    /// (what the boundary condition β(x, 0) = qλ(0)/μ(0) α(x, 0) reads), the whole known plant
+    /// being in `profile`.
     pub plant: KnownPlant,
+    /// The known plant on the grid (λ(x), μ(x), q, shapes g_i(x), travel times) when its
+    /// speeds or shapes vary in x; `None` for constant speeds and unit shapes.
+    pub profile: Option<Arc<PlantGrid>>,
     /// Intervals of the grid, 2 ≤ N ≤ [`crate::grid::MAX_N`].
     pub n: usize,
     /// Control (and sampling) step, > 0.
@@ -23,12 +30,50 @@ pub struct Setup {
 }
 
 impl Setup {
-    /// Validate every field.
-    pub fn check(self) -> Result<Self> {
+    /// A setup for constant speeds λ, μ and unit shapes.
+    pub fn constant(plant: KnownPlant, n: usize, dt: f64, scheme: Scheme) -> Self {
+        Self {
+            plant,
+            profile: None,
+            n,
+            dt,
+            scheme,
+        }
+    }
+
+    /// A setup for a known plant sampled on its grid (N = `profile.n`).
+    pub fn general(profile: PlantGrid, dt: f64, scheme: Scheme) -> Result<Self> {
+        let plant = KnownPlant::new(profile.lambda[0], profile.mu[0], profile.q)?;
+        Self {
+            plant,
+            n: profile.n,
+            profile: Some(Arc::new(profile)),
+            dt,
+            scheme,
+        }
+        .check()
+    }
+
+    /// Validate every field, and that `plant` and `profile` describe one plant on one grid.
+    pub fn check(&self) -> Result<Self> {
         self.plant.check()?;
         check_n(self.n)?;
         positive("dt", self.dt)?;
-        Ok(self)
+        if let Some(p) = &self.profile {
+            let at_zero = KnownPlant {
+                lambda: p.lambda[0],
+                mu: p.mu[0],
+                q: p.q,
+            };
+            if p.n != self.n || at_zero != self.plant {
+                return Err(Error::SetupMismatch {
+                    what: "profile",
+                    controller: format!("N = {}, {at_zero:?} at x = 0", p.n),
+                    closed_loop: format!("N = {}, {:?}", self.n, self.plant),
+                });
+            }
+        }
+        Ok(self.clone())
     }
 
     /// Fail with [`Error::SetupMismatch`] unless `other` (a controller's) equals `self` (the
@@ -46,6 +91,13 @@ impl Setup {
                 "plant",
                 format!("{:?}", other.plant),
                 format!("{:?}", self.plant),
+            );
+        }
+        if other.profile != self.profile {
+            return mismatch(
+                "plant",
+                "another profile λ(x), μ(x), g(x)".into(),
+                "this loop's profile".into(),
             );
         }
         if other.n != self.n {

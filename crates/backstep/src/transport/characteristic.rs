@@ -34,6 +34,38 @@ pub(super) fn foot(j: usize, n: usize, speed: f64, dt: f64) -> Foot {
     }
 }
 
+/// Foot of the characteristic through x_j at t + dt for a speed that varies in x, read off
+/// the travel time T(x) = ∫₀ˣ dy/|c(y)| (`travel`, on the nodes): the foot lies at
+/// T(x_j) ∓ dt, and values there are interpolated by cubic Lagrange in the variable T.
+pub(super) fn foot_varying(j: usize, travel: &[f64], rightwards: bool, dt: f64) -> Foot {
+    let n = travel.len() - 1;
+    let t_foot = if rightwards {
+        travel[j] - dt
+    } else {
+        travel[j] + dt
+    };
+    let tol = 1e-12 * travel[n];
+    if t_foot < -tol {
+        return Foot::Inflow { tau: travel[j] };
+    }
+    if t_foot > travel[n] + tol {
+        return Foot::Inflow {
+            tau: travel[n] - travel[j],
+        };
+    }
+    let t_foot = t_foot.clamp(0.0, travel[n]);
+    let p = travel.partition_point(|&t| t <= t_foot).saturating_sub(1);
+    let start = p.saturating_sub(1).min(n - 3);
+    let t = &travel[start..start + 4];
+    let w = std::array::from_fn(|a| {
+        (0..4)
+            .filter(|&b| b != a)
+            .map(|b| (t_foot - t[b]) / (t[a] - t[b]))
+            .product()
+    });
+    Foot::Interior { start, w }
+}
+
 pub(super) fn step(
     adv: &Advection,
     u_old: &[f64],

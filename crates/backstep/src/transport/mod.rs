@@ -82,6 +82,8 @@ pub struct Advection {
     dt: f64,
     scheme: Scheme,
     feet: Vec<Foot>,
+    /// |c(x_j)| dt/dx per node for the upwind scheme with a speed that varies in x.
+    nu: Option<Vec<f64>>,
 }
 
 impl Advection {
@@ -123,7 +125,39 @@ impl Advection {
             dt,
             scheme,
             feet,
+            nu: None,
         })
+    }
+
+    /// Operator for a speed that varies in x, |c(x_j)| = `speeds[j]` > 0, with travel times
+    /// `travel[j]` = ∫₀^{x_j} dy/|c(y)| (see [`crate::plant::PlantGrid`]), moving rightwards
+    /// (inflow at x = 0) or leftwards. The characteristic scheme traces the feet in travel
+    /// time; the upwind scheme uses the node speeds and needs CFL ≤ 1 for the largest one.
+    pub fn varying(
+        speeds: &[f64],
+        travel: &[f64],
+        rightwards: bool,
+        dt: f64,
+        scheme: Scheme,
+    ) -> Result<Self> {
+        let n = speeds.len().saturating_sub(1);
+        crate::grid::check_grid_len(n, &[("speeds", speeds), ("travel times", travel)])?;
+        let max = speeds.iter().fold(0.0_f64, |a, &b| a.max(b));
+        let sign = if rightwards { 1.0 } else { -1.0 };
+        // Validates dt, N and (upwind) the CFL number of the largest speed.
+        let mut adv = Self::new(sign * max, n, dt, scheme)?;
+        if let Some(v) = speeds.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            return Err(Error::InvalidParameter {
+                name: "speed".into(),
+                value: *v,
+                reason: "must be finite and > 0 at every node",
+            });
+        }
+        adv.feet = (0..=n)
+            .map(|j| characteristic::foot_varying(j, travel, rightwards, dt))
+            .collect();
+        adv.nu = Some(speeds.iter().map(|c| c * dt * n as f64).collect());
+        Ok(adv)
     }
 
     /// Index of the inflow boundary node.

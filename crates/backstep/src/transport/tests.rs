@@ -84,3 +84,70 @@ fn characteristic_scheme_translates_cubics_exactly() {
         }
     }
 }
+
+/// Max error at t = 0.5 of u = sin(2x − 3t) + x e^{−t} for u_t + c(x) u_x = s with
+/// |c| = 1 + 0.5x (travel time 2 ln(1 + x/2)), rightwards or leftwards, exact inflow data.
+fn varying_error(rightwards: bool, n: usize, dt: f64, scheme: Scheme) -> f64 {
+    let sign = if rightwards { 1.0 } else { -1.0 };
+    let c = |x: f64| sign * (1.0 + 0.5 * x);
+    let exact = |x: f64, t: f64| (2.0 * x - 3.0 * t).sin() + x * (-t).exp();
+    let source = |x: f64, t: f64| {
+        -3.0 * (2.0 * x - 3.0 * t).cos() - x * (-t).exp()
+            + c(x) * (2.0 * (2.0 * x - 3.0 * t).cos() + (-t).exp())
+    };
+    let x: Vec<f64> = (0..=n).map(|j| j as f64 / n as f64).collect();
+    let speeds: Vec<f64> = x.iter().map(|&x| c(x).abs()).collect();
+    let travel: Vec<f64> = x.iter().map(|&x| 2.0 * (1.0 + 0.5 * x).ln()).collect();
+    let adv = Advection::varying(&speeds, &travel, rightwards, dt, scheme).unwrap();
+    let xb = if rightwards { 0.0 } else { 1.0 };
+    let mut u: Vec<f64> = x.iter().map(|&x| exact(x, 0.0)).collect();
+    let mut out = vec![0.0; n + 1];
+    let steps = (0.5 / dt).round() as usize;
+    for k in 0..steps {
+        let (t0, t1) = (k as f64 * dt, (k + 1) as f64 * dt);
+        let s0: Vec<f64> = x.iter().map(|&x| source(x, t0)).collect();
+        let s1: Vec<f64> = x.iter().map(|&x| source(x, t1)).collect();
+        adv.step(&u, &s0, &s1, exact(xb, t0), exact(xb, t1), &mut out);
+        std::mem::swap(&mut u, &mut out);
+    }
+    let t = steps as f64 * dt;
+    x.iter()
+        .zip(&u)
+        .map(|(&x, &v)| (v - exact(x, t)).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn schemes_keep_their_order_when_the_speed_varies_in_x() {
+    for rightwards in [true, false] {
+        for cfl in [0.25, 2.5] {
+            let e: Vec<f64> = [25, 50, 100]
+                .iter()
+                .map(|&n| {
+                    varying_error(
+                        rightwards,
+                        n,
+                        cfl / (1.5 * n as f64),
+                        Scheme::Characteristic,
+                    )
+                })
+                .collect();
+            let order = (e[1] / e[2]).log2();
+            eprintln!("varying c, rightwards {rightwards}, CFL {cfl}: errors {:.2e} {:.2e} {:.2e}, order {order:.2}", e[0], e[1], e[2]);
+            assert!(order > 1.8, "order {order}");
+        }
+        let e: Vec<f64> = [50, 100, 200]
+            .iter()
+            .map(|&n| varying_error(rightwards, n, 0.5 / (1.5 * n as f64), Scheme::Upwind))
+            .collect();
+        let order = (e[1] / e[2]).log2();
+        assert!((0.8..1.3).contains(&order), "upwind order {order}");
+    }
+    // The upwind CFL limit is the largest speed's: 1.5 · dt · N = 1.2 passes for c(0) = 1.
+    let speeds: Vec<f64> = (0..=40).map(|j| 1.0 + 0.5 * j as f64 / 40.0).collect();
+    let travel: Vec<f64> = (0..=40)
+        .map(|j| 2.0 * (1.0 + 0.25 * j as f64 / 40.0).ln())
+        .collect();
+    let err = Advection::varying(&speeds, &travel, true, 0.02, Scheme::Upwind).unwrap_err();
+    assert!(err.to_string().contains("CFL number 1.2000"), "{err}");
+}

@@ -280,3 +280,127 @@ fn negative_values_are_taken_in_their_natural_spelling() {
     assert_eq!(v["config"]["sim"]["plant"]["q"], -0.5);
     assert!(v["final_norm"].as_f64().unwrap() < 1e-2);
 }
+
+const VARYING: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../experiments/varying.toml"
+);
+
+#[test]
+fn kernel_reads_a_varying_plant_from_a_config_file() {
+    let out = backstep(&["kernel", "--config", VARYING, "--n", "40"]);
+    assert_ok(&out);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "n",
+        "xi",
+        "alpha_row",
+        "beta_row",
+        "alpha_max_abs",
+        "beta_max_abs",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}");
+    }
+    assert_eq!(v["alpha_row"].as_array().unwrap().len(), 41);
+    let paper = backstep(&["kernel", "--n", "40"]);
+    let p: serde_json::Value = serde_json::from_slice(&paper.stdout).unwrap();
+    assert_ne!(v["alpha_row"], p["alpha_row"]);
+    // Without couplings both kernels vanish, whatever the speeds.
+    let out = backstep(&[
+        "kernel", "--config", VARYING, "--n", "10", "--m", "0,0,0,0", "--format", "csv",
+    ]);
+    assert_ok(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("xi,alpha,beta\n"));
+    for line in text.lines().skip(1) {
+        let cols: Vec<f64> = line.split(',').map(|c| c.parse().unwrap()).collect();
+        assert!(cols[1] == 0.0 && cols[2] == 0.0, "{line}");
+    }
+    assert_fails_with(
+        &["kernel", "--config", VARYING, "--source", "neural"],
+        "constant coefficients",
+    );
+}
+
+#[test]
+fn simulate_runs_the_varying_plant_and_names_bad_coefficients() {
+    let dir = scratch("varying");
+    let out = backstep(&[
+        "simulate",
+        "--config",
+        VARYING,
+        "--controller",
+        "adaptive",
+        "--n",
+        "20",
+        "--dt",
+        "0.01",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_ok(&out);
+    let s = read_json(dir.join("summary.json"));
+    assert_eq!(s["m_true"], serde_json::json!([0.2, 0.3, 0.5, 0.4]));
+    assert_eq!(
+        s["config"]["sim"]["plant"]["mu"],
+        "sqrt(1 - 0.3*x) - 0.4/(1 - 0.3*x)"
+    );
+    assert!(
+        s["final_norm"].as_f64().unwrap() < 1e-3,
+        "{}",
+        s["final_norm"]
+    );
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    assert!(
+        csv.starts_with("t,u,psi_norm,phi_norm,norm,kernel_seconds,m_hat1,m_hat2,m_hat3,m_hat4\n")
+    );
+
+    // Couplings that are expressions: the exact controller takes them, the adaptive one
+    // (which estimates constants) refuses with the reason.
+    let file = dir.join("expr.toml");
+    let text = std::fs::read_to_string(VARYING).unwrap().replace(
+        "m = [0.2, 0.3, 0.5, 0.4]",
+        "m = [\"0.2*x\", 0.3, \"0.5 + 0.1*sin(x)\", 0.4]",
+    );
+    std::fs::write(&file, text).unwrap();
+    let f = file.to_str().unwrap();
+    let out_dir = dir.join("exact");
+    assert_ok(&backstep(&[
+        "simulate",
+        "--config",
+        f,
+        "--controller",
+        "exact",
+        "--n",
+        "20",
+        "--dt",
+        "0.01",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]));
+    assert_fails_with(
+        &["simulate", "--config", f, "--controller", "adaptive"],
+        "m as four numbers",
+    );
+
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "[sim.plant]\nlambda = 1.0\nmu = \"1 - 2*x\"\nq = 1.0\nm = [0.4, 0.6, 1.0, 0.8]\n",
+    )
+    .unwrap();
+    assert_fails_with(
+        &["kernel", "--config", bad.to_str().unwrap()],
+        "invalid coefficient mu = \"1 - 2*x\"",
+    );
+    std::fs::write(
+        &bad,
+        "[sim.plant]\nlambda = \"1 + sin(\"\nmu = 1.0\nq = 1.0\nm = [0.4, 0.6, 1.0, 0.8]\n",
+    )
+    .unwrap();
+    assert_fails_with(
+        &["simulate", "--config", bad.to_str().unwrap()],
+        "invalid coefficient lambda",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -3,7 +3,7 @@
 
 use backstep::kernel::{solve_general_kernels, VaryingSolver};
 use backstep::plant::{Coefficient, GeneralPlant, PlantGrid};
-use backstep::{solve_kernels, Kernels, KnownPlant, PlantParams};
+use backstep::{solve_kernels, Kernels, PlantParams};
 
 fn expr(s: &str) -> Coefficient {
     Coefficient::Expression(s.into())
@@ -284,9 +284,18 @@ fn unequal_speeds_accuracy_at_n_400() {
             .iter()
             .map(|&n| solve_kernels(&p, n).unwrap())
             .collect();
+        let g = GeneralPlant {
+            lambda: expr(&format!("{kappa} + 0*x")),
+            ..GeneralPlant::from(p)
+        };
+        let gs: Vec<Kernels> = [400, 800, 1600]
+            .iter()
+            .map(|&n| varying_kernels(&g, n))
+            .collect();
         eprintln!(
-            "λ/μ = {kappa}: constant solver error {:.2e}",
-            error_at_400(&ks[0], &ks[1], &ks[2])
+            "λ/μ = {kappa}: error at N = 400, constant solver {:.2e}, varying march {:.2e}",
+            error_at_400(&ks[0], &ks[1], &ks[2]),
+            error_at_400(&gs[0], &gs[1], &gs[2])
         );
     }
     for (name, p) in varying_cases() {
@@ -299,5 +308,10 @@ fn unequal_speeds_accuracy_at_n_400() {
             error_at_400(&ks[0], &ks[1], &ks[2])
         );
     }
-    let _ = (KnownPlant::paper(), solve_general_kernels);
+    // The public entry point takes the same road.
+    let p = &varying_cases()[0].1;
+    assert_eq!(
+        solve_general_kernels(p, 40).unwrap(),
+        varying_kernels(p, 40)
+    );
 }

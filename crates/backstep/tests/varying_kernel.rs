@@ -3,7 +3,7 @@
 
 use backstep::kernel::{solve_general_kernels, VaryingSolver};
 use backstep::plant::{Coefficient, GeneralPlant, PlantGrid};
-use backstep::{solve_kernels, Kernels, PlantParams};
+use backstep::{solve_kernels, Error, Kernels, PlantParams};
 
 fn expr(s: &str) -> Coefficient {
     Coefficient::Expression(s.into())
@@ -314,4 +314,22 @@ fn unequal_speeds_accuracy_at_n_400() {
         solve_general_kernels(p, 40).unwrap(),
         varying_kernels(p, 40)
     );
+}
+
+#[test]
+fn too_coarse_grids_are_refused_with_a_grid_that_works() {
+    let p = GeneralPlant {
+        lambda: expr("1 + x"),
+        m: [expr("60*(1 + x)"), 0.0.into(), expr("40"), 0.0.into()],
+        ..GeneralPlant::default()
+    };
+    let e = solve_general_kernels(&p, 10).unwrap_err();
+    let text = e.to_string();
+    eprintln!("{text}");
+    let Error::GridTooCoarse { remedy, .. } = e else {
+        panic!("{text}")
+    };
+    let n: usize = remedy.rsplit(' ').next().unwrap().parse().unwrap();
+    let k = solve_general_kernels(&p, n).unwrap();
+    assert!(k.alpha.iter().all(|v| v.is_finite()));
 }

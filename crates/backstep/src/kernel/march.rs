@@ -61,7 +61,7 @@ const MAX_SUGGESTED_N: usize = 100_000_000;
 
 /// Check the pivot 1 − a h − b h² (h = 1/N) of a local trapezoid solve; name the smallest N
 /// at which it passes when it does not.
-fn check_pivot(pivot: &'static str, a: f64, b: f64, n: usize) -> Result<()> {
+pub(super) fn check_pivot(pivot: &'static str, a: f64, b: f64, n: usize) -> Result<()> {
     let value_at = |n: usize| {
         let h = 1.0 / n as f64;
         1.0 - a * h - b * h * h

@@ -402,7 +402,6 @@ impl VaryingSolver {
 
     /// Row i from row i−1 (in `prev_*`) into `cur_*`.
     fn row(&mut self, i: usize) -> Result<()> {
-        let n = self.grid.n;
         let r = self.grid.q * self.grid.lambda[0] / self.grid.mu[0];
         let (mut ka, mut kd, mut kb) = (0, 0, 0);
         let m4x = self.tables.m4[i];
@@ -412,7 +411,9 @@ impl VaryingSolver {
         let half = 0.5 * f.s;
         let a0 = f.alpha + half * (f.c_alpha * f.alpha + f.c_beta * f.beta);
         let pivot = 1.0 - half * (self.tables.a[0] - m4x) - half * self.tables.m3[0] * r;
-        check_pivot(pivot, i, n)?;
+        if pivot.is_nan() || pivot < MIN_PIVOT {
+            return Err(self.pivot_error(pivot, i));
+        }
         let alpha0 = a0 / pivot;
         self.cur_alpha[0] = alpha0;
         self.cur_beta[0] = r * alpha0;
@@ -430,9 +431,12 @@ impl VaryingSolver {
             let d1 = hb * t.m2[j];
             let d2 = hb * (t.b[j] - m4x);
             let det = (1.0 - c1) * (1.0 - d2) - c2 * d1;
-            check_pivot(det, i, n)?;
-            self.cur_alpha[j] = (a0 * (1.0 - d2) + c2 * b0) / det;
-            self.cur_beta[j] = (b0 * (1.0 - c1) + d1 * a0) / det;
+            if det.is_nan() || det < MIN_PIVOT {
+                return Err(self.pivot_error(det, i));
+            }
+            let inv = 1.0 / det;
+            self.cur_alpha[j] = (a0 * (1.0 - d2) + c2 * b0) * inv;
+            self.cur_beta[j] = (b0 * (1.0 - c1) + d1 * a0) * inv;
         }
         self.cur_alpha[i] = self.tables.alpha_diag[i];
         self.cur_beta[i] = self.tables.beta_diag[i];
@@ -440,28 +444,54 @@ impl VaryingSolver {
     }
 }
 
-/// The local trapezoid systems have pivots 1 − O(h); refuse one below [`MIN_PIVOT`] and
-/// suggest the N at which, scaling like 1/N, it would pass.
-fn check_pivot(pivot: f64, i: usize, n: usize) -> Result<()> {
-    if pivot >= MIN_PIVOT {
-        return Ok(());
-    }
-    let suggest = if pivot.is_finite() {
-        ((1.0 - pivot) / (1.0 - 0.5) * n as f64).ceil()
-    } else {
-        f64::INFINITY
-    };
-    Err(Error::GridTooCoarse {
-        pivot: "det of the local trapezoid system (varying coefficients)",
-        value: pivot,
-        n,
-        remedy: if suggest.is_finite() && suggest < 1e8 {
-            format!(
-                "first failing at row x = {}; use N ≥ about {suggest}",
+impl VaryingSolver {
+    /// A pivot below [`MIN_PIVOT`] at row i: the error names the smallest N at which a lower
+    /// bound of every pivot passes. Every step is s ≤ σh with σ = N max_i Δ_i, so with
+    /// A = max|λ′ + m1| + max|m4|, B = max|m4 − μ′| + max|m4|, the pivots are at least
+    /// 1 − (σh/2)(A + B) − (σh/2)² max|m2| max|m3| inside and 1 − (σh/2)(A + max|m3| r) on ξ = 0.
+    #[cold]
+    #[inline(never)]
+    fn pivot_error(&self, pivot: f64, i: usize) -> Error {
+        let g = &self.grid;
+        let t = &self.tables;
+        let n = g.n;
+        let max_abs = |v: &[f64]| v.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+        let sigma = n as f64
+            * (1..=n)
+                .map(|k| g.t_mu[k] - g.t_mu[k - 1])
+                .fold(0.0, f64::max);
+        let half = 0.5 * sigma;
+        let m4 = max_abs(&t.m4);
+        let (a, b) = (max_abs(&t.a) + m4, max_abs(&t.b) + m4);
+        let r = (g.q * g.lambda[0] / g.mu[0]).abs();
+        let name = "det of the local trapezoid system (varying coefficients)";
+        let bounds = [
+            (
+                half * (a + b),
+                half * half * max_abs(&t.m2) * max_abs(&t.m3),
+            ),
+            (half * (a + max_abs(&t.m3) * r), 0.0),
+        ];
+        for (lin, quad) in bounds {
+            if let Err(Error::GridTooCoarse { remedy, .. }) =
+                super::march::check_pivot(name, lin, quad, n)
+            {
+                return Error::GridTooCoarse {
+                    pivot: name,
+                    value: pivot,
+                    n,
+                    remedy: format!("first failing at x = {}; {remedy}", i as f64 / n as f64),
+                };
+            }
+        }
+        Error::GridTooCoarse {
+            pivot: name,
+            value: pivot,
+            n,
+            remedy: format!(
+                "first failing at x = {}; use a finer grid",
                 i as f64 / n as f64
-            )
-        } else {
-            "the coefficients are far too large for any grid".into()
-        },
-    })
+            ),
+        }
+    }
 }

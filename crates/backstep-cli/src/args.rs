@@ -21,18 +21,6 @@ pub struct PlantArgs {
 }
 
 impl PlantArgs {
-    /// `base` with the flags given applied, validated.
-    pub fn apply(&self, base: KnownPlant) -> Result<KnownPlant> {
-        Ok(KnownPlant {
-            lambda: self.lambda.unwrap_or(base.lambda),
-            mu: self.mu.unwrap_or(base.mu),
-            q: self.q.unwrap_or(base.q),
-        }
-        .check()?)
-    }
-}
-
-impl PlantArgs {
     /// A general plant with the flags given applied (each a number), validated as numbers.
     pub fn apply_general(&self, mut base: GeneralPlant) -> Result<GeneralPlant> {
         KnownPlant {

@@ -404,3 +404,48 @@ fn simulate_runs_the_varying_plant_and_names_bad_coefficients() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn dataset_draws_theta_for_the_plant_family_of_a_config_file() {
+    let dir = scratch("family-data");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("family.safetensors");
+    let args = [
+        "dataset",
+        "--config",
+        VARYING,
+        "--samples",
+        "2",
+        "--n",
+        "20",
+        "--m-bar",
+        "1",
+        "--out",
+        file.to_str().unwrap(),
+    ];
+    assert_ok(&backstep(&args));
+    let data = backstep_neural::KernelDataset::load(&file).unwrap();
+    let family = data.config.family.as_ref().expect("the family is recorded");
+    assert_eq!(
+        family.g[0],
+        backstep::Coefficient::Expression("1/(1 - 0.3*x)".into())
+    );
+    assert_eq!(data.config.mu, 0.6);
+    // Without --config, the constant data set as before (no family recorded).
+    let plain = dir.join("plain.safetensors");
+    assert_ok(&backstep(&[
+        "dataset",
+        "--samples",
+        "2",
+        "--n",
+        "6",
+        "--out",
+        plain.to_str().unwrap(),
+    ]));
+    assert!(backstep_neural::KernelDataset::load(&plain)
+        .unwrap()
+        .config
+        .family
+        .is_none());
+    let _ = std::fs::remove_dir_all(&dir);
+}

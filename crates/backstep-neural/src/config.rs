@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use backstep::plant::KnownPlant;
+use backstep::plant::{KnownPlant, PlantFamily};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -51,6 +51,11 @@ pub struct DatasetConfig {
     pub mu: f64,
     /// Boundary reflection q. Default 1.
     pub q: f64,
+    /// The plant family when λ, μ or the coupling shapes vary in x: the kernels are those of
+    /// m_i(x) = θ_i g_i(x) with θ drawn from the box (the `m` of the data), and `lambda`, `mu`,
+    /// `q` must be the family's values at x = 0. Default none: constant λ, μ, unit shapes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub family: Option<PlantFamily>,
 }
 
 impl Default for DatasetConfig {
@@ -63,6 +68,7 @@ impl Default for DatasetConfig {
             lambda: 1.0,
             mu: 1.0,
             q: 1.0,
+            family: None,
         }
     }
 }
@@ -75,8 +81,24 @@ impl DatasetConfig {
         }
         backstep::grid::check_triangle(self.n)?;
         check_m_bar(&self.m_bar)?;
-        self.plant()?;
+        let plant = self.plant()?;
+        if let Some(family) = &self.family {
+            let grid = family.grid(2)?;
+            let at_zero = KnownPlant::new(grid.lambda[0], grid.mu[0], family.q)?;
+            if at_zero != plant {
+                return Err(invalid(
+                    "family",
+                    format!("{at_zero:?} at x = 0"),
+                    "lambda, mu and q must be the family's values at x = 0",
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// The family's coefficients when they vary in x (`None` for a constant family).
+    pub fn varying_family(&self) -> Option<&PlantFamily> {
+        self.family.as_ref().filter(|f| f.as_constant().is_none())
     }
 
     /// The known plant (λ, μ, q), validated.
@@ -519,6 +541,33 @@ impl ModelInfo {
             }
         }
         Ok(())
+    }
+
+    /// Check that the model was trained for this plant family: `None` asks for constant λ, μ
+    /// and unit shapes (then [`ModelInfo::check_plant`] compares λ, μ, q).
+    pub fn check_family(&self, family: Option<&PlantFamily>) -> Result<()> {
+        let requested = family.filter(|f| f.as_constant().is_none());
+        let trained = self.dataset.varying_family();
+        if trained == requested {
+            return Ok(());
+        }
+        let show = |f: Option<&PlantFamily>| match f {
+            Some(f) => format!(
+                "lambda = {}, mu = {}, q = {}, g = [{}]",
+                f.lambda,
+                f.mu,
+                f.q,
+                f.g.iter()
+                    .map(|g| g.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            None => "constant coefficients".into(),
+        };
+        Err(Error::FamilyMismatch {
+            trained: show(trained),
+            requested: show(requested),
+        })
     }
 
     /// The input scaling of this model.

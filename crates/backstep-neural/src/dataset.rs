@@ -3,7 +3,8 @@
 //!
 //! m is drawn uniformly from the box [−m̄₁, m̄₁] × … × [−m̄₄, m̄₄] with a seeded ChaCha8
 //! generator; the kernels come from the marching solver [`backstep::solve_kernels`] on an
-//! N-interval triangle grid. The file format is safetensors:
+//! N-interval triangle grid, or, for a plant family whose coefficients vary in x
+//! ([`DatasetConfig::family`]), from [`backstep::VaryingSolver`] with m_i(x) = m_i g_i(x). The file format is safetensors:
 //!
 //! ```text
 //! m      F64 [S, 4]     parameter vectors
@@ -60,16 +61,36 @@ impl KernelDataset {
         let m = config.draw_m();
         let p_len = Triangle { n: config.n }.len();
         progress.set_length(m.len() as u64);
-        let kernels: Vec<backstep::Result<backstep::Kernels>> = m
-            .par_iter()
-            .map(|mi| {
-                let k = plant
-                    .with_m(*mi)
-                    .and_then(|p| backstep::solve_kernels(&p, config.n));
-                progress.inc(1);
-                k
-            })
-            .collect();
+        let kernels: Vec<backstep::Result<backstep::Kernels>> = match config.varying_family() {
+            None => m
+                .par_iter()
+                .map(|mi| {
+                    let k = plant
+                        .with_m(*mi)
+                        .and_then(|p| backstep::solve_kernels(&p, config.n));
+                    progress.inc(1);
+                    k
+                })
+                .collect(),
+            // m_i(x) = θ_i g_i(x) with θ = m: one varying-coefficient solver per thread.
+            Some(family) => {
+                let grid = family.grid(config.n)?;
+                m.par_iter()
+                    .map_init(
+                        || backstep::VaryingSolver::new(grid.clone()),
+                        |solver, theta| {
+                            let mut k = backstep::Kernels::zeros(config.n);
+                            let solved = match solver {
+                                Ok(s) => s.kernels(theta, &mut k).map(|()| k),
+                                Err(e) => Err(e.clone()),
+                            };
+                            progress.inc(1);
+                            solved
+                        },
+                    )
+                    .collect()
+            }
+        };
         progress.finish();
         let mut alpha = Vec::with_capacity(m.len() * p_len);
         let mut beta = Vec::with_capacity(m.len() * p_len);

@@ -44,6 +44,14 @@ pub enum Error {
         /// The value the caller asked for.
         requested: f64,
     },
+    /// The model was trained for another family of plants (λ(x), μ(x), q, shapes g).
+    #[error("model mismatch: trained for {trained}, asked for {requested}")]
+    FamilyMismatch {
+        /// The family the model was trained for.
+        trained: String,
+        /// The family the caller asked for.
+        requested: String,
+    },
     /// A configuration value is outside its valid range.
     #[error("invalid configuration {name} = {value}: {reason}")]
     InvalidConfig {

@@ -9,7 +9,7 @@
 use std::path::Path;
 
 use backstep::grid::{check_n, Triangle};
-use backstep::plant::KnownPlant;
+use backstep::plant::{KnownPlant, PlantFamily};
 use backstep::{GainSource, Gains, Kernels};
 
 use crate::config::ModelInfo;
@@ -48,6 +48,23 @@ impl NeuralGains {
     pub fn from_network(net: PlainDeepOnet, plant: &KnownPlant, n: usize) -> Result<NeuralGains> {
         let plant = plant.check()?;
         net.info().check_plant(&plant)?;
+        net.info().check_family(None)?;
+        Self::on_grid(net, n)
+    }
+
+    /// Load a model trained for a plant family (λ(x), μ(x), q, shapes g; the estimate is θ in
+    /// m_i(x) = θ_i g_i(x)) on N intervals. Fails with [`Error::FamilyMismatch`] for a model of
+    /// another family, or of constant coefficients.
+    pub fn load_family(model_dir: &Path, family: &PlantFamily, n: usize) -> Result<NeuralGains> {
+        let net = PlainDeepOnet::load(model_dir)?;
+        let grid = family.grid(2)?;
+        net.info()
+            .check_plant(&KnownPlant::new(grid.lambda[0], grid.mu[0], family.q)?)?;
+        net.info().check_family(Some(family))?;
+        Self::on_grid(net, n)
+    }
+
+    fn on_grid(net: PlainDeepOnet, n: usize) -> Result<NeuralGains> {
         let n = check_n(n)?;
         let p = net.basis();
         let mut scratch = net.scratch();

@@ -5,7 +5,7 @@
 //! E(m) = mean of |α̂ − α| + |β̂ − β| over the triangle     (Kernels::mean_abs_diff)
 //! ```
 
-use backstep::plant::KnownPlant;
+use backstep::plant::{KnownPlant, PlantFamily};
 use backstep::{GainSource, KernelSolver, Kernels};
 use serde::{Deserialize, Serialize};
 
@@ -90,12 +90,53 @@ pub fn evaluate(
         lambda: plant.lambda,
         mu: plant.mu,
         q: plant.q,
+        family: None,
     };
+    evaluate_against(neural, &draw, |m| {
+        backstep::solve_kernels(&plant.with_m(*m)?, n)
+    })
+}
+
+/// [`evaluate`] for a model of a plant family (λ(x), μ(x), q, shapes g): the exact kernels of
+/// m_i(x) = θ_i g_i(x) come from [`backstep::VaryingSolver`], θ drawn from [−m̄, m̄]⁴.
+pub fn evaluate_family(
+    neural: &mut NeuralGains,
+    family: &PlantFamily,
+    m_bar: [f64; 4],
+    samples: usize,
+    seed: u64,
+) -> Result<Accuracy> {
+    let n = neural.n();
+    let grid = family.grid(n)?;
+    let draw = DatasetConfig {
+        samples,
+        n,
+        seed,
+        m_bar,
+        lambda: grid.lambda[0],
+        mu: grid.mu[0],
+        q: family.q,
+        family: Some(family.clone()),
+    };
+    let mut solver = backstep::VaryingSolver::new(grid)?;
+    evaluate_against(neural, &draw, |theta| {
+        let mut k = Kernels::zeros(n);
+        solver.kernels(theta, &mut k).map(|()| k)
+    })
+}
+
+/// Relative errors of `neural` against `exact` on the draws of `draw`.
+fn evaluate_against(
+    neural: &mut NeuralGains,
+    draw: &DatasetConfig,
+    mut exact_of: impl FnMut(&[f64; 4]) -> backstep::Result<Kernels>,
+) -> Result<Accuracy> {
+    let (n, samples) = (draw.n, draw.samples);
     draw.check()?;
     let mut approx = Kernels::zeros(n);
     let mut errs: [Vec<f64>; 5] = Default::default();
     for m in draw.draw_m() {
-        let exact = backstep::solve_kernels(&plant.with_m(m)?, n)?;
+        let exact = exact_of(&m)?;
         neural.kernels(&m, &mut approx)?;
         errs[0].push(relative_l2(&approx.alpha, &exact.alpha));
         errs[1].push(relative_l2(&approx.beta, &exact.beta));

@@ -4,7 +4,6 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use backstep::KnownPlant;
 use backstep_neural::{DatasetConfig, KernelDataset};
 
 use crate::args::PlantArgs;
@@ -28,22 +27,33 @@ pub struct DatasetArgs {
     /// m is drawn uniformly from [−m̄, m̄]⁴.
     #[arg(long, default_value_t = 4.0, allow_hyphen_values = true)]
     pub m_bar: f64,
-    /// λ, μ, q of the plant the kernels are for.
+    /// The plant family from the [sim.plant] table of an experiment file: its λ(x), μ(x), q
+    /// and shapes g are kept, its m is replaced by the draws θ (m_i(x) = θ_i g_i(x)).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// λ, μ, q of the plant the kernels are for (override the config's).
     #[command(flatten)]
     pub plant: PlantArgs,
 }
 
 /// Generate and save a kernel data set.
 pub fn run(args: &DatasetArgs) -> anyhow::Result<()> {
-    let plant = args.plant.apply(KnownPlant::paper())?;
+    let base = match &args.config {
+        Some(path) => crate::experiment::Experiment::load(path)?.sim.plant,
+        None => backstep::GeneralPlant::default(),
+    };
+    let family = args.plant.apply_general(base)?.family();
+    // A constant family is the constant-coefficient data set, as without --config.
+    let grid = family.grid(2)?;
     let config = DatasetConfig {
         samples: args.samples,
         n: args.n,
         seed: args.seed,
         m_bar: [args.m_bar; 4],
-        lambda: plant.lambda,
-        mu: plant.mu,
-        q: plant.q,
+        lambda: grid.lambda[0],
+        mu: grid.mu[0],
+        q: family.q,
+        family: family.as_constant().is_none().then_some(family),
     };
     config.check()?;
     let start = Instant::now();

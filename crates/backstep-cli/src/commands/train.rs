@@ -54,7 +54,7 @@ mod with_burn {
     use std::path::Path;
 
     use backstep::KnownPlant;
-    use backstep_neural::metrics::{evaluate, Accuracy};
+    use backstep_neural::metrics::{evaluate, evaluate_family, Accuracy};
     use backstep_neural::{DatasetConfig, KernelDataset, NeuralGains, TrainConfig};
 
     use super::{check_out, TrainArgs};
@@ -101,6 +101,16 @@ mod with_burn {
 
     /// Accuracy of the saved model on [`ACCURACY_SAMPLES`] fresh vectors at the data set's N.
     fn accuracy_of(dir: &Path, data: &DatasetConfig) -> anyhow::Result<Accuracy> {
+        if let Some(family) = data.varying_family() {
+            let mut neural = NeuralGains::load_family(dir, family, data.n)?;
+            return Ok(evaluate_family(
+                &mut neural,
+                family,
+                data.m_bar,
+                ACCURACY_SAMPLES,
+                ACCURACY_SEED,
+            )?);
+        }
         let plant = KnownPlant::new(data.lambda, data.mu, data.q)?;
         let mut neural = NeuralGains::load(dir, &plant, data.n)?;
         Ok(evaluate(

@@ -170,6 +170,57 @@ impl GeneralPlant {
     }
 }
 
+/// A family of general plants: the known λ(x), μ(x), q and shapes g_i(x), with the couplings
+/// m_i(x) = θ_i g_i(x) for constants θ (what a data set for an operator fixes while θ varies).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantFamily {
+    /// λ(x) > 0.
+    pub lambda: Coefficient,
+    /// μ(x) > 0.
+    pub mu: Coefficient,
+    /// Reflection at x = 0.
+    pub q: f64,
+    /// Shapes g_i(x). Default 1 each.
+    #[serde(default = "unit_shapes", skip_serializing_if = "is_unit_shapes")]
+    pub g: [Coefficient; 4],
+}
+
+impl GeneralPlant {
+    /// The family this plant belongs to (its m left out).
+    pub fn family(&self) -> PlantFamily {
+        PlantFamily {
+            lambda: self.lambda.clone(),
+            mu: self.mu.clone(),
+            q: self.q,
+            g: self.g.clone(),
+        }
+    }
+}
+
+impl PlantFamily {
+    /// The member with couplings θ_i g_i(x).
+    pub fn with_theta(&self, theta: [f64; 4]) -> GeneralPlant {
+        GeneralPlant {
+            lambda: self.lambda.clone(),
+            mu: self.mu.clone(),
+            q: self.q,
+            m: theta.map(Coefficient::Constant),
+            g: self.g.clone(),
+        }
+    }
+
+    /// The constant plant λ, μ, q when every coefficient is a number and every shape is 1.
+    pub fn as_constant(&self) -> Option<KnownPlant> {
+        self.with_theta([0.0; 4]).as_constant().map(|p| p.known())
+    }
+
+    /// The family's known part on N intervals, validated (see [`GeneralPlant::compile`]).
+    pub fn grid(&self, n: usize) -> Result<PlantGrid> {
+        PlantGrid::known(&self.with_theta([0.0; 4]).compile()?, n)
+    }
+}
+
 impl PlantFns {
     /// The true couplings m_i(x) g_i(x) at x.
     pub fn coupling(&self, i: usize, x: f64) -> f64 {

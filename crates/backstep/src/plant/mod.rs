@@ -13,7 +13,7 @@ pub mod general;
 pub mod on_grid;
 
 pub use coefficient::{Coefficient, CoefficientFn};
-pub use general::{GeneralPlant, PlantFns};
+pub use general::{GeneralPlant, PlantFamily, PlantFns};
 pub use on_grid::PlantGrid;
 
 use serde::{Deserialize, Serialize};

@@ -275,9 +275,13 @@ fn error_at_400(k400: &Kernels, k800: &Kernels, k1600: &Kernels) -> f64 {
     max_diff(&a, &reference) / scale
 }
 
+/// The accuracy aim, error ≤ 10⁻⁴ of max |K| at N = 400, holds on the varying plants (whose
+/// λ/μ ranges over [0.43, 3.3]) and for constant λ/μ ∈ {1/4, 1/2, 2} with strong couplings;
+/// λ/μ = 4 with the same couplings misses it (1.9·10⁻⁴, pinned below 2.5·10⁻⁴): there the
+/// trapezoid rule along α, over a characteristic that crosses 4h in ξ per row, dominates
+/// (docs/numerics.md). Both solvers do the same arithmetic, so their errors coincide.
 #[test]
-#[ignore = "accuracy survey: cargo test --release -- --ignored --nocapture"]
-fn unequal_speeds_accuracy_at_n_400() {
+fn kernel_error_at_n_400_meets_the_aim_except_at_lambda_over_mu_4() {
     for kappa in [0.25, 0.5, 2.0, 4.0] {
         let p = PlantParams::new(kappa, 1.0, 0.8, [1.5, -2.0, 3.0, -1.0]).unwrap();
         let ks: Vec<Kernels> = [400, 800, 1600]
@@ -292,21 +296,25 @@ fn unequal_speeds_accuracy_at_n_400() {
             .iter()
             .map(|&n| varying_kernels(&g, n))
             .collect();
-        eprintln!(
-            "λ/μ = {kappa}: error at N = 400, constant solver {:.2e}, varying march {:.2e}",
+        let (e, e_general) = (
             error_at_400(&ks[0], &ks[1], &ks[2]),
-            error_at_400(&gs[0], &gs[1], &gs[2])
+            error_at_400(&gs[0], &gs[1], &gs[2]),
         );
+        eprintln!(
+            "λ/μ = {kappa}: error at N = 400, constant solver {e:.2e}, varying march {e_general:.2e}"
+        );
+        assert!((e - e_general).abs() < 1e-6 * e);
+        let aim = if kappa < 4.0 { 1e-4 } else { 2.5e-4 };
+        assert!(e < aim, "λ/μ = {kappa}: {e:.2e}");
     }
     for (name, p) in varying_cases() {
         let ks: Vec<Kernels> = [400, 800, 1600]
             .iter()
             .map(|&n| varying_kernels(&p, n))
             .collect();
-        eprintln!(
-            "{name}: varying solver error {:.2e}",
-            error_at_400(&ks[0], &ks[1], &ks[2])
-        );
+        let e = error_at_400(&ks[0], &ks[1], &ks[2]);
+        eprintln!("{name}: varying solver error {e:.2e}");
+        assert!(e < 1e-5, "{name}: {e:.2e}");
     }
     // The public entry point takes the same road.
     let p = &varying_cases()[0].1;

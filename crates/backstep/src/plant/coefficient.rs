@@ -10,6 +10,28 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
+/// Longest expression accepted, in characters (parsing and differentiating cost grows with it).
+pub const MAX_EXPRESSION_LEN: usize = 400;
+
+/// Deepest parenthesis nesting accepted (ample for a coefficient).
+pub const MAX_EXPRESSION_DEPTH: usize = 10;
+
+/// The deepest nesting of parentheses in `text`.
+fn nesting_depth(text: &str) -> usize {
+    let (mut depth, mut max) = (0usize, 0usize);
+    for c in text.chars() {
+        match c {
+            '(' => {
+                depth += 1;
+                max = max.max(depth);
+            }
+            ')' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+    }
+    max
+}
+
 /// One coefficient as written by the user: a constant or an expression of `x` (unchecked;
 /// [`Coefficient::compile`] validates it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,38 +65,82 @@ impl Coefficient {
     pub fn compile(&self, name: &str) -> Result<CoefficientFn> {
         let bad = |reason: String| Error::InvalidCoefficient {
             name: name.to_string(),
-            text: self.to_string(),
+            text: self.shown(),
             reason,
         };
         match self {
             Coefficient::Constant(v) if v.is_finite() => Ok(CoefficientFn::Constant(*v)),
             Coefficient::Constant(_) => Err(bad("must be finite".into())),
             Coefficient::Expression(text) => {
-                // A FlatEx is ~20 kB inline; keep it on the heap.
-                let f = Box::new(exmex::parse::<f64>(text).map_err(|e| bad(e.to_string()))?);
-                match f.var_names() {
-                    [] => {
-                        let v = f.eval(&[]).map_err(|e| bad(e.to_string()))?;
-                        if !v.is_finite() {
-                            return Err(bad(format!("evaluates to {v}")));
-                        }
-                        Ok(CoefficientFn::Constant(v))
-                    }
-                    [x] if x == "x" => {
-                        let df = Box::new(
-                            (*f).clone()
-                                .partial(0)
-                                .map_err(|e| bad(format!("cannot be differentiated in x: {e}")))?,
-                        );
-                        Ok(CoefficientFn::Expression { f, df })
-                    }
-                    names => Err(bad(format!(
-                        "the only variable allowed is x, found {}",
-                        names.join(", ")
-                    ))),
+                if text.chars().count() > MAX_EXPRESSION_LEN {
+                    return Err(bad(format!("longer than {MAX_EXPRESSION_LEN} characters")));
+                }
+                if nesting_depth(text) > MAX_EXPRESSION_DEPTH {
+                    return Err(bad(format!(
+                        "parentheses nested deeper than {MAX_EXPRESSION_DEPTH}"
+                    )));
+                }
+                let parsed = parse_on_large_stack(text.clone())
+                    .ok_or_else(|| bad("the parser thread could not run".into()))?;
+                match parsed.map_err(bad)? {
+                    Parsed::Constant(v) if v.is_finite() => Ok(CoefficientFn::Constant(v)),
+                    Parsed::Constant(v) => Err(bad(format!("evaluates to {v}"))),
+                    Parsed::OfX(f, df) => Ok(CoefficientFn::Expression { f, df }),
                 }
             }
         }
+    }
+}
+
+/// What parsing an expression gave.
+enum Parsed {
+    Constant(f64),
+    OfX(Box<FlatEx<f64>>, Box<FlatEx<f64>>),
+}
+
+/// Stack of the thread that parses and differentiates: exmex recurses once per operator with
+/// ~70 kB frames (a sum of 30 terms overflows a 2 MiB thread), and [`MAX_EXPRESSION_LEN`]
+/// bounds the operators to ~200, far inside 64 MiB (reserved, not committed).
+const PARSER_STACK: usize = 64 << 20;
+
+/// Parse `text` and differentiate it in x on a thread with [`PARSER_STACK`]; `None` if the
+/// thread could not be started or failed.
+fn parse_on_large_stack(text: String) -> Option<std::result::Result<Parsed, String>> {
+    let work = move || -> std::result::Result<Parsed, String> {
+        // A FlatEx is ~20 kB inline; keep it on the heap.
+        let f = Box::new(exmex::parse::<f64>(&text).map_err(|e| e.to_string())?);
+        match f.var_names() {
+            [] => Ok(Parsed::Constant(f.eval(&[]).map_err(|e| e.to_string())?)),
+            [x] if x == "x" => {
+                let df = (*f)
+                    .clone()
+                    .partial(0)
+                    .map_err(|e| format!("cannot be differentiated in x: {e}"))?;
+                Ok(Parsed::OfX(f, Box::new(df)))
+            }
+            names => Err(format!(
+                "the only variable allowed is x, found {}",
+                names.join(", ")
+            )),
+        }
+    };
+    std::thread::Builder::new()
+        .stack_size(PARSER_STACK)
+        .spawn(work)
+        .ok()?
+        .join()
+        .ok()
+}
+
+impl Coefficient {
+    /// As written, cut to 80 characters for messages.
+    pub fn shown(&self) -> String {
+        let text = self.to_string();
+        if text.chars().count() <= 80 {
+            return text;
+        }
+        let head: String = text.chars().take(60).collect();
+        format!("{head}… ({} characters)", text.chars().count())
     }
 }
 
@@ -153,6 +219,23 @@ mod tests {
             "{e}"
         );
         assert!(Coefficient::Constant(f64::NAN).compile("m1").is_err());
+        // The limits, at and beyond, on this 2 MiB test thread.
+        let nested = |d: usize| format!("2 + {}x{}", "sin(".repeat(d), ")".repeat(d));
+        let c = Coefficient::Expression(nested(MAX_EXPRESSION_DEPTH))
+            .compile("mu")
+            .unwrap();
+        assert!(c.derivative(0.3).is_finite());
+        let e = Coefficient::Expression(nested(MAX_EXPRESSION_DEPTH + 1)).compile("mu");
+        assert!(e.unwrap_err().to_string().contains("nested deeper than 10"));
+        let sum = |k: usize| format!("1{}", "+0.01*x".repeat(k));
+        let long = sum((MAX_EXPRESSION_LEN - 1) / 7);
+        assert!(long.len() <= MAX_EXPRESSION_LEN);
+        let c = Coefficient::Expression(long).compile("lambda").unwrap();
+        assert!(c.derivative(0.5) > 0.5);
+        let e = Coefficient::Expression(sum(60))
+            .compile("lambda")
+            .unwrap_err();
+        assert!(e.to_string().contains("longer than 400"), "{e}");
         let toml: Vec<Coefficient> = serde_json::from_str("[1.5, \"x^2\"]").unwrap();
         assert_eq!(toml[0], Coefficient::Constant(1.5));
         assert_eq!(toml[1], Coefficient::Expression("x^2".into()));

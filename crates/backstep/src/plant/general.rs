@@ -236,7 +236,7 @@ fn compile4(c: &[Coefficient; 4], prefix: &str) -> Result<[CoefficientFn; 4]> {
 fn out_of_range(name: &str, text: &Coefficient, x: f64, v: f64, reason: &str) -> Error {
     Error::InvalidCoefficient {
         name: name.to_string(),
-        text: text.to_string(),
+        text: text.shown(),
         reason: format!("{reason}, but its value at x = {x} is {v}"),
     }
 }

@@ -44,7 +44,8 @@ fn unit_shapes() -> [Coefficient; 4] {
     std::array::from_fn(|_| Coefficient::Constant(1.0))
 }
 
-fn is_unit_shapes(g: &[Coefficient; 4]) -> bool {
+/// Whether every shape is the number 1.
+pub(crate) fn is_unit_shapes(g: &[Coefficient; 4]) -> bool {
     g.iter().all(|c| c.as_number() == Some(1.0))
 }
 

@@ -9,6 +9,7 @@ use super::setup::Setup;
 use crate::control::KernelClock;
 use crate::error::{positive, Error, Result};
 use crate::grid::l2_norm;
+use crate::plant::general::is_unit_shapes;
 use crate::plant::{GeneralPlant, PlantGrid};
 use crate::transport::Scheme;
 
@@ -105,7 +106,7 @@ impl SimConfig {
         match (
             f.lambda.constant(),
             f.mu.constant(),
-            unit_shapes(&self.plant),
+            is_unit_shapes(&self.plant.g),
         ) {
             (Some(lambda), Some(mu), true) => Setup::constant(
                 crate::KnownPlant::new(lambda, mu, self.plant.q)?,
@@ -137,11 +138,6 @@ impl SimConfig {
             phi: self.phi0.sample(self.n),
         }
     }
-}
-
-/// Whether every shape g_i is the number 1.
-fn unit_shapes(p: &GeneralPlant) -> bool {
-    p.g.iter().all(|g| g.as_number() == Some(1.0))
 }
 
 /// Per-step record of a run, sampled at t_k = k dt, k = 0..=steps.

@@ -11,8 +11,10 @@
 //!   the prior bounds [`ParamBounds`], validated; [`GeneralPlant`] with coefficients that vary
 //!   in x (numbers or expressions of x), sampled on a grid as [`PlantGrid`].
 //! * [`grid`] — the uniform line and kernel-triangle grids, trapezoidal quadrature.
-//! * [`kernel`] — the Goursat solver for α, β (marching, O(N²)), inverse kernels, closed forms.
-//! * [`transport`] — time stepping of transport equations (characteristic shift, upwind).
+//! * [`kernel`] — the Goursat solver for α, β (marching, O(N²)), its counterpart for
+//!   coefficients that vary in x ([`VaryingSolver`]), inverse kernels, closed forms.
+//! * [`transport`] — time stepping of transport equations (characteristic shift, upwind), with
+//!   constant speeds or speeds that vary in x.
 //! * [`control`] — the [`GainSource`] seam, its [`Timed`] wrapper and the backstepping law
 //!   U = ∫α ψ + ∫β φ.
 //! * [`adaptive`] — swapping filters and projected gradient update laws for m̂.

@@ -166,6 +166,10 @@ impl GeneralPlant {
 
     /// t_F = ∫₀¹ dx/μ(x) + ∫₀¹ dx/λ(x): the finite time of the exact closed loop.
     pub fn finite_time(&self) -> Result<f64> {
+        if let Some(k) = self.known_constant() {
+            let k = k.check()?;
+            return Ok(1.0 / k.lambda + 1.0 / k.mu);
+        }
         let grid = PlantGrid::known(&self.compile()?, 64)?;
         Ok(grid.t_lambda[64] + grid.t_mu[64])
     }

@@ -241,6 +241,7 @@ fn the_guard_works_for_unequal_speeds() {
         lambda,
         mu,
         q,
+        family: None,
     })
     .unwrap();
     let config = TrainConfig {
@@ -282,7 +283,8 @@ fn the_guard_works_for_unequal_speeds() {
             mu,
             q,
             m: [0.5, -0.5, 1.0, 0.3],
-        },
+        }
+        .into(),
         n,
         dt: 0.0125,
         t_final: 15.0,

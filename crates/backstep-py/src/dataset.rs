@@ -65,6 +65,7 @@ pub fn dataset<'py>(
         lambda: plant.lambda,
         mu: plant.mu,
         q: plant.q,
+        family: None,
     };
     let data = py
         .detach(|| -> anyhow::Result<KernelDataset> {

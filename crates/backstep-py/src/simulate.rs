@@ -7,7 +7,7 @@ use std::time::Instant;
 use backstep::adaptive::AdaptiveController;
 use backstep::sim::{ClosedLoop, Controller, ExactBackstepping, OpenLoop, Trajectory};
 use backstep::transport::Scheme;
-use backstep::{GainSource, NumericalGains, ParamBounds, Timed};
+use backstep::{Coefficient, GainSource, GeneralGains, ParamBounds, Timed};
 use backstep_neural::guard::{Fallback, GuardReport};
 use backstep_neural::metrics::{kernel_errors, KernelErrors, Sampling};
 use pyo3::exceptions::{PyUserWarning, PyValueError};
@@ -45,14 +45,25 @@ struct Overrides {
 impl Overrides {
     /// Apply to `exp` and validate it, as the command line does.
     fn apply(&self, mut exp: Experiment) -> anyhow::Result<Experiment> {
-        let base = exp.sim.plant;
-        let known = backstep::KnownPlant {
-            lambda: self.lam.unwrap_or(base.lambda),
-            mu: self.mu.unwrap_or(base.mu),
-            q: self.q.unwrap_or(base.q),
+        let plant = &mut exp.sim.plant;
+        backstep::KnownPlant {
+            lambda: self.lam.unwrap_or(1.0),
+            mu: self.mu.unwrap_or(1.0),
+            q: self.q.unwrap_or(plant.q),
         }
         .check()?;
-        exp.sim.plant = known.with_m(self.m.unwrap_or(base.m))?;
+        if let Some(v) = self.lam {
+            plant.lambda = v.into();
+        }
+        if let Some(v) = self.mu {
+            plant.mu = v.into();
+        }
+        if let Some(v) = self.q {
+            plant.q = v;
+        }
+        if let Some(m) = self.m {
+            plant.m = m.map(Coefficient::Constant);
+        }
         if let Some(n) = self.n {
             exp.sim.n = n;
         }
@@ -131,8 +142,12 @@ fn run(
         anyhow::bail!("model is only read by controller=\"adaptive-neural\"");
     }
     let sim = ClosedLoop::new(exp.sim.clone())?;
-    let setup = *sim.setup();
+    let setup = sim.setup().clone();
+    let plant = &exp.sim.plant;
     let mut neural = match name {
+        "adaptive-neural" if setup.profile.is_some() => anyhow::bail!(
+            "the neural operator is trained for constant λ, μ and shapes g = 1; this plant's vary in x (use controller=\"adaptive\")"
+        ),
         "adaptive-neural" => Some(NeuralSource::load(
             model.as_deref(),
             &setup.plant,
@@ -149,7 +164,8 @@ fn run(
     let (tr, outcome, gain_source) = {
         let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
             Some(nn) => nn.source(),
-            None => Box::new(NumericalGains::new(&setup.plant, setup.n)?),
+            None if name == "exact" => Box::new(GeneralGains::actual(plant, setup.n)?),
+            None => Box::new(GeneralGains::known(plant, setup.n)?),
         });
         let gain_source = match name {
             "open-loop" => "none".to_string(),
@@ -158,7 +174,8 @@ fn run(
         let clock = source.clock();
         let mut controller: Box<dyn Controller + '_> = match name {
             "open-loop" => Box::new(OpenLoop),
-            "exact" => Box::new(ExactBackstepping::new(&setup, &exp.sim.plant.m, source)?),
+            // The true couplings are the exact source's shapes (θ = 1).
+            "exact" => Box::new(ExactBackstepping::new(&setup, &[1.0; 4], source)?),
             _ => Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?),
         };
         let (tr, outcome) =
@@ -272,7 +289,7 @@ fn result<'py>(py: Python<'py>, r: Run) -> PyResult<Bound<'py, PyDict>> {
     if let Some(e) = r.evaluation_seconds {
         d.set_item("evaluation_seconds", e)?;
     }
-    d.set_item("m_true", vec1(py, cfg.plant.m.to_vec()))?;
+    d.set_item("m_true", json_value(py, &cfg.plant.m)?)?;
     if let Some(m) = tr.m_hat.last() {
         d.set_item("m_hat_final", vec1(py, m.to_vec()))?;
     }
@@ -389,13 +406,13 @@ pub fn simulate<'py>(
     let exp = overrides.apply(experiment(py, config)?).py()?;
     if name.starts_with("adaptive") {
         crate::limits::check_kernel_work(exp.sim.steps(), exp.sim.n).py()?;
-        if !ParamBounds::new(exp.adaptive.m_bar)
-            .py()?
-            .contains(&exp.sim.plant.m)
-        {
+        let Some(theta) = exp.sim.plant.theta() else {
+            return Err(PyValueError::new_err("the adaptive controller estimates constants θ_i in m_i(x) = θ_i g_i(x): write [sim.plant] m as four numbers and put the x-dependence in the shapes g"));
+        };
+        if !ParamBounds::new(exp.adaptive.m_bar).py()?.contains(&theta) {
             let msg = format!(
                 "the true m = {:?} lies outside the adaptive bound m̄ = {:?}; the estimates cannot reach it",
-                exp.sim.plant.m, exp.adaptive.m_bar
+                theta, exp.adaptive.m_bar
             );
             let msg = CString::new(msg).expect("no NUL in the message");
             PyErr::warn(py, &py.get_type::<PyUserWarning>(), &msg, 1)?;

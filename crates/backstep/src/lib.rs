@@ -8,10 +8,13 @@
 //! Modules, in the order a reader meets them:
 //!
 //! * [`plant`] — [`PlantParams`] (λ, μ, q, m), its known part [`KnownPlant`] (λ, μ, q) and
-//!   the prior bounds [`ParamBounds`], validated.
+//!   the prior bounds [`ParamBounds`], validated; [`GeneralPlant`] with coefficients that vary
+//!   in x (numbers or expressions of x), sampled on a grid as [`PlantGrid`].
 //! * [`grid`] — the uniform line and kernel-triangle grids, trapezoidal quadrature.
-//! * [`kernel`] — the Goursat solver for α, β (marching, O(N²)), inverse kernels, closed forms.
-//! * [`transport`] — time stepping of transport equations (characteristic shift, upwind).
+//! * [`kernel`] — the Goursat solver for α, β (marching, O(N²)), its counterpart for
+//!   coefficients that vary in x ([`VaryingSolver`]), inverse kernels, closed forms.
+//! * [`transport`] — time stepping of transport equations (characteristic shift, upwind), with
+//!   constant speeds or speeds that vary in x.
 //! * [`control`] — the [`GainSource`] seam, its [`Timed`] wrapper and the backstepping law
 //!   U = ∫α ψ + ∫β φ.
 //! * [`adaptive`] — swapping filters and projected gradient update laws for m̂.
@@ -45,8 +48,8 @@ pub mod plant;
 pub mod sim;
 pub mod transport;
 
-pub use control::{backstepping_u, GainSource, KernelClock, NumericalGains, Timed};
+pub use control::{backstepping_u, GainSource, GeneralGains, KernelClock, NumericalGains, Timed};
 pub use error::{Error, Result};
-pub use kernel::{solve_gains, solve_kernels, Gains, KernelSolver, Kernels};
-pub use plant::{KnownPlant, ParamBounds, PlantParams};
+pub use kernel::{solve_gains, solve_kernels, Gains, KernelSolver, Kernels, VaryingSolver};
+pub use plant::{Coefficient, GeneralPlant, KnownPlant, ParamBounds, PlantGrid, PlantParams};
 pub use sim::{ClosedLoop, Setup, SimConfig};

@@ -98,7 +98,12 @@ pub fn run(args: &TableArgs) -> Result<()> {
     if exps.is_empty() {
         anyhow::bail!("--dx needs at least one grid spacing");
     }
-    let known = base.sim.plant.known();
+    let known = base
+        .sim
+        .plant
+        .known_constant()
+        .filter(|_| base.sim.plant.as_constant().is_some())
+        .context("the table compares against the neural operator, which is trained for constant coefficients: [sim.plant] must hold numbers")?;
     let neural_for = |exp: &Experiment| {
         NeuralSource::load(
             args.model.as_deref(),

@@ -16,12 +16,12 @@ mod kernels;
 #[path = "../../backstep-cli/src/limits.rs"]
 mod limits;
 // The command line's operator loading; `applied` (for its figures) is not used here.
-#[allow(dead_code)]
-#[path = "../../backstep-cli/src/source.rs"]
-mod source;
 mod operator;
 mod plant;
 mod simulate;
+#[allow(dead_code)]
+#[path = "../../backstep-cli/src/source.rs"]
+mod source;
 
 use pyo3::prelude::*;
 

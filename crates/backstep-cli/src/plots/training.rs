@@ -133,9 +133,16 @@ mod tests {
         assert!(svg.contains("<svg"));
         // Epoch ticks are integers: "1000", never "1000.0" (the SVG holds each text on a line).
         let texts: Vec<&str> = svg.lines().map(str::trim).collect();
+        // Round thousands up to the last epoch (8100 epochs: 1000 … 8000; 16 100: 2000 … 16 000).
+        let last = curve.last().unwrap().epoch as u64;
+        let ticks: Vec<u64> = texts
+            .iter()
+            .filter_map(|t| t.parse::<u64>().ok())
+            .filter(|v| v % 1000 == 0 && *v > 0)
+            .collect();
         assert!(
-            texts.contains(&"1000") && texts.contains(&"8000"),
-            "no integer tick"
+            ticks.len() >= 3 && ticks.iter().any(|&v| v <= last && v + 2000 >= last),
+            "no integer ticks up to epoch {last}: {ticks:?}"
         );
         assert!(
             !texts.iter().any(|t| t.ends_with(".0")),

@@ -66,7 +66,7 @@ fn broken_model(dir: &Path, name: &str, file: &str, bytes: Option<&[u8]>) -> Str
     let bundled = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/deeponet");
     let m = dir.join(name);
     std::fs::create_dir_all(&m).unwrap();
-    for f in ["config.json", "model.safetensors"] {
+    for f in ["config.json", "model.safetensors", "head.safetensors"] {
         std::fs::copy(bundled.join(f), m.join(f)).unwrap();
     }
     match bytes {

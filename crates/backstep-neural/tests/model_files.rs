@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use backstep::plant::KnownPlant;
+use backstep_neural::inference::HEAD_FILE;
 use backstep_neural::store::{CONFIG_FILE, WEIGHTS_FILE};
 use backstep_neural::{default_model_dir, Error, NeuralGains, PlainDeepOnet};
 
@@ -12,7 +13,7 @@ fn copy_of_bundled(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("backstep-files-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    for f in [CONFIG_FILE, WEIGHTS_FILE] {
+    for f in [CONFIG_FILE, WEIGHTS_FILE, HEAD_FILE] {
         std::fs::copy(default_model_dir().join(f), dir.join(f)).unwrap();
     }
     dir
@@ -39,7 +40,7 @@ fn assert_corrupt(err: Error, file: &str, needle: &str) {
 fn missing_folder_or_files_are_not_found() {
     let err = load(Path::new("/nonexistent/backstep-model")).unwrap_err();
     assert!(matches!(err, Error::ModelNotFound { .. }), "{err}");
-    for f in [CONFIG_FILE, WEIGHTS_FILE] {
+    for f in [CONFIG_FILE, WEIGHTS_FILE, HEAD_FILE] {
         let dir = copy_of_bundled(&format!("missing-{f}"));
         std::fs::remove_file(dir.join(f)).unwrap();
         let err = load(&dir).unwrap_err();
@@ -54,7 +55,12 @@ fn empty_or_truncated_files_are_corrupt() {
     let dir = copy_of_bundled("truncated");
     let config = std::fs::read(dir.join(CONFIG_FILE)).unwrap();
     let weights = std::fs::read(dir.join(WEIGHTS_FILE)).unwrap();
-    for (file, good) in [(CONFIG_FILE, &config), (WEIGHTS_FILE, &weights)] {
+    let head = std::fs::read(dir.join(HEAD_FILE)).unwrap();
+    for (file, good) in [
+        (CONFIG_FILE, &config),
+        (WEIGHTS_FILE, &weights),
+        (HEAD_FILE, &head),
+    ] {
         for len in [0, 7, good.len() / 2, good.len() - 1] {
             std::fs::write(dir.join(file), &good[..len]).unwrap();
             let needle = if file == CONFIG_FILE {

@@ -172,7 +172,7 @@ impl GuardedGains {
         config: GuardConfig,
         tolerance: f64,
     ) -> Result<Self> {
-        config.check()?;
+        // Every field, the given tolerance included.
         GuardConfig {
             tolerance: Some(tolerance),
             ..config

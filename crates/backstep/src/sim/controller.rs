@@ -24,6 +24,10 @@ pub trait Controller {
     fn m_hat(&self) -> Option<[f64; 4]> {
         None
     }
+    /// Current state estimate (ψ̂, φ̂), if the controller runs an observer.
+    fn estimate(&self) -> Option<&PlantState> {
+        None
+    }
 }
 
 impl<C: Controller + ?Sized> Controller for Box<C> {
@@ -41,6 +45,9 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     }
     fn m_hat(&self) -> Option<[f64; 4]> {
         (**self).m_hat()
+    }
+    fn estimate(&self) -> Option<&PlantState> {
+        (**self).estimate()
     }
 }
 

@@ -3,15 +3,21 @@
 //! * [`plant`] — time stepping of (ψ, φ) with a chosen [`crate::transport::Scheme`].
 //! * [`controller`] — the [`Controller`] trait, open loop U = 0 and exact-parameter backstepping.
 //! * [`setup`] — [`Setup`]: the known plant, grid, step and scheme a controller is built for.
+//! * [`observer`] — [`Observer`]: the plant copy with output injection from one boundary
+//!   measurement; [`output_feedback`] — [`OutputFeedback`], backstepping on its estimate.
 //! * [`run`] — [`SimConfig`] (defaults: the paper's case), [`ClosedLoop`], [`Trajectory`].
 
 pub mod controller;
+pub mod observer;
+pub mod output_feedback;
 pub mod plant;
 pub mod profile;
 pub mod run;
 pub mod setup;
 
 pub use controller::{Controller, ExactBackstepping, OpenLoop};
+pub use observer::{estimation_error, Observer};
+pub use output_feedback::{ObserverConfig, OutputFeedback};
 pub use plant::{PlantSim, PlantState};
 pub use profile::Profile;
 pub use run::{ClosedLoop, SimConfig, Trajectory};

@@ -12,8 +12,10 @@
 //! transport follows the travel times) and the number of internal steps is set by the largest
 //! speed.
 
+use super::observer::Injection;
 use crate::error::{Error, Result};
 use crate::grid::{check_grid_len, l2_norm};
+use crate::kernel::Sensor;
 use crate::plant::{PlantGrid, PlantParams};
 use crate::transport::{substeps, Advection, Scheme};
 
@@ -63,6 +65,8 @@ pub struct PlantSim {
     old: PlantState,
     /// State at the start of the current control step.
     start: PlantState,
+    /// Output injection when the stepper runs an observer.
+    injection: Option<Injection>,
 }
 
 /// Reject a time step that makes the explicit coupling unstable: dt · max_i Σ_k |M_ik| < 1.
@@ -142,7 +146,28 @@ impl PlantSim {
                 psi: z.clone(),
                 phi: z,
             },
+            injection: None,
         }
+    }
+
+    /// The stepper of the true plant `plant` (every coefficient known) on N intervals: the
+    /// constant one when every coefficient is a number.
+    pub fn for_plant(
+        plant: &crate::GeneralPlant,
+        n: usize,
+        dt: f64,
+        scheme: Scheme,
+    ) -> Result<Self> {
+        match plant.as_constant() {
+            Some(p) => Self::new(&p, n, dt, scheme),
+            None => Self::general(&PlantGrid::actual(&plant.compile()?, n)?, dt, scheme),
+        }
+    }
+
+    /// The same stepper with the output injection of an observer.
+    pub(crate) fn with_injection(mut self, injection: Injection) -> Self {
+        self.injection = Some(injection);
+        self
     }
 
     /// The state before the last [`PlantSim::step`].
@@ -150,10 +175,25 @@ impl PlantSim {
         &self.start
     }
 
-    fn sources(m: &[Vec<f64>; 4], psi: &[f64], phi: &[f64], s_psi: &mut [f64], s_phi: &mut [f64]) {
+    /// m·(ψ, φ), plus p·(y − ŷ) when `inj` holds an observer's injection and measurement y.
+    fn sources(
+        m: &[Vec<f64>; 4],
+        inj: Option<(&Injection, f64)>,
+        psi: &[f64],
+        phi: &[f64],
+        s_psi: &mut [f64],
+        s_phi: &mut [f64],
+    ) {
         for j in 0..psi.len() {
             s_psi[j] = m[0][j] * psi[j] + m[1][j] * phi[j];
             s_phi[j] = m[2][j] * psi[j] + m[3][j] * phi[j];
+        }
+        if let Some((inj, y)) = inj {
+            let e = y - inj.sensor.measure(psi, phi);
+            for j in 0..psi.len() {
+                s_psi[j] += inj.p1[j] * e;
+                s_phi[j] += inj.p2[j] * e;
+            }
         }
     }
 
@@ -164,22 +204,43 @@ impl PlantSim {
 
     /// Advance `state` by dt with the boundary input U held at `u`. No allocation.
     pub fn step(&mut self, state: &mut PlantState, u: f64) {
+        self.step_measured(state, u, (0.0, 0.0));
+    }
+
+    /// As [`PlantSim::step`]; an observer's stepper reads the measurement y, linear in time
+    /// from `y.0` at t to `y.1` at t + dt (a plant's ignores it).
+    pub(crate) fn step_measured(&mut self, state: &mut PlantState, u: f64, y: (f64, f64)) {
         self.start.psi.copy_from_slice(&state.psi);
         self.start.phi.copy_from_slice(&state.phi);
-        for _ in 0..self.substeps {
+        let s = self.substeps as f64;
+        for i in 0..self.substeps {
             self.old.psi.copy_from_slice(&state.psi);
             self.old.phi.copy_from_slice(&state.phi);
-            self.substep(state, u);
+            let at = |k: f64| y.0 + (y.1 - y.0) * k / s;
+            self.substep(state, u, (at(i as f64), at(i as f64 + 1.0)));
         }
     }
 
-    /// One internal step from `self.old` into `state`.
-    fn substep(&mut self, state: &mut PlantState, u: f64) {
+    /// One internal step from `self.old` into `state`, with the measurement y at its ends.
+    fn substep(&mut self, state: &mut PlantState, u: f64, y: (f64, f64)) {
         let m = &self.m;
         let q = self.q;
         let old = &self.old;
-        Self::sources(m, &old.psi, &old.phi, &mut self.s_psi, &mut self.s_phi);
-        let g_psi_old = q * old.phi[0];
+        let inj = self.injection.as_ref();
+        let at = |y: f64| inj.map(|i| (i, y));
+        Self::sources(
+            m,
+            at(y.0),
+            &old.psi,
+            &old.phi,
+            &mut self.s_psi,
+            &mut self.s_phi,
+        );
+        // ψ's inflow: q φ(0) for the plant and the collocated observer, q y0 for the
+        // anti-collocated observer, whose ψ̂(0) is set from the measurement.
+        let measured = inj.is_some_and(|i| i.sensor == Sensor::AntiCollocated);
+        let inflow = |phi0: f64, y: f64| if measured { q * y } else { q * phi0 };
+        let g_psi_old = inflow(old.phi[0], y.0);
         match self.scheme {
             Scheme::Upwind => {
                 self.phi_adv
@@ -189,7 +250,7 @@ impl PlantSim {
                     &self.s_psi,
                     &self.s_psi,
                     g_psi_old,
-                    q * state.phi[0],
+                    inflow(state.phi[0], y.1),
                     &mut state.psi,
                 );
             }
@@ -202,11 +263,12 @@ impl PlantSim {
                     &self.s_psi,
                     &self.s_psi,
                     g_psi_old,
-                    q * self.phi_pred[0],
+                    inflow(self.phi_pred[0], y.1),
                     &mut self.psi_pred,
                 );
                 Self::sources(
                     m,
+                    at(y.1),
                     &self.psi_pred,
                     &self.phi_pred,
                     &mut self.s_psi_pred,
@@ -226,7 +288,7 @@ impl PlantSim {
                     &self.s_psi,
                     &self.s_psi_pred,
                     g_psi_old,
-                    q * state.phi[0],
+                    inflow(state.phi[0], y.1),
                     &mut state.psi,
                 );
             }

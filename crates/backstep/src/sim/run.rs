@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::controller::Controller;
+use super::observer::estimation_error;
 use super::plant::{PlantSim, PlantState};
 use super::profile::Profile;
 use super::setup::Setup;
@@ -121,14 +122,7 @@ impl SimConfig {
 
     /// The plant stepper of this run: the constant one when every coefficient is a number.
     pub fn plant_sim(&self) -> Result<PlantSim> {
-        match self.plant.as_constant() {
-            Some(p) => PlantSim::new(&p, self.n, self.dt, self.scheme),
-            None => PlantSim::general(
-                &PlantGrid::actual(&self.plant.compile()?, self.n)?,
-                self.dt,
-                self.scheme,
-            ),
-        }
+        PlantSim::for_plant(&self.plant, self.n, self.dt, self.scheme)
     }
 
     /// The initial state.
@@ -155,6 +149,9 @@ pub struct Trajectory {
     pub norm: Vec<f64>,
     /// m̂(t_k), when the controller estimates.
     pub m_hat: Vec<[f64; 4]>,
+    /// ‖ψ − ψ̂‖ + ‖φ − φ̂‖ at t_k, when the controller runs an observer.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub estimation_error: Vec<f64>,
     /// Seconds spent producing gains at step k (empty unless the loop has a
     /// [`KernelClock`], see [`ClosedLoop::with_kernel_clock`]).
     pub kernel_seconds: Vec<f64>,
@@ -293,6 +290,9 @@ impl ClosedLoop {
             }
             if let Some(m) = controller.m_hat() {
                 tr.m_hat.push(m);
+            }
+            if let Some(est) = controller.estimate() {
+                tr.estimation_error.push(estimation_error(&state, est));
             }
             observe(k, t, &state);
             if k == steps {

@@ -1,0 +1,179 @@
+//! Output feedback: backstepping on the observer's estimate reaches zero, later than state
+//! feedback by about the observer's t_F, and stays bounded with sensor noise.
+
+use backstep::kernel::Sensor;
+use backstep::plant::{Coefficient, GeneralPlant};
+use backstep::sim::{
+    ClosedLoop, ExactBackstepping, ObserverConfig, OutputFeedback, SimConfig, Trajectory,
+};
+use backstep::GeneralGains;
+
+fn expr(s: &str) -> Coefficient {
+    Coefficient::Expression(s.into())
+}
+
+/// λ = 2x + 1, μ = e^{2x} + 2, m1 = m3 = 2(x + 1), m2 = 2(cosh x + 1), m4 = 0, q = 2/3.
+fn varying() -> GeneralPlant {
+    GeneralPlant {
+        lambda: expr("2*x + 1"),
+        mu: expr("exp(2*x) + 2"),
+        q: 2.0 / 3.0,
+        m: [
+            expr("2*(x + 1)"),
+            expr("2*(cosh(x) + 1)"),
+            expr("2*(x + 1)"),
+            Coefficient::Constant(0.0),
+        ],
+        ..GeneralPlant::default()
+    }
+}
+
+fn plants() -> [(&'static str, GeneralPlant); 2] {
+    [("paper", GeneralPlant::default()), ("varying", varying())]
+}
+
+const SENSORS: [Sensor; 2] = [Sensor::AntiCollocated, Sensor::Collocated];
+
+fn config(plant: &GeneralPlant) -> SimConfig {
+    SimConfig {
+        plant: plant.clone(),
+        n: 100,
+        dt: 0.0025,
+        t_final: 10.0,
+        ..SimConfig::default()
+    }
+}
+
+fn output_feedback(plant: &GeneralPlant, observer: &ObserverConfig) -> Trajectory {
+    let sim = ClosedLoop::new(config(plant)).unwrap();
+    let setup = sim.setup().clone();
+    let source = GeneralGains::actual(plant, setup.n).unwrap();
+    let mut c = OutputFeedback::new(&setup, plant, &[1.0; 4], source, observer).unwrap();
+    sim.run(&mut c).unwrap()
+}
+
+fn state_feedback(plant: &GeneralPlant) -> Trajectory {
+    let sim = ClosedLoop::new(config(plant)).unwrap();
+    let setup = sim.setup().clone();
+    let source = GeneralGains::actual(plant, setup.n).unwrap();
+    let mut c = ExactBackstepping::new(&setup, &[1.0; 4], source).unwrap();
+    sim.run(&mut c).unwrap()
+}
+
+/// The first sample time from which `v` stays at or below `level`.
+fn time_below(t: &[f64], v: &[f64], level: f64) -> f64 {
+    let k = v.iter().rposition(|&x| x > level).map_or(0, |k| k + 1);
+    t.get(k).copied().unwrap_or(f64::INFINITY)
+}
+
+/// Measured (N = 100, dt = 0.0025), first time from which ‖ψ‖ + ‖φ‖ stays below 1e-3 (from
+/// about 4), state feedback → output feedback anti-collocated / collocated:
+/// paper (t_F = 2) 2.21 → 3.95 / 4.14; varying (t_F = 0.76) 1.57 → 2.04 / 2.27. The estimation
+/// error is below 1e-3 from 2.01 / 2.19 (paper) and 0.80 / 0.93 (varying). Below 1e-6 the
+/// discretisation tails set the times: paper 4.25 → 5.89 / 7.80, varying 2.36 → 2.90 / 2.95.
+#[test]
+fn output_feedback_reaches_zero_about_one_observer_t_f_after_state_feedback() {
+    for (name, plant) in plants() {
+        let t_f = plant.finite_time().unwrap();
+        let exact = state_feedback(&plant);
+        let t_exact = time_below(&exact.t, &exact.norm, 1e-3);
+        for sensor in SENSORS {
+            let tr = output_feedback(
+                &plant,
+                &ObserverConfig {
+                    sensor,
+                    ..ObserverConfig::default()
+                },
+            );
+            let t_of = time_below(&tr.t, &tr.norm, 1e-3);
+            let t_est = time_below(&tr.t, &tr.estimation_error, 1e-3);
+            println!(
+                "{name:8} {:16} t_F {t_f:.3}: below 1e-3 from: state feedback {t_exact:.3}, output feedback {t_of:.3} (extra {:.3}), estimation error {t_est:.3}; below 1e-6 from: state feedback {:.3}, output feedback {:.3}; final {:.2e}",
+                sensor.name(),
+                t_of - t_exact,
+                time_below(&exact.t, &exact.norm, 1e-6),
+                time_below(&tr.t, &tr.norm, 1e-6),
+                tr.norm.last().unwrap()
+            );
+            assert!(
+                *tr.norm.last().unwrap() <= 1e-6,
+                "{name}, {}",
+                sensor.name()
+            );
+            assert_eq!(tr.estimation_error.len(), tr.t.len());
+            assert!(tr.estimation_error[0] > 1.0);
+            // The observer converges in t_F; from then on the loop is state feedback, so the
+            // extra time over state feedback is at most about one t_F.
+            assert!(t_est < t_f + 0.3, "{name}, {}: {t_est}", sensor.name());
+            let extra = t_of - t_exact;
+            assert!(
+                extra > 0.0 && extra < t_f + 0.3,
+                "{name}, {}: extra {extra}, t_F {t_f}",
+                sensor.name()
+            );
+            if name == "paper" {
+                assert!(
+                    (extra - t_f).abs() < 0.4,
+                    "{}: extra {extra}",
+                    sensor.name()
+                );
+            }
+        }
+    }
+}
+
+/// With seeded sensor noise σ = 0.01 the loop stays bounded (measured: ‖ψ‖ + ‖φ‖ below 0.01
+/// after t = 5), the noise shows in the state, and the same seed gives the same run.
+#[test]
+fn output_feedback_with_sensor_noise_stays_bounded() {
+    for (name, plant) in plants() {
+        for sensor in SENSORS {
+            let cfg = ObserverConfig {
+                sensor,
+                noise: 0.01,
+                seed: 7,
+                ..ObserverConfig::default()
+            };
+            let tr = output_feedback(&plant, &cfg);
+            let late = |v: &[f64]| {
+                tr.t.iter()
+                    .zip(v)
+                    .filter(|(t, _)| **t >= 5.0)
+                    .fold(0.0_f64, |m, (_, x)| m.max(*x))
+            };
+            let (norm, est) = (late(&tr.norm), late(&tr.estimation_error));
+            println!(
+                "{name:8} {:16} σ = 0.01: max after t = 5: ‖ψ‖+‖φ‖ {norm:.3e}, estimation error {est:.3e}",
+                sensor.name()
+            );
+            assert!(
+                norm < 0.1 && est < 0.1,
+                "{name}, {}: {norm}, {est}",
+                sensor.name()
+            );
+            assert!(
+                norm > 1e-5,
+                "{name}, {}: the noise must show",
+                sensor.name()
+            );
+            let again = output_feedback(&plant, &cfg);
+            assert_eq!(again.norm, tr.norm);
+        }
+    }
+}
+
+#[test]
+fn bad_observer_settings_are_errors() {
+    let plant = GeneralPlant::default();
+    let sim = ClosedLoop::new(config(&plant)).unwrap();
+    let setup = sim.setup().clone();
+    for noise in [-0.1, f64::NAN, f64::INFINITY] {
+        let cfg = ObserverConfig {
+            noise,
+            ..ObserverConfig::default()
+        };
+        let source = GeneralGains::actual(&plant, setup.n).unwrap();
+        let e = OutputFeedback::new(&setup, &plant, &[1.0; 4], source, &cfg).unwrap_err();
+        assert!(e.to_string().contains("noise"), "{e}");
+    }
+}

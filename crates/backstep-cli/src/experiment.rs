@@ -10,6 +10,8 @@
 //! rho = [40.0, 40.0, 40.0, 40.0]
 //! [guard]               # backstep_neural::GuardConfig (adaptive-neural only)
 //! every = 1
+//! [observer]            # backstep::sim::ObserverConfig (output-feedback only)
+//! sensor = "anti-collocated"
 //! ```
 //!
 //! Every field is optional; missing ones take the paper's values.
@@ -18,7 +20,7 @@ use std::path::Path;
 
 use anyhow::{anyhow, Context, Result};
 use backstep::adaptive::AdaptiveConfig;
-use backstep::sim::SimConfig;
+use backstep::sim::{ObserverConfig, SimConfig};
 use backstep_neural::config::toml_error;
 use backstep_neural::GuardConfig;
 use serde::{Deserialize, Serialize};
@@ -33,6 +35,8 @@ pub struct Experiment {
     pub adaptive: AdaptiveConfig,
     /// The on-line check of the operator in `adaptive-neural` runs.
     pub guard: GuardConfig,
+    /// The observer of `output-feedback` runs: sensor, noise, seed and initial estimate.
+    pub observer: ObserverConfig,
 }
 
 impl Experiment {
@@ -61,6 +65,7 @@ impl Experiment {
         self.sim.check()?;
         self.adaptive.check()?;
         self.guard.check()?;
+        self.observer.check()?;
         Ok(())
     }
 }

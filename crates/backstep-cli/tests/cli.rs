@@ -632,3 +632,173 @@ fn dataset_draws_theta_for_the_plant_family_of_a_config_file() {
         .is_none());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn kernel_observer_prints_the_injection_gains() {
+    let mut rows = Vec::new();
+    for sensor in ["anti-collocated", "collocated"] {
+        let out = backstep(&["kernel", "--observer", sensor, "--n", "40"]);
+        assert_ok(&out);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        for key in ["n", "x", "p1", "p2", "solve_seconds"] {
+            assert!(v.get(key).is_some(), "{sensor}: missing key {key}");
+        }
+        assert_eq!(v["n"], 40);
+        assert_eq!(v["sensor"], sensor);
+        for key in ["x", "p1", "p2"] {
+            assert_eq!(v[key].as_array().unwrap().len(), 41, "{sensor}: {key}");
+        }
+        assert_eq!(v["x"][40], 1.0);
+        rows.push(v["p1"].clone());
+        let csv = backstep(&[
+            "kernel",
+            "--observer",
+            sensor,
+            "--n",
+            "4",
+            "--format",
+            "csv",
+        ]);
+        assert_ok(&csv);
+        let text = String::from_utf8_lossy(&csv.stdout);
+        assert!(text.starts_with("x,p1,p2\n"), "{text}");
+        assert_eq!(text.lines().count(), 6);
+    }
+    assert_ne!(rows[0], rows[1], "the two sensors have different gains");
+    assert_fails_with(
+        &["kernel", "--observer", "collocated", "--full"],
+        "no --full",
+    );
+    assert_fails_with(
+        &["kernel", "--observer", "collocated", "--source", "neural"],
+        "numerical solver only",
+    );
+}
+
+#[test]
+fn output_feedback_writes_the_estimation_error_and_the_sensor() {
+    let run = |name: &str, extra: &[&str]| {
+        let dir = scratch(name);
+        let mut args = vec![
+            "simulate",
+            "--controller",
+            "output-feedback",
+            "--t-final",
+            "10",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        assert_ok(&backstep(&args));
+        let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+        (read_json(dir.join("summary.json")), csv)
+    };
+    let (v, csv) = run("of-default", &[]);
+    assert_eq!(v["controller"], "output-feedback");
+    assert_eq!(v["sensor"], "anti-collocated");
+    let t = v["t"].as_array().unwrap().len();
+    let e = v["estimation_error"].as_array().unwrap();
+    assert_eq!(e.len(), t);
+    // The observer starts from zero: the first error is the state's norm.
+    assert_eq!(e[0], v["norm"][0]);
+    assert!(e[t - 1].as_f64().unwrap() < 1e-6);
+    assert!(v["final_norm"].as_f64().unwrap() < 1e-6);
+    assert_eq!(v["config"]["observer"]["sensor"], "anti-collocated");
+    assert!(csv.lines().next().unwrap().ends_with(",estimation_error"));
+
+    let (v, _) = run("of-collocated", &["--sensor", "collocated"]);
+    assert_eq!(v["sensor"], "collocated");
+    assert!(v["final_norm"].as_f64().unwrap() < 1e-6);
+
+    let noisy = ["--sensor-noise", "0.01", "--seed", "5"];
+    let (a, _) = run("of-noise-a", &noisy);
+    let (b, _) = run("of-noise-b", &noisy);
+    let (c, _) = run("of-noise-c", &["--sensor-noise", "0.01", "--seed", "6"]);
+    assert_eq!(a["norm"], b["norm"], "the same seed gives the same run");
+    assert_ne!(a["norm"], c["norm"]);
+    let last = a["final_norm"].as_f64().unwrap();
+    assert!(last > 1e-6 && last < 0.1, "{last}");
+    assert_eq!(a["config"]["observer"]["noise"], 0.01);
+
+    // Other controllers do not write the observer's keys.
+    let dir = scratch("of-exact");
+    assert_ok(&backstep(&[
+        "simulate",
+        "--controller",
+        "exact",
+        "--t-final",
+        "1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]));
+    let v = read_json(dir.join("summary.json"));
+    assert!(v.get("estimation_error").is_none() && v.get("sensor").is_none());
+}
+
+#[test]
+fn output_feedback_rejects_bad_observer_settings() {
+    let dir = scratch("of-bad");
+    let out = dir.to_str().unwrap();
+    assert_fails_with(
+        &[
+            "simulate",
+            "--controller",
+            "output-feedback",
+            "--sensor-noise",
+            "-0.5",
+            "--out",
+            out,
+        ],
+        "observer.noise = -0.5",
+    );
+    assert_fails_with(
+        &[
+            "simulate",
+            "--controller",
+            "exact",
+            "--sensor",
+            "collocated",
+            "--out",
+            out,
+        ],
+        "--sensor is only read by --controller output-feedback",
+    );
+    assert_fails_with(
+        &["simulate", "--seed", "3", "--out", out],
+        "--seed is only read by --controller output-feedback",
+    );
+    for args in [
+        vec![
+            "simulate",
+            "--controller",
+            "output-feedback",
+            "--sensor",
+            "middle",
+        ],
+        vec!["kernel", "--observer", "sideways"],
+    ] {
+        let o = backstep(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("unknown sensor") && err.contains("anti-collocated or collocated"),
+            "{err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+    std::fs::create_dir_all(&dir).unwrap();
+    let toml = dir.join("observer.toml");
+    std::fs::write(&toml, "[observer]\nsensr = \"collocated\"\n").unwrap();
+    let o = backstep(&[
+        "simulate",
+        "--controller",
+        "output-feedback",
+        "--config",
+        toml.to_str().unwrap(),
+        "--out",
+        out,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("sensr"), "{err}");
+}

@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Result};
 use backstep::grid::check_triangle;
+use backstep::kernel::{ObserverSolver, Sensor};
 use backstep::plant::Coefficient;
 use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, KernelSolver, Kernels, PlantParams};
 use clap::{Args, ValueEnum};
@@ -19,7 +20,8 @@ use crate::source::load_neural;
 pub enum Format {
     /// One JSON object.
     Json,
-    /// CSV: `xi,alpha,beta` for the gains, `x,xi,alpha,beta` with `--full`.
+    /// CSV: `xi,alpha,beta` for the gains, `x,xi,alpha,beta` with `--full`, `x,p1,p2` with
+    /// `--observer`.
     Csv,
 }
 
@@ -61,6 +63,21 @@ pub struct KernelArgs {
     /// Trained operator folder for `--source neural` (default: the bundled models/deeponet).
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Solve the observer kernels for this sensor instead, anti-collocated (y0 = φ(0)) or
+    /// collocated (y1 = ψ(1)), and print the output-injection gains p1(x), p2(x).
+    #[arg(long)]
+    pub observer: Option<Sensor>,
+}
+
+/// `--observer`: the injection gains on the grid.
+#[derive(Serialize)]
+struct ObserverReport {
+    n: usize,
+    sensor: &'static str,
+    x: Vec<f64>,
+    p1: Vec<f64>,
+    p2: Vec<f64>,
+    solve_seconds: f64,
 }
 
 #[derive(Serialize)]
@@ -123,6 +140,9 @@ pub fn run(args: &KernelArgs) -> Result<()> {
     if args.model.is_some() && args.source != Source::Neural {
         bail!("--model is only read with --source neural");
     }
+    if let Some(sensor) = args.observer {
+        return observer(&plant, sensor, args);
+    }
     let solved = match (args.source, plant.as_constant()) {
         (Source::Numerical, Some(p)) => solve_numerical(&p, args)?,
         (Source::Numerical, None) => solve_general(&plant, args)?,
@@ -133,6 +153,44 @@ pub fn run(args: &KernelArgs) -> Result<()> {
     };
     let mut out = BufWriter::new(std::io::stdout().lock());
     write_report(&mut out, args, &solved)?;
+    out.flush()?;
+    Ok(())
+}
+
+/// The observer gains p1, p2 of `plant` for `sensor`, timed, as JSON or CSV `x,p1,p2`.
+fn observer(plant: &GeneralPlant, sensor: Sensor, args: &KernelArgs) -> Result<()> {
+    if args.full {
+        bail!("--observer prints the injection gains p1, p2 only (no --full)");
+    }
+    if args.source != Source::Numerical {
+        bail!("--observer gains come from the numerical solver only (no --source neural)");
+    }
+    let mut solver = ObserverSolver::new(plant, sensor, args.n)?;
+    let t0 = Instant::now();
+    let g = solver.gains()?;
+    let solve_seconds = t0.elapsed().as_secs_f64();
+    let x = backstep::grid::points(args.n);
+    let mut out = BufWriter::new(std::io::stdout().lock());
+    match args.format {
+        Format::Json => {
+            let report = ObserverReport {
+                n: args.n,
+                sensor: sensor.name(),
+                x,
+                p1: g.p1,
+                p2: g.p2,
+                solve_seconds,
+            };
+            serde_json::to_writer(&mut out, &report)?;
+            writeln!(out)?;
+        }
+        Format::Csv => {
+            writeln!(out, "x,p1,p2")?;
+            for k in 0..=args.n {
+                writeln!(out, "{},{},{}", x[k], g.p1[k], g.p2[k])?;
+            }
+        }
+    }
     out.flush()?;
     Ok(())
 }

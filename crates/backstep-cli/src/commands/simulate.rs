@@ -6,8 +6,11 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use backstep::adaptive::AdaptiveController;
+use backstep::kernel::Sensor;
 use backstep::plant::Coefficient;
-use backstep::sim::{ClosedLoop, Controller, ExactBackstepping, OpenLoop, Trajectory};
+use backstep::sim::{
+    ClosedLoop, Controller, ExactBackstepping, OpenLoop, OutputFeedback, Trajectory,
+};
 use backstep::transport::Scheme;
 use backstep::{GainSource, GeneralGains, KnownPlant, ParamBounds, Timed};
 use backstep_neural::guard::{Fallback, GuardReport, GuardStep};
@@ -37,6 +40,8 @@ pub enum ControllerKind {
     Adaptive,
     /// Adaptive backstepping, gains from the trained neural operator (Û).
     AdaptiveNeural,
+    /// Backstepping with the true parameters on the state of a boundary observer.
+    OutputFeedback,
 }
 
 impl ControllerKind {
@@ -47,6 +52,7 @@ impl ControllerKind {
             Self::OpenLoop => "open-loop",
             Self::Adaptive => "adaptive",
             Self::AdaptiveNeural => "adaptive-neural",
+            Self::OutputFeedback => "output-feedback",
         }
     }
 }
@@ -112,6 +118,17 @@ pub struct SimulateArgs {
     /// (default: at most 200 times on a sub-grid of at most 100 intervals; docs/metrics.md).
     #[arg(long)]
     pub full_diagnostics: bool,
+    /// output-feedback: where the observer's measurement is taken, anti-collocated
+    /// (y0 = φ(0), default) or collocated (y1 = ψ(1)); overrides [observer] sensor.
+    #[arg(long)]
+    pub sensor: Option<Sensor>,
+    /// output-feedback: standard deviation σ ≥ 0 of Gaussian noise on each sample of the
+    /// measurement; overrides [observer] noise.
+    #[arg(long, value_name = "SIGMA", allow_hyphen_values = true)]
+    pub sensor_noise: Option<f64>,
+    /// output-feedback: seed of the sensor noise; overrides [observer] seed.
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
 }
 
 impl SimulateArgs {
@@ -125,6 +142,17 @@ impl SimulateArgs {
             ("--guard-tolerance", self.guard_tolerance.is_some()),
             ("--allow-extrapolation", self.allow_extrapolation),
             ("--full-diagnostics", self.full_diagnostics),
+        ]
+        .into_iter()
+        .find_map(|(flag, given)| given.then_some(flag))
+    }
+
+    /// The first flag given that only `output-feedback` reads.
+    fn observer_flag(&self) -> Option<&'static str> {
+        [
+            ("--sensor", self.sensor.is_some()),
+            ("--sensor-noise", self.sensor_noise.is_some()),
+            ("--seed", self.seed.is_some()),
         ]
         .into_iter()
         .find_map(|(flag, given)| given.then_some(flag))
@@ -165,6 +193,12 @@ struct Summary<'a> {
     m_true: &'a [Coefficient; 4],
     #[serde(skip_serializing_if = "Option::is_none")]
     m_hat_final: Option<[f64; 4]>,
+    /// Output-feedback runs: where the observer's measurement is taken.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sensor: Option<&'a str>,
+    /// Output-feedback runs: ‖ψ − ψ̂‖ + ‖φ − φ̂‖ at each time of `t`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    estimation_error: Option<&'a [f64]>,
     /// Neural runs: time average of the triangle mean of |α − α̂| + |β − β̂|.
     #[serde(skip_serializing_if = "Option::is_none")]
     kernel_error_mean: Option<f64>,
@@ -222,6 +256,10 @@ pub fn experiment(args: &SimulateArgs) -> Result<Experiment> {
     guard.n_coarse = args.guard_n_coarse.unwrap_or(guard.n_coarse);
     guard.tolerance = args.guard_tolerance.or(guard.tolerance);
     guard.allow_extrapolation |= args.allow_extrapolation;
+    let observer = &mut exp.observer;
+    observer.sensor = args.sensor.unwrap_or(observer.sensor);
+    observer.noise = args.sensor_noise.unwrap_or(observer.noise);
+    observer.seed = args.seed.unwrap_or(observer.seed);
     exp.check()?;
     Ok(exp)
 }
@@ -233,6 +271,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     if let Some(flag) = args.neural_flag() {
         if args.controller != ControllerKind::AdaptiveNeural {
             bail!("{flag} is only read by --controller adaptive-neural");
+        }
+    }
+    if let Some(flag) = args.observer_flag() {
+        if args.controller != ControllerKind::OutputFeedback {
+            bail!("{flag} is only read by --controller output-feedback");
         }
     }
     let sim = ClosedLoop::new(exp.sim.clone())?;
@@ -283,7 +326,11 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let (tr, outcome, gain_source) = {
         let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
             Some(nn) => nn.source(),
-            None if args.controller == ControllerKind::Exact => {
+            None if matches!(
+                args.controller,
+                ControllerKind::Exact | ControllerKind::OutputFeedback
+            ) =>
+            {
                 Box::new(GeneralGains::actual(plant, setup.n)?)
             }
             None => Box::new(GeneralGains::known(plant, setup.n)?),
@@ -302,6 +349,13 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             ControllerKind::Adaptive | ControllerKind::AdaptiveNeural => {
                 Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?)
             }
+            ControllerKind::OutputFeedback => Box::new(OutputFeedback::new(
+                &setup,
+                plant,
+                &[1.0; 4],
+                source,
+                &exp.observer,
+            )?),
         };
         let (tr, outcome) =
             sim.clone()
@@ -379,6 +433,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         }),
         m_true: &plant.m,
         m_hat_final: tr.m_hat.last().copied(),
+        sensor: (args.controller == ControllerKind::OutputFeedback)
+            .then(|| exp.observer.sensor.name()),
+        estimation_error: (!tr.estimation_error.is_empty()).then_some(&tr.estimation_error[..]),
         kernel_error_mean,
         kernel_error_integral: kernel_error_mean.map(|e| e / 2.0),
         model: neural
@@ -580,6 +637,10 @@ fn trajectory_csv(
     if adaptive {
         s.push_str(",m_hat1,m_hat2,m_hat3,m_hat4");
     }
+    let observed = !tr.estimation_error.is_empty();
+    if observed {
+        s.push_str(",estimation_error");
+    }
     if kernel_error.is_some() {
         s.push_str(",kernel_error");
     }
@@ -601,6 +662,9 @@ fn trajectory_csv(
         if adaptive {
             let m = tr.m_hat[k];
             let _ = write!(s, ",{},{},{},{}", m[0], m[1], m[2], m[3]);
+        }
+        if observed {
+            let _ = write!(s, ",{}", tr.estimation_error[k]);
         }
         if let Some(e) = kernel_error {
             let _ = write!(s, ",{}", e[k]);

@@ -3,7 +3,8 @@
 //! * `psi`, `phi`: heat maps of ψ(x, t), φ(x, t) over the transient, t ∈ [0, [`transient_end`]];
 //!   `psi_full`, `phi_full`: the same over the whole run; `psi_surface`, `phi_surface`: the
 //!   transient as 3-D surfaces (at most [`SURFACE_QUADS`]² quads).
-//! * `norm` (‖ψ‖ + ‖φ‖, log scale), `control` (U).
+//! * `norm` (‖ψ‖ + ‖φ‖, log scale; for output-feedback runs beside the estimation error
+//!   ‖ψ − ψ̂‖ + ‖φ − φ̂‖), `control` (U).
 //! * Adaptive runs: `m_hat` (estimates solid, true values dashed), `gains_alpha`, `gains_beta`
 //!   (the gains from m̂ at a few times; times whose curves coincide share one legend entry).
 //! * Neural runs: `kernel_error` and the kernels on the triangle at the final estimate
@@ -251,16 +252,37 @@ pub fn write_plots(
         )?;
         done(&stem3);
     }
+    let mut norms = vec![series("‖ψ‖ + ‖φ‖", &tr.t, tr.norm.iter().copied(), 0)];
+    let observed = !tr.estimation_error.is_empty();
+    if observed {
+        // The label spells the estimate out: the font has no combining circumflex for ψ̂.
+        norms.push(series(
+            "estimation error",
+            &tr.t,
+            tr.estimation_error.iter().copied(),
+            1,
+        ));
+    }
     line_plot(
         dir,
         "norm",
         &LinePlot {
-            title: "‖ψ‖ + ‖φ‖".into(),
+            title: if observed {
+                let noise = exp.observer.noise;
+                let sensor = exp.observer.sensor.name();
+                if noise > 0.0 {
+                    format!("‖ψ‖ + ‖φ‖ and estimation error, {sensor} sensor, noise σ = {noise}")
+                } else {
+                    format!("‖ψ‖ + ‖φ‖ and estimation error, {sensor} sensor")
+                }
+            } else {
+                "‖ψ‖ + ‖φ‖".into()
+            },
             x_label: "t".into(),
             y_label: "L² norm".into(),
             log_y: true,
             integer_x: false,
-            series: vec![series("‖ψ‖ + ‖φ‖", &tr.t, tr.norm.iter().copied(), 0)],
+            series: norms,
         },
     )?;
     done("norm");

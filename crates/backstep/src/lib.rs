@@ -12,7 +12,8 @@
 //!   in x (numbers or expressions of x), sampled on a grid as [`PlantGrid`].
 //! * [`grid`] — the uniform line and kernel-triangle grids, trapezoidal quadrature.
 //! * [`kernel`] — the Goursat solver for α, β (marching, O(N²)), its counterpart for
-//!   coefficients that vary in x ([`VaryingSolver`]), inverse kernels, closed forms.
+//!   coefficients that vary in x ([`VaryingSolver`]), inverse kernels, closed forms, and the
+//!   observer gains p1, p2 ([`ObserverSolver`], the same marches on a dual plant).
 //! * [`transport`] — time stepping of transport equations (characteristic shift, upwind), with
 //!   constant speeds or speeds that vary in x.
 //! * [`control`] — the [`GainSource`] seam, its [`Timed`] wrapper and the backstepping law
@@ -20,7 +21,7 @@
 //! * [`adaptive`] — swapping filters and projected gradient update laws for m̂.
 //! * [`io`] — atomic file output (temporary file + rename), shared by every crate.
 //! * [`sim`] — the closed loop ([`ClosedLoop`]), the [`Setup`] controllers are built for, and
-//!   the records.
+//!   the records; the boundary observer and the output-feedback controller.
 //!
 //! ## The paper's adaptive run
 //!
@@ -50,6 +51,8 @@ pub mod transport;
 
 pub use control::{backstepping_u, GainSource, GeneralGains, KernelClock, NumericalGains, Timed};
 pub use error::{Error, Result};
-pub use kernel::{solve_gains, solve_kernels, Gains, KernelSolver, Kernels, VaryingSolver};
+pub use kernel::{
+    solve_gains, solve_kernels, Gains, KernelSolver, Kernels, ObserverSolver, Sensor, VaryingSolver,
+};
 pub use plant::{Coefficient, GeneralPlant, KnownPlant, ParamBounds, PlantGrid, PlantParams};
 pub use sim::{ClosedLoop, Setup, SimConfig};

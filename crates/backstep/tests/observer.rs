@@ -6,7 +6,7 @@ use backstep::kernel::observer::{dual_grid, ObserverGains};
 use backstep::kernel::{ObserverSolver, Sensor, VaryingSolver};
 use backstep::plant::{Coefficient, GeneralPlant, PlantGrid};
 use backstep::sim::{Observer, PlantSim, PlantState, SimConfig};
-use backstep::Gains;
+use backstep::{Gains, Kernels};
 
 fn expr(s: &str) -> Coefficient {
     Coefficient::Expression(s.into())
@@ -184,5 +184,110 @@ fn constant_and_varying_dual_marches_agree_for_constant_plants() {
                 .fold(0.0_f64, |m, (x, y)| m.max((x - y).abs()));
         assert!(diff < 1e-9, "{}: {diff}", sensor.name());
         assert!(a.p1.iter().chain(&a.p2).any(|v| v.abs() > 0.1));
+    }
+}
+
+/// Mean |residual| of the two observer kernel equations at the interior nodes, by central
+/// differences, for the kernels recovered from the dual solve; and the largest error in the
+/// kernels' boundary conditions.
+fn kernel_residuals(plant: &GeneralPlant, sensor: Sensor, n: usize) -> (f64, f64) {
+    let f = plant.compile().unwrap();
+    let grid = PlantGrid::actual(&f, n).unwrap();
+    let mut dual = Kernels::zeros(n);
+    VaryingSolver::new(dual_grid(&grid, sensor))
+        .unwrap()
+        .kernels(&[1.0; 4], &mut dual)
+        .unwrap();
+    let h = 1.0 / n as f64;
+    let x = |i: usize| i as f64 * h;
+    let (lambda, mu) = (|y: f64| f.lambda.eval(y), |y: f64| f.mu.eval(y));
+    let (dlambda, dmu) = (|y: f64| f.lambda.derivative(y), |y: f64| f.mu.derivative(y));
+    let m = |k: usize, y: f64| f.coupling(k, y);
+    let (mut sum, mut count, mut bc) = (0.0, 0usize, 0.0_f64);
+    match sensor {
+        Sensor::AntiCollocated => {
+            // M(x_i, ξ_j) = A(1 − ξ_j, 1 − x_i), N likewise with B; 0 ≤ j ≤ i ≤ N.
+            let mk = |i: usize, j: usize| dual.alpha_at(n - j, n - i);
+            let nk = |i: usize, j: usize| dual.beta_at(n - j, n - i);
+            for i in 2..n {
+                for j in 1..i - 1 {
+                    let (xi, xj) = (x(i), x(j));
+                    let d = |k: &dyn Fn(usize, usize) -> f64| {
+                        (
+                            (k(i + 1, j) - k(i - 1, j)) / (2.0 * h),
+                            (k(i, j + 1) - k(i, j - 1)) / (2.0 * h),
+                        )
+                    };
+                    let (mx, mxi) = d(&mk);
+                    let (nx, nxi) = d(&nk);
+                    let r_m = lambda(xi) * mx
+                        - mu(xj) * mxi
+                        - (m(0, xi) - m(3, xj) + dmu(xj)) * mk(i, j)
+                        - m(1, xi) * nk(i, j);
+                    let r_n = mu(xi) * nx + mu(xj) * nxi
+                        - (m(3, xj) - m(3, xi) - dmu(xj)) * nk(i, j)
+                        + m(2, xi) * mk(i, j);
+                    sum += r_m.abs() + r_n.abs();
+                    count += 1;
+                }
+            }
+            for i in 0..=n {
+                let diag = -m(1, x(i)) / (lambda(x(i)) + mu(x(i)));
+                bc = bc.max((mk(i, i) - diag).abs()).max(nk(n, i).abs());
+            }
+        }
+        Sensor::Collocated => {
+            // P(x_i, ξ_j) = B(ξ_j, x_i), Q(x_i, ξ_j) = A(ξ_j, x_i); 0 ≤ i ≤ j ≤ N.
+            let pk = |i: usize, j: usize| dual.beta_at(j, i);
+            let qk = |i: usize, j: usize| dual.alpha_at(j, i);
+            for j in 2..n {
+                for i in 1..j - 1 {
+                    let (xi, xj) = (x(i), x(j));
+                    let d = |k: &dyn Fn(usize, usize) -> f64| {
+                        (
+                            (k(i + 1, j) - k(i - 1, j)) / (2.0 * h),
+                            (k(i, j + 1) - k(i, j - 1)) / (2.0 * h),
+                        )
+                    };
+                    let (px, pxi) = d(&pk);
+                    let (qx, qxi) = d(&qk);
+                    let r_p = lambda(xi) * px + lambda(xj) * pxi
+                        - (m(0, xi) - m(0, xj) - dlambda(xj)) * pk(i, j)
+                        - m(1, xi) * qk(i, j);
+                    let r_q = mu(xi) * qx
+                        - lambda(xj) * qxi
+                        - (dlambda(xj) + m(0, xj) - m(3, xi)) * qk(i, j)
+                        + m(2, xi) * pk(i, j);
+                    sum += r_p.abs() + r_q.abs();
+                    count += 1;
+                }
+            }
+            for j in 0..=n {
+                let diag = -m(2, x(j)) / (lambda(x(j)) + mu(x(j)));
+                bc = bc
+                    .max((qk(j, j) - diag).abs())
+                    .max((pk(0, j) - plant.q * qk(0, j)).abs());
+            }
+        }
+    }
+    (sum / count as f64, bc)
+}
+
+/// The kernels recovered from the dual solve satisfy the observer kernel equations of
+/// docs/observers.md as written (coefficients at x or ξ as derived): the mean residual by
+/// central differences falls at second order, and the boundary conditions hold to rounding.
+/// Measured mean residuals at N = 50, 100, 200 for the varying plant: anti-collocated
+/// 1.9e-3, 4.8e-4, 1.2e-4; collocated 1.4e-3, 3.6e-4, 9.0e-5 (boundary conditions: 2e-16).
+#[test]
+fn recovered_kernels_satisfy_the_observer_kernel_equations() {
+    for sensor in SENSORS {
+        let r = [50, 100, 200].map(|n| kernel_residuals(&varying(), sensor, n));
+        println!("{}: residuals {r:?}", sensor.name());
+        for w in r.windows(2) {
+            assert!(w[0].0 / w[1].0 > 3.0, "{}: {r:?}", sensor.name());
+        }
+        for (_, bc) in r {
+            assert!(bc < 1e-12, "{}: {r:?}", sensor.name());
+        }
     }
 }

@@ -1,13 +1,15 @@
 //! One kernel solve (gains-only and full triangle) across grid sizes, single-threaded,
-//! and one full adaptive control step (filters + laws + kernel + U).
+//! one full adaptive control step (filters + laws + kernel + U), and the observer gains
+//! beside the controller gains of the same plants.
 //!
-//! `cargo bench -p backstep --bench kernel`
+//! `cargo bench -p backstep --bench kernel` (`-- observer` for the observer group)
 
 use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
 use backstep::plant::{Coefficient, GeneralPlant};
 use backstep::sim::{Controller, SimConfig};
 use backstep::{
-    GainSource, Gains, GeneralGains, KernelSolver, Kernels, NumericalGains, PlantParams,
+    GainSource, Gains, GeneralGains, KernelSolver, Kernels, NumericalGains, ObserverSolver,
+    PlantParams, Sensor,
 };
 use divan::{black_box, Bencher};
 
@@ -95,4 +97,48 @@ fn adaptive_step(bencher: Bencher, n: usize) {
             state = cfg.initial_state();
         }
     });
+}
+
+/// λ = 2x + 1, μ = e^{2x} + 2, m1 = m3 = 2(x + 1), m2 = 2(cosh x + 1), m4 = 0, q = 2/3: the
+/// varying plant of the observer tests.
+fn observer_plant() -> GeneralPlant {
+    let e = |s: &str| Coefficient::Expression(s.into());
+    GeneralPlant {
+        lambda: e("2*x + 1"),
+        mu: e("exp(2*x) + 2"),
+        q: 2.0 / 3.0,
+        m: [
+            e("2*(x + 1)"),
+            e("2*(cosh(x) + 1)"),
+            e("2*(x + 1)"),
+            Coefficient::Constant(0.0),
+        ],
+        ..GeneralPlant::default()
+    }
+}
+
+/// Observer gains p1, p2 of the paper's plant (the constant march on the dual plant), beside
+/// [`gains`].
+#[divan::bench(args = [50, 200, 1000], consts = [0, 1])]
+fn observer_gains_paper<const SENSOR: usize>(bencher: Bencher, n: usize) {
+    let sensor = [Sensor::AntiCollocated, Sensor::Collocated][SENSOR];
+    let mut solver = ObserverSolver::new(&GeneralPlant::default(), sensor, n).unwrap();
+    bencher.bench_local(|| black_box(solver.gains().unwrap()));
+}
+
+/// Observer gains of the varying plant (the varying march on the dual plant); sensor 0 is
+/// anti-collocated, 1 collocated.
+#[divan::bench(args = [50, 200, 1000], consts = [0, 1])]
+fn observer_gains_varying<const SENSOR: usize>(bencher: Bencher, n: usize) {
+    let sensor = [Sensor::AntiCollocated, Sensor::Collocated][SENSOR];
+    let mut solver = ObserverSolver::new(&observer_plant(), sensor, n).unwrap();
+    bencher.bench_local(|| black_box(solver.gains().unwrap()));
+}
+
+/// Controller gains α(1,·), β(1,·) of the same varying plant, for the side-by-side.
+#[divan::bench(args = [50, 200, 1000])]
+fn observer_plant_controller_gains(bencher: Bencher, n: usize) {
+    let mut source = GeneralGains::actual(&observer_plant(), n).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| source.gains(black_box(&[1.0; 4]), &mut out).unwrap());
 }

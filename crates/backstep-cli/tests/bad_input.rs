@@ -218,6 +218,61 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
             "CFL",
         ),
         case(&["simulate", "--scheme", "spectral"], 2, "spectral"),
+        // observers
+        case(
+            &["kernel", "--observer", "sideways"],
+            2,
+            "unknown sensor 'sideways'",
+        ),
+        case(
+            &["kernel", "--observer", "collocated", "--full"],
+            1,
+            "no --full",
+        ),
+        case(
+            &[
+                "simulate",
+                "--controller",
+                "output-feedback",
+                "--sensor",
+                "middle",
+                "--out",
+                o,
+            ],
+            2,
+            "unknown sensor 'middle'",
+        ),
+        case(
+            &[
+                "simulate",
+                "--controller",
+                "output-feedback",
+                "--sensor-noise",
+                "-0.1",
+                "--out",
+                o,
+            ],
+            1,
+            "observer.noise = -0.1",
+        ),
+        case(
+            &[
+                "simulate",
+                "--controller",
+                "output-feedback",
+                "--sensor-noise",
+                "nan",
+                "--out",
+                o,
+            ],
+            1,
+            "observer.noise = NaN",
+        ),
+        case(
+            &["simulate", "--sensor", "collocated", "--out", o],
+            1,
+            "--sensor is only read by --controller output-feedback",
+        ),
         case(
             &[
                 "simulate",

@@ -162,3 +162,27 @@ fn without_plots_no_figure_is_written() {
     assert_figures(&dir, &[]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn output_feedback_plots_show_the_estimation_error_beside_the_state() {
+    let dir = scratch("output-feedback");
+    simulate(&dir, "output-feedback");
+    assert_figures(&dir, &COMMON);
+    let svg = std::fs::read_to_string(dir.join("norm.svg")).unwrap();
+    assert!(
+        svg.contains("estimation error") && svg.contains("anti-collocated sensor"),
+        "the norm figure names the estimation error and the sensor"
+    );
+    let curves = svg.lines().filter(|l| l.starts_with("<polyline")).count();
+    let exact = scratch("output-feedback-exact");
+    simulate(&exact, "exact");
+    let svg_exact = std::fs::read_to_string(exact.join("norm.svg")).unwrap();
+    assert!(!svg_exact.contains("estimation error"));
+    let curves_exact = svg_exact
+        .lines()
+        .filter(|l| l.starts_with("<polyline"))
+        .count();
+    assert!(curves > curves_exact, "{curves} vs {curves_exact}");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&exact);
+}

@@ -257,3 +257,38 @@ pub fn solve_observer_gains(
 ) -> Result<ObserverGains> {
     ObserverSolver::new(plant, sensor, n)?.gains()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sensor_names_round_trip_and_bad_names_are_listed() {
+        for s in [Sensor::AntiCollocated, Sensor::Collocated] {
+            assert_eq!(s.name().parse::<Sensor>(), Ok(s));
+        }
+        let e = "middle".parse::<Sensor>().unwrap_err();
+        assert!(e.contains("middle") && e.contains("anti-collocated or collocated"));
+        assert_eq!(
+            Sensor::AntiCollocated.measure(&[1.0, 2.0], &[3.0, 4.0]),
+            3.0
+        );
+        assert_eq!(Sensor::Collocated.measure(&[1.0, 2.0], &[3.0, 4.0]), 2.0);
+    }
+
+    /// p1(x_k) = −μ(0) α*(1, 1 − x_k) reverses the dual row; the collocated gains take it as
+    /// it is, with β* for p1 and α* for p2.
+    #[test]
+    fn gains_are_read_off_the_dual_row_as_derived() {
+        let dual = Gains {
+            alpha: vec![1.0, 2.0, 3.0],
+            beta: vec![10.0, 20.0, 30.0],
+        };
+        let a = ObserverGains::from_dual(Sensor::AntiCollocated, &dual, 5.0, 2.0).unwrap();
+        assert_eq!(a.p1, vec![-6.0, -4.0, -2.0]);
+        assert_eq!(a.p2, vec![-60.0, -40.0, -20.0]);
+        let c = ObserverGains::from_dual(Sensor::Collocated, &dual, 5.0, 2.0).unwrap();
+        assert_eq!(c.p1, vec![-50.0, -100.0, -150.0]);
+        assert_eq!(c.p2, vec![-5.0, -10.0, -15.0]);
+    }
+}

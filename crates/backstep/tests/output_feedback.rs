@@ -177,3 +177,20 @@ fn bad_observer_settings_are_errors() {
         assert!(e.to_string().contains("noise"), "{e}");
     }
 }
+
+/// The observer is built for one plant: a setup from another plant is refused.
+#[test]
+fn an_observer_for_another_plant_is_refused() {
+    let plant = GeneralPlant::default();
+    let other = ClosedLoop::new(config(&varying())).unwrap();
+    let source = GeneralGains::actual(&plant, 100).unwrap();
+    let e = OutputFeedback::new(
+        other.setup(),
+        &plant,
+        &[1.0; 4],
+        source,
+        &ObserverConfig::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("plant"), "{e}");
+}

@@ -34,8 +34,9 @@ pub struct Observer {
 }
 
 impl Observer {
-    /// Observer of the true `plant` on the grid, step and scheme of `setup`, with injection
-    /// gains `gains` (on the setup's grid), starting from `initial`.
+    /// Observer of the true `plant` on the grid, step and scheme of `setup` (which must be the
+    /// setup of a loop on this plant), with injection gains `gains` (on the setup's grid),
+    /// starting from `initial`.
     pub fn new(
         plant: &GeneralPlant,
         setup: &Setup,
@@ -43,6 +44,16 @@ impl Observer {
         initial: PlantState,
     ) -> Result<Self> {
         let setup = setup.check()?;
+        // One source of truth: the setup must be the one this plant gives on its grid.
+        let own = super::SimConfig {
+            plant: plant.clone(),
+            n: setup.n,
+            dt: setup.dt,
+            scheme: setup.scheme,
+            ..super::SimConfig::default()
+        }
+        .setup()?;
+        own.ensure_same(&setup)?;
         let n = gains.n()?;
         if n != setup.n {
             return Err(Error::LengthMismatch {

@@ -136,7 +136,8 @@ fn estimation_error_after_t_f_falls_at_second_order_for_both_sensors() {
 }
 
 /// The same refinement with one sign of the kernel equations flipped (m1* → −m1* in the dual
-/// problem, i.e. the (m1 − m4 + μ′) resp. (m4 − μ′) term with the wrong sign): the error at
+/// problem: −m1(x) − 2λ′(x) for m1(x) in the M equation, resp. −m4(x) + 2μ′(x) for m4(x) in
+/// the Q equation; with constant coefficients m1 → −m1, resp. m4 → −m4): the error at
 /// t_F + 0.5 stays where it is as N doubles (measured: orders below 0.01, relative errors
 /// 5.3e-4, 0.19, 5.6e-3, 0.20 for paper/anti-collocated, paper/collocated,
 /// varying/anti-collocated, varying/collocated).

@@ -4,7 +4,9 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use std::fmt::Write as _;
+
+use anyhow::{bail, Context, Result};
 use backstep::grid::check_triangle;
 use backstep::kernel::{ObserverSolver, Sensor};
 use backstep::plant::Coefficient;
@@ -165,13 +167,18 @@ fn observer(plant: &GeneralPlant, sensor: Sensor, args: &KernelArgs) -> Result<(
     if args.source != Source::Numerical {
         bail!("--observer gains come from the numerical solver only (no --source neural)");
     }
-    let mut solver = ObserverSolver::new(plant, sensor, args.n)?;
+    let context = || {
+        format!(
+            "observer kernels for the {} sensor (the controller kernels of a dual plant, docs/observers.md)",
+            sensor.name()
+        )
+    };
+    let mut solver = ObserverSolver::new(plant, sensor, args.n).with_context(context)?;
     let t0 = Instant::now();
-    let g = solver.gains()?;
+    let g = solver.gains().with_context(context)?;
     let solve_seconds = t0.elapsed().as_secs_f64();
     let x = backstep::grid::points(args.n);
-    let mut out = BufWriter::new(std::io::stdout().lock());
-    match args.format {
+    let text = match args.format {
         Format::Json => {
             let report = ObserverReport {
                 n: args.n,
@@ -181,18 +188,20 @@ fn observer(plant: &GeneralPlant, sensor: Sensor, args: &KernelArgs) -> Result<(
                 p2: g.p2,
                 solve_seconds,
             };
-            serde_json::to_writer(&mut out, &report)?;
-            writeln!(out)?;
+            let mut s = serde_json::to_string(&report)?;
+            s.push('\n');
+            s
         }
         Format::Csv => {
-            writeln!(out, "x,p1,p2")?;
+            let mut s = String::from("x,p1,p2\n");
             for k in 0..=args.n {
-                writeln!(out, "{},{},{}", x[k], g.p1[k], g.p2[k])?;
+                let _ = writeln!(s, "{},{},{}", x[k], g.p1[k], g.p2[k]);
             }
+            s
         }
-    }
-    out.flush()?;
-    Ok(())
+    };
+    // A closed pipe surfaces as an I/O error, which `main` ends quietly.
+    crate::output::print(&text)
 }
 
 /// Numerical solve: the gains (and triangle maxima) in O(N) memory, or the full triangle.

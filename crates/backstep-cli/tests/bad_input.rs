@@ -231,6 +231,17 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
         ),
         case(
             &[
+                "kernel",
+                "--observer",
+                "anti-collocated",
+                "--m",
+                "1e6,0,1e6,0",
+            ],
+            1,
+            "observer kernels for the anti-collocated sensor",
+        ),
+        case(
+            &[
                 "simulate",
                 "--controller",
                 "output-feedback",

@@ -194,3 +194,33 @@ fn an_observer_for_another_plant_is_refused() {
     .unwrap_err();
     assert!(e.to_string().contains("plant"), "{e}");
 }
+
+/// The observer runs on the plant's stepper with either scheme: with first-order upwind
+/// (N = 50, dt = 0.01, CFL 0.5) the loop on the paper's plant still converges (measured at
+/// T = 10: 4.6e-11 anti-collocated, 7.8e-6 collocated).
+#[test]
+fn output_feedback_converges_with_the_upwind_scheme() {
+    let plant = GeneralPlant::default();
+    for sensor in SENSORS {
+        let cfg = SimConfig {
+            n: 50,
+            dt: 0.01,
+            scheme: backstep::transport::Scheme::Upwind,
+            ..config(&plant)
+        };
+        let sim = ClosedLoop::new(cfg).unwrap();
+        let source = GeneralGains::actual(&plant, 50).unwrap();
+        let observer = ObserverConfig {
+            sensor,
+            ..ObserverConfig::default()
+        };
+        let mut c = OutputFeedback::new(sim.setup(), &plant, &[1.0; 4], source, &observer).unwrap();
+        let tr = sim.run(&mut c).unwrap();
+        assert!(
+            *tr.norm.last().unwrap() < 1e-4,
+            "{}: {:?}",
+            sensor.name(),
+            tr.norm.last()
+        );
+    }
+}

@@ -56,7 +56,8 @@ impl Sensor {
         }
     }
 
-    /// The measurement y of a state on the grid: φ(0) or ψ(1).
+    /// The measurement y of a state on the grid (ψ and φ non-empty, as every grid state is):
+    /// φ(0) or ψ(1).
     pub fn measure(self, psi: &[f64], phi: &[f64]) -> f64 {
         match self {
             Self::AntiCollocated => phi[0],

@@ -10,7 +10,8 @@
 //! The characteristic scheme splits each control step into [`substeps`] internal steps.
 //! For a [`PlantGrid`] the speeds and couplings vary in x (the couplings are node values, the
 //! transport follows the travel times) and the number of internal steps is set by the largest
-//! speed.
+//! speed. An observer's stepper ([`super::observer`]) is the same with the output injection
+//! p·(y − ŷ) added to the sources.
 
 use super::observer::Injection;
 use crate::error::{Error, Result};

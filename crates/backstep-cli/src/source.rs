@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use backstep::{GainSource, Gains, KnownPlant};
+use backstep::plant::PlantFamily;
+use backstep::{GainSource, Gains};
 use backstep_neural::{default_model_dir, GuardConfig, GuardReport, GuardedGains, NeuralGains};
 
 /// The model folder: `--model` if given, else the bundled one.
@@ -14,10 +15,11 @@ pub fn model_dir(model: Option<&Path>) -> PathBuf {
         .unwrap_or_else(default_model_dir)
 }
 
-/// Load the trained operator in `model` (default: the bundled one) for this plant and grid.
-pub fn load_neural(model: Option<&Path>, plant: &KnownPlant, n: usize) -> Result<NeuralGains> {
+/// Load the trained operator in `model` (default: the bundled one) for this plant family
+/// (constant coefficients included) and grid.
+pub fn load_neural(model: Option<&Path>, family: &PlantFamily, n: usize) -> Result<NeuralGains> {
     let dir = model_dir(model);
-    NeuralGains::load(&dir, plant, n)
+    NeuralGains::load_family(&dir, family, n)
         .with_context(|| format!("cannot use the model in {}", dir.display()))
 }
 
@@ -31,20 +33,20 @@ pub enum NeuralSource {
 }
 
 impl NeuralSource {
-    /// Load the operator in `model` for this plant and grid, guarded as `guard` says, for an
-    /// adaptive law with bounds `m_bar`.
+    /// Load the operator in `model` for this plant family and grid, guarded as `guard` says,
+    /// for an adaptive law with bounds `m_bar`.
     ///
     /// Fails if `m_bar` exceeds the box the operator was trained on, unless
     /// `guard.allow_extrapolation` is set.
     pub fn load(
         model: Option<&Path>,
-        plant: &KnownPlant,
+        family: &PlantFamily,
         n: usize,
         guard: &GuardConfig,
         m_bar: &[f64; 4],
     ) -> Result<Self> {
         guard.check()?;
-        let neural = load_neural(model, plant, n)?;
+        let neural = load_neural(model, family, n)?;
         let dir = model_dir(model);
         let trained = neural.info().m_bar;
         if !guard.allow_extrapolation && m_bar.iter().zip(&trained).any(|(b, t)| b > t) {
@@ -62,7 +64,7 @@ impl NeuralSource {
                 dir.display()
             )
         })?;
-        let guarded = GuardedGains::new(neural, plant, *guard, tolerance)?;
+        let guarded = GuardedGains::new(neural, family, *guard, tolerance)?;
         Ok(Self::Guarded(Box::new(guarded)))
     }
 

@@ -480,8 +480,82 @@ fn kernel_reads_a_varying_plant_from_a_config_file() {
     }
     assert_fails_with(
         &["kernel", "--config", VARYING, "--source", "neural"],
-        "constant coefficients",
+        "trained for constant coefficients, asked for lambda = ",
     );
+}
+
+const VARYING_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/deeponet-varying");
+
+/// The bundled operator of the sloped channel's family: its gains are close to the varying
+/// march's, and the guarded adaptive run on experiments/varying.toml converges without a
+/// fallback; the constant-coefficient model and the paper's plant are refused by it.
+#[test]
+fn a_family_model_serves_kernel_and_adaptive_neural_on_the_varying_plant() {
+    let neural = backstep(&[
+        "kernel",
+        "--config",
+        VARYING,
+        "--source",
+        "neural",
+        "--model",
+        VARYING_MODEL,
+    ]);
+    assert_ok(&neural);
+    let numerical = backstep(&["kernel", "--config", VARYING]);
+    let row = |out: &std::process::Output, key: &str| -> Vec<f64> {
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    for key in ["alpha_row", "beta_row"] {
+        let (a, b) = (row(&neural, key), row(&numerical, key));
+        let diff: f64 = a.iter().zip(&b).map(|(x, y)| (x - y).powi(2)).sum::<f64>();
+        let size: f64 = b.iter().map(|y| y * y).sum::<f64>();
+        let e = (diff / size).sqrt();
+        eprintln!("{key}: relative L2 error of the family operator {e:.2e}");
+        assert!(e < 2e-2, "{key}: relative error {e:e}");
+    }
+
+    let dir = scratch("family-neural");
+    let out = backstep(&[
+        "simulate",
+        "--config",
+        VARYING,
+        "--controller",
+        "adaptive-neural",
+        "--model",
+        VARYING_MODEL,
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_ok(&out);
+    let v = read_json(dir.join("summary.json"));
+    let norm = v["final_norm"].as_f64().unwrap();
+    let err = v["kernel_error_mean"].as_f64().unwrap();
+    eprintln!("family adaptive-neural: ‖·‖(15) = {norm:.2e}, kernel error {err:.2e}");
+    assert!(norm < 1e-5, "‖ψ‖+‖φ‖ at t = 15 is {norm:e}");
+    assert!(err > 0.0 && err < 1e-2, "kernel error {err:e}");
+    assert_eq!(v["guard"]["checks"], 3001);
+    assert_eq!(v["guard"]["fallbacks"], 0);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("warning"));
+
+    assert_fails_with(
+        &[
+            "simulate",
+            "--controller",
+            "adaptive-neural",
+            "--model",
+            VARYING_MODEL,
+            "--t-final",
+            "0.1",
+        ],
+        "asked for constant coefficients",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -5,11 +5,13 @@
 //! the numerical solver, the operator alone, and the guarded operator (a check against the
 //! N_c = 32 solve at every call, `backstep_neural::guard`).
 //! `triangle_*`: the whole triangle at N = 50. `branch_structure`: neural gains at N = 50 for
-//! the bundled MLP, Conv1d and Conv2d branches (the paper's Table 2). Run with
+//! the bundled MLP, Conv1d and Conv2d branches (the paper's Table 2). `family_*`: the same
+//! three gain sources for the sloped channel of experiments/varying.toml (coefficients that
+//! vary in x; the varying march against models/deeponet-varying). Run with
 //! `cargo bench -p backstep-neural --bench gains`.
 
-use backstep::plant::KnownPlant;
-use backstep::{GainSource, Gains, KernelSolver, Kernels, PlantParams};
+use backstep::plant::{Coefficient, KnownPlant, PlantFamily};
+use backstep::{GainSource, Gains, GeneralGains, KernelSolver, Kernels, PlantParams};
 use backstep_neural::{default_model_dir, GuardConfig, GuardedGains, NeuralGains};
 use divan::{black_box, Bencher};
 
@@ -47,10 +49,63 @@ fn gains_guarded(bencher: Bencher, n: usize) {
     let neural = NeuralGains::load(&default_model_dir(), &plant, n).unwrap();
     let config = GuardConfig::default();
     let tolerance = config.tolerance_for(&default_model_dir()).unwrap();
-    let mut guarded = GuardedGains::new(neural, &plant, config, tolerance).unwrap();
+    let mut guarded = GuardedGains::new(neural, &plant.into(), config, tolerance).unwrap();
     let mut out = Gains::zeros(n);
     bencher.bench_local(|| {
         guarded.gains(black_box(&M_HAT), &mut out).unwrap();
+        black_box(&out);
+    });
+    assert_eq!(guarded.report().fallbacks, 0);
+}
+
+/// The family of experiments/varying.toml: depth H = 1 − 0.3x, discharge 0.4, shapes 1/H.
+fn channel() -> PlantFamily {
+    let e = |s: &str| Coefficient::Expression(s.into());
+    PlantFamily {
+        lambda: e("0.4/(1 - 0.3*x) + sqrt(1 - 0.3*x)"),
+        mu: e("sqrt(1 - 0.3*x) - 0.4/(1 - 0.3*x)"),
+        q: 1.0,
+        g: std::array::from_fn(|_| e("1/(1 - 0.3*x)")),
+    }
+}
+
+fn family_model() -> std::path::PathBuf {
+    default_model_dir().with_file_name("deeponet-varying")
+}
+
+/// θ of experiments/varying.toml.
+const THETA: [f64; 4] = [0.2, 0.3, 0.5, 0.4];
+
+#[divan::bench(args = [50, 200, 1000])]
+fn family_numerical(bencher: Bencher, n: usize) {
+    let mut solver = GeneralGains::family(&channel(), n).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| {
+        solver.gains(black_box(&THETA), &mut out).unwrap();
+        black_box(&out);
+    });
+}
+
+#[divan::bench(args = [50, 200, 1000])]
+fn family_neural(bencher: Bencher, n: usize) {
+    let mut neural = NeuralGains::load_family(&family_model(), &channel(), n).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| {
+        neural.gains(black_box(&THETA), &mut out).unwrap();
+        black_box(&out);
+    });
+}
+
+#[divan::bench(args = [50, 200, 1000])]
+fn family_guarded(bencher: Bencher, n: usize) {
+    let family = channel();
+    let neural = NeuralGains::load_family(&family_model(), &family, n).unwrap();
+    let config = GuardConfig::default();
+    let tolerance = config.tolerance_for(&family_model()).unwrap();
+    let mut guarded = GuardedGains::new(neural, &family, config, tolerance).unwrap();
+    let mut out = Gains::zeros(n);
+    bencher.bench_local(|| {
+        guarded.gains(black_box(&THETA), &mut out).unwrap();
         black_box(&out);
     });
     assert_eq!(guarded.report().fallbacks, 0);

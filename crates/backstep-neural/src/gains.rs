@@ -111,10 +111,15 @@ impl NeuralGains {
     pub fn load_family(model_dir: &Path, family: &PlantFamily, n: usize) -> Result<NeuralGains> {
         let net = PlainDeepOnet::load(model_dir)?;
         let grid = family.grid(2)?;
+        net.info().check_family(Some(family))?;
         net.info()
             .check_plant(&KnownPlant::new(grid.lambda[0], grid.mu[0], family.q)?)?;
-        net.info().check_family(Some(family))?;
         Self::on_grid(net, n)
+    }
+
+    /// The same operator on N intervals.
+    pub fn resized(&self, n: usize) -> Result<NeuralGains> {
+        Self::on_grid(self.net.clone(), n)
     }
 
     fn on_grid(net: PlainDeepOnet, n: usize) -> Result<NeuralGains> {

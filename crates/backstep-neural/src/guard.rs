@@ -19,8 +19,8 @@
 use std::path::Path;
 
 use backstep::grid::check_n;
-use backstep::plant::KnownPlant;
-use backstep::{GainSource, Gains, NumericalGains};
+use backstep::plant::PlantFamily;
+use backstep::{GainSource, Gains, GeneralGains};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -147,9 +147,9 @@ pub struct GuardReport {
 #[derive(Debug, Clone)]
 pub struct GuardedGains {
     neural: NeuralGains,
-    fine: NumericalGains,
-    coarse: NumericalGains,
-    half: NumericalGains,
+    fine: GeneralGains,
+    coarse: GeneralGains,
+    half: GeneralGains,
     config: GuardConfig,
     tolerance: f64,
     /// The operator's features at the coarse points.
@@ -164,11 +164,12 @@ pub struct GuardedGains {
 }
 
 impl GuardedGains {
-    /// Guard `neural` for `plant` with `config` and the given tolerance (see
-    /// [`GuardConfig::tolerance_for`]); `config.enabled` is not read here.
+    /// Guard `neural` for the plants of `family` with `config` and the given tolerance (see
+    /// [`GuardConfig::tolerance_for`]); `config.enabled` is not read here. The numerical gains
+    /// come from [`GeneralGains::family`]: the constant solver for constant coefficients.
     pub fn new(
         mut neural: NeuralGains,
-        plant: &KnownPlant,
+        family: &PlantFamily,
         config: GuardConfig,
         tolerance: f64,
     ) -> Result<Self> {
@@ -182,9 +183,9 @@ impl GuardedGains {
         let n_c = config.n_coarse;
         Ok(Self {
             features: neural.row_features(n_c)?,
-            fine: NumericalGains::new(plant, n)?,
-            coarse: NumericalGains::new(plant, n_c)?,
-            half: NumericalGains::new(plant, n_c / 2)?,
+            fine: GeneralGains::family(family, n)?,
+            coarse: GeneralGains::family(family, n_c)?,
+            half: GeneralGains::family(family, n_c / 2)?,
             g_hat: Gains::zeros(n_c),
             g_coarse: Gains::zeros(n_c),
             g_half: Gains::zeros(n_c / 2),

@@ -7,7 +7,7 @@
 
 use backstep::grid::Triangle;
 use backstep::plant::{KnownPlant, PlantFamily};
-use backstep::{GainSource, KernelSolver, Kernels};
+use backstep::{GainSource, GeneralGains, Kernels};
 use serde::{Deserialize, Serialize};
 
 use std::path::Path;
@@ -272,11 +272,12 @@ impl KernelErrors {
     }
 }
 
-/// E(m̂_k) along the estimate trajectory `m_hat`, on the operator's grid, sampled as
-/// `sampling` says: the numerical kernels on the operator's full grid, compared with the
-/// operator at the points of the sub-grid. `progress(k, len)` is called after each entry.
+/// E(m̂_k) along the estimate trajectory `m_hat` for a plant of `family`, on the operator's
+/// grid, sampled as `sampling` says: the numerical kernels on the operator's full grid,
+/// compared with the operator at the points of the sub-grid. `progress(k, len)` is called
+/// after each entry.
 pub fn kernel_errors_observed(
-    known: &KnownPlant,
+    family: &PlantFamily,
     neural: &NeuralGains,
     m_hat: &[[f64; 4]],
     sampling: Sampling,
@@ -293,8 +294,8 @@ pub fn kernel_errors_observed(
         });
     }
     let n_e = n / s;
-    let mut sub = NeuralGains::from_network(neural.network().clone(), known, n_e)?;
-    let mut solver = KernelSolver::new(n)?;
+    let mut sub = neural.resized(n_e)?;
+    let mut solver = GeneralGains::family(family, n)?;
     let mut exact = Kernels::zeros(n);
     let (mut exact_sub, mut approx) = (Kernels::zeros(n_e), Kernels::zeros(n_e));
     let mut out = KernelErrors {
@@ -304,7 +305,7 @@ pub fn kernel_errors_observed(
     };
     for (k, m) in m_hat.iter().enumerate() {
         if k % stride == 0 || k + 1 == m_hat.len() {
-            solver.kernels(&known.with_m(*m)?, &mut exact)?;
+            solver.kernels(m, &mut exact)?;
             for i in 0..=n_e {
                 for j in 0..=i {
                     let (fine, coarse) = (Triangle::index(i * s, j * s), Triangle::index(i, j));
@@ -323,12 +324,12 @@ pub fn kernel_errors_observed(
 
 /// [`kernel_errors_observed`] without progress reports.
 pub fn kernel_errors(
-    known: &KnownPlant,
+    family: &PlantFamily,
     neural: &NeuralGains,
     m_hat: &[[f64; 4]],
     sampling: Sampling,
 ) -> Result<KernelErrors> {
-    kernel_errors_observed(known, neural, m_hat, sampling, |_, _| {})
+    kernel_errors_observed(family, neural, m_hat, sampling, |_, _| {})
 }
 
 /// (1/T) ∫ e dt by the trapezoidal rule on the sample times `t` (T = t_last − t_first;

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use backstep::grid::check_triangle;
-use backstep::{Gains, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
+use backstep::plant::Coefficient;
+use backstep::{Gains, GeneralPlant, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
 use numpy::{PyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -106,6 +107,16 @@ pub fn kernels<'py>(
     model: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let m = four("m", m)?;
+    // Checked as the command line checks a plant, for the same messages.
+    GeneralPlant {
+        lambda: lam.into(),
+        mu: mu.into(),
+        q,
+        m: m.map(Coefficient::Constant),
+        ..GeneralPlant::default()
+    }
+    .check()
+    .py()?;
     let p = KnownPlant::new(lam, mu, q).py()?.with_m(m).py()?;
     if model.is_some() && source != "neural" {
         return Err(PyValueError::new_err(

@@ -144,13 +144,11 @@ fn run(
     let sim = ClosedLoop::new(exp.sim.clone())?;
     let setup = sim.setup().clone();
     let plant = &exp.sim.plant;
+    let family = plant.family();
     let mut neural = match name {
-        "adaptive-neural" if setup.profile.is_some() => anyhow::bail!(
-            "the neural operator is trained for constant λ, μ and shapes g = 1; this plant's vary in x (use controller=\"adaptive\")"
-        ),
         "adaptive-neural" => Some(NeuralSource::load(
             model.as_deref(),
-            &setup.plant,
+            &family,
             setup.n,
             &exp.guard,
             &exp.adaptive.m_bar,
@@ -199,7 +197,7 @@ fn run(
     };
     let kernel_error = match (neural.as_mut(), &failure) {
         (Some(nn), None) => Some(kernel_errors(
-            &setup.plant,
+            &family,
             nn.neural_mut(),
             &tr.m_hat,
             sampling,

@@ -16,6 +16,9 @@ TIMINGS = {"wall_seconds", "run_seconds", "evaluation_seconds", "kernel_seconds_
         ("summary_adaptive_t1.json", "adaptive", dict(t_final=1)),
         ("summary_adaptive_neural_t1.json", "adaptive-neural", dict(t_final=1)),
         ("summary_exact_t2.json", "exact", dict(m=[1, 2, 1.5, -1], n=40, dt=0.01, t_final=2)),
+        ("summary_varying_neural_t2.json", "adaptive-neural",
+         dict(config=ROOT / "experiments" / "varying.toml",
+              model=ROOT / "models" / "deeponet-varying", t_final=2)),
     ],
 )
 def test_runs_equal_the_command_lines_summary(file, controller, overrides):

@@ -126,10 +126,7 @@ pub fn run(args: &KernelArgs) -> Result<()> {
     let solved = match (args.source, plant.as_constant()) {
         (Source::Numerical, Some(p)) => solve_numerical(&p, args)?,
         (Source::Numerical, None) => solve_general(&plant, args)?,
-        (Source::Neural, Some(p)) => solve_neural(&p, args)?,
-        (Source::Neural, None) => bail!(
-            "the neural operator is trained for constant coefficients; this plant's vary in x (use --source numerical)"
-        ),
+        (Source::Neural, _) => solve_neural(&plant, args)?,
     };
     let mut out = BufWriter::new(std::io::stdout().lock());
     write_report(&mut out, args, &solved)?;
@@ -184,20 +181,25 @@ fn solve_general(plant: &GeneralPlant, args: &KernelArgs) -> Result<Solved> {
     })
 }
 
-/// The operator's gains (timed) and its triangle (for the maxima, and with `--full`).
-fn solve_neural(p: &PlantParams, args: &KernelArgs) -> Result<Solved> {
+/// The operator's gains (timed) and its triangle (for the maxima, and with `--full`), for the
+/// plant's family at θ = its m (a model of that family: the bundled one for constant
+/// coefficients).
+fn solve_neural(plant: &GeneralPlant, args: &KernelArgs) -> Result<Solved> {
     check_triangle(args.n)?;
-    let mut neural = load_neural(args.model.as_deref(), &p.known(), args.n)?;
+    let Some(theta) = plant.theta() else {
+        bail!("the neural operator takes constants θ_i in m_i(x) = θ_i g_i(x): write m as four numbers and put the x-dependence in the shapes g (or use --source numerical)");
+    };
+    let mut neural = load_neural(args.model.as_deref(), &plant.family(), args.n)?;
     let mut k = Kernels::zeros(args.n);
     let t0 = Instant::now();
     if args.full {
-        neural.kernels(&p.m, &mut k)?;
+        neural.kernels(&theta, &mut k)?;
         return Ok(Solved::from_kernels(k, t0.elapsed().as_secs_f64()));
     }
     let mut gains = Gains::zeros(args.n);
-    neural.gains(&p.m, &mut gains)?;
+    neural.gains(&theta, &mut gains)?;
     let seconds = t0.elapsed().as_secs_f64();
-    neural.kernels(&p.m, &mut k)?;
+    neural.kernels(&theta, &mut k)?;
     Ok(Solved {
         gains,
         ..Solved::from_kernels(k, seconds)

@@ -6,10 +6,10 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use backstep::adaptive::AdaptiveController;
-use backstep::plant::Coefficient;
+use backstep::plant::{Coefficient, PlantFamily};
 use backstep::sim::{ClosedLoop, Controller, ExactBackstepping, OpenLoop, Trajectory};
 use backstep::transport::Scheme;
-use backstep::{GainSource, GeneralGains, KnownPlant, ParamBounds, Timed};
+use backstep::{GainSource, GeneralGains, ParamBounds, Timed};
 use backstep_neural::guard::{Fallback, GuardReport, GuardStep};
 use backstep_neural::metrics::{kernel_errors_observed, KernelErrors, Sampling};
 use backstep_neural::NeuralGains;
@@ -238,6 +238,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let sim = ClosedLoop::new(exp.sim.clone())?;
     let setup = sim.setup().clone();
     let plant = &exp.sim.plant;
+    let family = plant.family();
     let adaptive = matches!(
         args.controller,
         ControllerKind::Adaptive | ControllerKind::AdaptiveNeural
@@ -255,18 +256,13 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         }
     }
     let mut neural = match args.controller {
-        ControllerKind::AdaptiveNeural => {
-            if setup.profile.is_some() {
-                bail!("the neural operator is trained for constant λ, μ and shapes g = 1; this plant's vary in x (use --controller adaptive)");
-            }
-            Some(NeuralSource::load(
-                args.model.as_deref(),
-                &setup.plant,
-                setup.n,
-                &exp.guard,
-                &exp.adaptive.m_bar,
-            )?)
-        }
+        ControllerKind::AdaptiveNeural => Some(NeuralSource::load(
+            args.model.as_deref(),
+            &family,
+            setup.n,
+            &exp.guard,
+            &exp.adaptive.m_bar,
+        )?),
         _ => None,
     };
     let name = args.controller.name();
@@ -345,7 +341,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     };
     let kernel_error = match (neural.as_mut(), &diverged) {
         (Some(nn), None) => Some(kernel_errors_shown(
-            &setup.plant,
+            &family,
             nn.neural_mut(),
             &tr.m_hat,
             sampling,
@@ -428,14 +424,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                     &mut done,
                 )?;
                 if let Some(err) = kernel_error.as_ref() {
-                    write_neural_plots(
-                        &args.out,
-                        &setup.plant,
-                        nn.neural_mut(),
-                        &tr,
-                        err,
-                        &mut done,
-                    )?;
+                    write_neural_plots(&args.out, &family, nn.neural_mut(), &tr, err, &mut done)?;
                 }
                 if guarded {
                     // The same run with the operator alone, for the comparison figure.
@@ -509,7 +498,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
 
 /// [`kernel_errors_observed`] with a progress bar (shown once the work takes a second).
 fn kernel_errors_shown(
-    plant: &KnownPlant,
+    family: &PlantFamily,
     neural: &NeuralGains,
     m_hat: &[[f64; 4]],
     sampling: Sampling,
@@ -518,7 +507,7 @@ fn kernel_errors_shown(
         m_hat.len() as u64,
         "{bar:40} {pos}/{len} kernel-error evaluations  eta {eta}",
     );
-    let values = kernel_errors_observed(plant, neural, m_hat, sampling, |k, _| {
+    let values = kernel_errors_observed(family, neural, m_hat, sampling, |k, _| {
         if k % 20 == 0 {
             bar.tick(k as u64 + 1, String::new);
         }

@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use backstep::adaptive::AdaptiveController;
+use backstep::plant::PlantFamily;
 use backstep::sim::{ClosedLoop, Trajectory};
 use backstep::{GainSource, NumericalGains, Timed};
 use backstep_neural::metrics::{kernel_errors, Sampling};
@@ -104,10 +105,11 @@ pub fn run(args: &TableArgs) -> Result<()> {
         .known_constant()
         .filter(|_| base.sim.plant.as_constant().is_some())
         .context("the table compares against the neural operator, which is trained for constant coefficients: [sim.plant] must hold numbers")?;
+    let family = PlantFamily::from(known);
     let neural_for = |exp: &Experiment| {
         NeuralSource::load(
             args.model.as_deref(),
-            &known,
+            &family,
             exp.sim.n,
             &exp.guard,
             &exp.adaptive.m_bar,
@@ -134,7 +136,7 @@ pub fn run(args: &TableArgs) -> Result<()> {
             time_stride: stride,
             space_stride: 1,
         };
-        let err = kernel_errors(&known, neural.neural_mut(), &tr_nn.m_hat, sampling)?;
+        let err = kernel_errors(&family, neural.neural_mut(), &tr_nn.m_hat, sampling)?;
         let e = err.time_average(&tr_nn.t);
         bar.inc(String::new);
         let (kn, kh) = (tr_num.kernel_seconds_total(), tr_nn.kernel_seconds_total());

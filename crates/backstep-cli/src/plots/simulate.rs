@@ -14,8 +14,9 @@
 use std::path::Path;
 
 use anyhow::Result;
+use backstep::plant::PlantFamily;
 use backstep::sim::Trajectory;
-use backstep::{GainSource, Gains, Kernels, KnownPlant};
+use backstep::{GainSource, Gains, GeneralGains, Kernels};
 use backstep_neural::metrics::KernelErrors;
 use backstep_neural::{GuardedGains, NeuralGains};
 
@@ -428,7 +429,7 @@ pub fn write_guard_plots(
 /// the final estimate. `done` is called with each figure's name once written.
 pub fn write_neural_plots(
     dir: &Path,
-    plant: &KnownPlant,
+    family: &PlantFamily,
     neural: &mut NeuralGains,
     tr: &Trajectory,
     err: &KernelErrors,
@@ -458,7 +459,8 @@ pub fn write_neural_plots(
     let Some(&m) = tr.m_hat.last() else {
         return Ok(());
     };
-    let exact = backstep::solve_kernels(&plant.with_m(m)?, n)?;
+    let mut exact = Kernels::zeros(n);
+    GeneralGains::family(family, n)?.kernels(&m, &mut exact)?;
     let mut approx = Kernels::zeros(n);
     neural.kernels(&m, &mut approx)?;
     // At most MAX_COLUMNS + 1 rows and columns (the first and last among them).

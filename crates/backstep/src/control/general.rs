@@ -4,7 +4,7 @@
 use super::GainSource;
 use crate::error::Result;
 use crate::kernel::{Gains, KernelSolver, VaryingSolver};
-use crate::plant::{GeneralPlant, KnownPlant, PlantGrid};
+use crate::plant::{GeneralPlant, KnownPlant, PlantFamily, PlantGrid};
 
 /// A [`GainSource`] for a general plant: θ̂ ↦ gains of m_i = θ̂_i g_i.
 ///
@@ -43,6 +43,11 @@ impl GeneralGains {
             });
         }
         Self::varying(PlantGrid::known(&f, n)?)
+    }
+
+    /// Gains from θ̂ for a plant family (λ, μ, q, g).
+    pub fn family(family: &PlantFamily, n: usize) -> Result<Self> {
+        Self::known(&family.with_theta([0.0; 4]), n)
     }
 
     /// Gains of the true plant at θ = (1, 1, 1, 1): its couplings m_i(x) g_i(x) are the shapes.

@@ -203,6 +203,18 @@ impl GeneralPlant {
     }
 }
 
+impl From<KnownPlant> for PlantFamily {
+    /// The constant family: numbers λ, μ and unit shapes.
+    fn from(k: KnownPlant) -> Self {
+        Self {
+            lambda: k.lambda.into(),
+            mu: k.mu.into(),
+            q: k.q,
+            g: unit_shapes(),
+        }
+    }
+}
+
 impl PlantFamily {
     /// The member with couplings θ_i g_i(x).
     pub fn with_theta(&self, theta: [f64; 4]) -> GeneralPlant {

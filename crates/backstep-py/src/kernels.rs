@@ -107,7 +107,9 @@ pub fn kernels<'py>(
     model: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let m = four("m", m)?;
-    // Checked as the command line checks a plant, for the same messages.
+    // Checked as the command line checks a plant (λ, μ, q, then the couplings), for the same
+    // messages.
+    let known = KnownPlant::new(lam, mu, q).py()?;
     GeneralPlant {
         lambda: lam.into(),
         mu: mu.into(),
@@ -117,7 +119,7 @@ pub fn kernels<'py>(
     }
     .check()
     .py()?;
-    let p = KnownPlant::new(lam, mu, q).py()?.with_m(m).py()?;
+    let p = known.with_m(m).py()?;
     if model.is_some() && source != "neural" {
         return Err(PyValueError::new_err(
             "model is only read with source=\"neural\"",

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use backstep::grid::check_triangle;
-use backstep::{Gains, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
+use backstep::plant::Coefficient;
+use backstep::{Gains, GeneralPlant, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
 use numpy::{PyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -106,7 +107,19 @@ pub fn kernels<'py>(
     model: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let m = four("m", m)?;
-    let p = KnownPlant::new(lam, mu, q).py()?.with_m(m).py()?;
+    // Checked as the command line checks a plant (λ, μ, q, then the couplings), for the same
+    // messages.
+    let known = KnownPlant::new(lam, mu, q).py()?;
+    GeneralPlant {
+        lambda: lam.into(),
+        mu: mu.into(),
+        q,
+        m: m.map(Coefficient::Constant),
+        ..GeneralPlant::default()
+    }
+    .check()
+    .py()?;
+    let p = known.with_m(m).py()?;
     if model.is_some() && source != "neural" {
         return Err(PyValueError::new_err(
             "model is only read with source=\"neural\"",

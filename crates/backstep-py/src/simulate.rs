@@ -5,7 +5,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use backstep::adaptive::AdaptiveController;
-use backstep::sim::{ClosedLoop, Controller, ExactBackstepping, OpenLoop, Trajectory};
+use backstep::kernel::Sensor;
+use backstep::sim::{
+    ClosedLoop, Controller, ExactBackstepping, OpenLoop, OutputFeedback, Trajectory,
+};
 use backstep::transport::Scheme;
 use backstep::{Coefficient, GainSource, GeneralGains, ParamBounds, Timed};
 use backstep_neural::guard::{Fallback, GuardReport};
@@ -21,7 +24,13 @@ use crate::operator::model_dir;
 use crate::source::NeuralSource;
 
 /// The controllers, by their command-line names.
-pub const CONTROLLERS: [&str; 4] = ["adaptive", "adaptive-neural", "exact", "open-loop"];
+pub const CONTROLLERS: [&str; 5] = [
+    "adaptive",
+    "adaptive-neural",
+    "exact",
+    "open-loop",
+    "output-feedback",
+];
 
 /// Keyword overrides of the experiment, as `backstep simulate`'s flags.
 #[derive(Debug, Default)]
@@ -40,6 +49,9 @@ struct Overrides {
     guard_n_coarse: Option<usize>,
     guard_tolerance: Option<f64>,
     allow_extrapolation: bool,
+    sensor: Option<Sensor>,
+    sensor_noise: Option<f64>,
+    seed: Option<u64>,
 }
 
 impl Overrides {
@@ -85,6 +97,10 @@ impl Overrides {
         guard.n_coarse = self.guard_n_coarse.unwrap_or(guard.n_coarse);
         guard.tolerance = self.guard_tolerance.or(guard.tolerance);
         guard.allow_extrapolation |= self.allow_extrapolation;
+        let observer = &mut exp.observer;
+        observer.sensor = self.sensor.unwrap_or(observer.sensor);
+        observer.noise = self.sensor_noise.unwrap_or(observer.noise);
+        observer.seed = self.seed.unwrap_or(observer.seed);
         exp.check()?;
         Ok(exp)
     }
@@ -162,7 +178,9 @@ fn run(
     let (tr, outcome, gain_source) = {
         let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
             Some(nn) => nn.source(),
-            None if name == "exact" => Box::new(GeneralGains::actual(plant, setup.n)?),
+            None if matches!(name, "exact" | "output-feedback") => {
+                Box::new(GeneralGains::actual(plant, setup.n)?)
+            }
             None => Box::new(GeneralGains::known(plant, setup.n)?),
         });
         let gain_source = match name {
@@ -174,6 +192,13 @@ fn run(
             "open-loop" => Box::new(OpenLoop),
             // The true couplings are the exact source's shapes (θ = 1).
             "exact" => Box::new(ExactBackstepping::new(&setup, &[1.0; 4], source)?),
+            "output-feedback" => Box::new(OutputFeedback::new(
+                &setup,
+                plant,
+                &[1.0; 4],
+                source,
+                &exp.observer,
+            )?),
             _ => Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?),
         };
         let (tr, outcome) =
@@ -315,6 +340,10 @@ fn result<'py>(py: Python<'py>, r: Run) -> PyResult<Bound<'py, PyDict>> {
         diverged.set_item("reason", e.to_string())?;
         d.set_item("diverged", diverged)?;
     }
+    if r.controller == "output-feedback" {
+        d.set_item("sensor", r.exp.observer.sensor.name())?;
+        d.set_item("estimation_error", vec1(py, tr.estimation_error.clone()))?;
+    }
     d.set_item("config", json_value(py, &r.exp)?)?;
     d.set_item("x", vec1(py, backstep::grid::points(n)))?;
     if !tr.m_hat.is_empty() {
@@ -343,7 +372,7 @@ fn result<'py>(py: Python<'py>, r: Run) -> PyResult<Bound<'py, PyDict>> {
 /// Run the closed loop as `backstep simulate` does and return its summary and trajectory;
 /// see the stub file for the keys. The GIL is released for the run.
 #[pyfunction]
-#[pyo3(signature = (controller="adaptive", config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=false, full_diagnostics=false))]
+#[pyo3(signature = (controller="adaptive", config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=false, full_diagnostics=false, sensor=None, sensor_noise=None, seed=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -366,6 +395,9 @@ pub fn simulate<'py>(
     guard_tolerance: Option<f64>,
     allow_extrapolation: bool,
     full_diagnostics: bool,
+    sensor: Option<&str>,
+    sensor_noise: Option<f64>,
+    seed: Option<u64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let name = controller_name(controller).py()?;
     let overrides = Overrides {
@@ -385,6 +417,11 @@ pub fn simulate<'py>(
         guard_n_coarse,
         guard_tolerance,
         allow_extrapolation,
+        sensor: sensor
+            .map(|s| s.parse::<Sensor>().map_err(PyValueError::new_err))
+            .transpose()?,
+        sensor_noise,
+        seed,
     };
     let neural_only = [
         ("guard", guard.is_some()),
@@ -398,6 +435,18 @@ pub fn simulate<'py>(
         if name != "adaptive-neural" {
             return Err(PyValueError::new_err(format!(
                 "{key} is only read by controller=\"adaptive-neural\""
+            )));
+        }
+    }
+    let observer_only = [
+        ("sensor", sensor.is_some()),
+        ("sensor_noise", sensor_noise.is_some()),
+        ("seed", seed.is_some()),
+    ];
+    if let Some((key, _)) = observer_only.iter().find(|(_, given)| *given) {
+        if name != "output-feedback" {
+            return Err(PyValueError::new_err(format!(
+                "{key} is only read by controller=\"output-feedback\""
             )));
         }
     }

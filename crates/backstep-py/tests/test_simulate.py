@@ -19,6 +19,8 @@ TIMINGS = {"wall_seconds", "run_seconds", "evaluation_seconds", "kernel_seconds_
         ("summary_varying_neural_t2.json", "adaptive-neural",
          dict(config=ROOT / "experiments" / "varying.toml",
               model=ROOT / "models" / "deeponet-varying", t_final=2)),
+        ("summary_output_feedback_t3.json", "output-feedback",
+         dict(sensor="collocated", sensor_noise=0.01, seed=3, t_final=3)),
     ],
 )
 def test_runs_equal_the_command_lines_summary(file, controller, overrides):
@@ -101,3 +103,17 @@ def test_a_diverged_run_raises_with_its_partial_result():
 def test_a_true_m_outside_the_adaptive_bound_is_warned_about():
     with pytest.warns(UserWarning, match=r"the true m = \[5.0, 0.0, 0.0, 0.0\] lies outside"):
         backstep.simulate("adaptive", m=[5, 0, 0, 0], t_final=0.1)
+
+
+def test_output_feedback_reports_the_estimation_error_and_refuses_observer_keys_elsewhere():
+    r = backstep.simulate("output-feedback")
+    assert r["sensor"] == "anti-collocated"
+    assert r["estimation_error"].shape == r["t"].shape
+    assert r["estimation_error"][0] > 1 and r["estimation_error"][-1] < 1e-9
+    assert r["final_norm"] < 1e-9
+    with pytest.raises(ValueError, match="unknown sensor 'middle'"):
+        backstep.simulate("output-feedback", sensor="middle")
+    with pytest.raises(ValueError, match='sensor_noise is only read by controller="output-feedback"'):
+        backstep.simulate("adaptive", sensor_noise=0.1)
+    with pytest.raises(ValueError, match="observer.noise = -1"):
+        backstep.simulate("output-feedback", sensor_noise=-1.0)

@@ -61,6 +61,9 @@ def simulate(
     guard_tolerance: Optional[float] = None,
     allow_extrapolation: bool = False,
     full_diagnostics: bool = False,
+    sensor: Optional[str] = None,
+    sensor_noise: Optional[float] = None,
+    seed: Optional[int] = None,
 ) -> Dict[str, Any]:
     """Run the closed loop as ``backstep simulate`` does, without writing files.
 
@@ -86,6 +89,12 @@ def simulate(
     ``guard_discrepancy`` (NaN where not checked) and ``fallback`` (``"none"``, ``"check"``,
     ``"domain"``), and ``diagnostics`` (how the kernel error was sampled;
     ``full_diagnostics=True`` evaluates every step on the whole triangle).
+
+    ``output-feedback`` applies the backstepping law to the state of a boundary observer
+    (``[observer]`` in the config; ``sensor="anti-collocated"`` (default, y0 = phi(0)) or
+    ``"collocated"`` (y1 = psi(1)), ``sensor_noise`` sigma and ``seed`` as the ``--sensor``,
+    ``--sensor-noise``, ``--seed`` flags) and adds ``sensor`` and ``estimation_error``
+    (||psi - psi_hat|| + ||phi - phi_hat|| at each time of ``t``).
 
     Raises ``ValueError`` for bad input, ``FileNotFoundError`` for a missing model and
     :class:`DivergedError` (carrying the partial result) if the run diverges.

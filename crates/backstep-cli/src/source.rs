@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use backstep::kernel::Sensor;
 use backstep::plant::PlantFamily;
 use backstep::{GainSource, Gains};
 use backstep_neural::{default_model_dir, GuardConfig, GuardReport, GuardedGains, NeuralGains};
@@ -13,6 +14,17 @@ pub fn model_dir(model: Option<&Path>) -> PathBuf {
     model
         .map(Path::to_path_buf)
         .unwrap_or_else(default_model_dir)
+}
+
+/// The model folder of observer gains from the operator: `--model` if given, else the bundled
+/// operator of the paper's plant's dual for `sensor`: `models/deeponet` itself for the
+/// collocated sensor, `models/deeponet-observer` (q = 0) for the anti-collocated one.
+pub fn observer_model_dir(model: Option<&Path>, sensor: Sensor) -> PathBuf {
+    match (model, sensor) {
+        (Some(m), _) => m.to_path_buf(),
+        (None, Sensor::Collocated) => default_model_dir(),
+        (None, Sensor::AntiCollocated) => default_model_dir().with_file_name("deeponet-observer"),
+    }
 }
 
 /// Load the trained operator in `model` (default: the bundled one) for this plant family

@@ -743,9 +743,56 @@ fn kernel_observer_prints_the_injection_gains() {
         &["kernel", "--observer", "collocated", "--full"],
         "no --full",
     );
+    // From the operator of the dual plant: close to the numerical gains for both sensors
+    // (the bundled models for the paper's plant), refused for the wrong model.
+    for sensor in ["anti-collocated", "collocated"] {
+        let row = |extra: &[&str]| -> Vec<f64> {
+            let mut args = vec!["kernel", "--observer", sensor, "--m", "1,-2,0.5,3"];
+            args.extend_from_slice(extra);
+            let out = backstep(&args);
+            assert_ok(&out);
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            ["p1", "p2"]
+                .iter()
+                .flat_map(|k| v[*k].as_array().unwrap().clone())
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        };
+        let (neural, numerical) = (row(&["--source", "neural"]), row(&[]));
+        let diff: f64 = neural
+            .iter()
+            .zip(&numerical)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum();
+        let size: f64 = numerical.iter().map(|b| b * b).sum();
+        let e = (diff / size).sqrt();
+        eprintln!("{sensor}: observer gains from the operator, relative L2 error {e:.2e}");
+        assert!(e < 1e-2, "{sensor}: {e:e}");
+    }
+    let bundled = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/deeponet");
     assert_fails_with(
-        &["kernel", "--observer", "collocated", "--source", "neural"],
-        "numerical solver only",
+        &[
+            "kernel",
+            "--observer",
+            "anti-collocated",
+            "--source",
+            "neural",
+            "--model",
+            bundled,
+        ],
+        "trained for the dual plant λ* = 1, μ* = 1, q* = 0",
+    );
+    assert_fails_with(
+        &[
+            "kernel",
+            "--observer",
+            "collocated",
+            "--source",
+            "neural",
+            "--config",
+            VARYING,
+        ],
+        "need constant coefficients",
     );
 }
 

@@ -7,12 +7,17 @@
 //! `triangle_*`: the whole triangle at N = 50. `branch_structure`: neural gains at N = 50 for
 //! the bundled MLP, Conv1d and Conv2d branches (the paper's Table 2). `family_*`: the same
 //! three gain sources for the sloped channel of experiments/varying.toml (coefficients that
-//! vary in x; the varying march against models/deeponet-varying). Run with
+//! vary in x; the varying march against models/deeponet-varying). `observer_*`: the
+//! anti-collocated observer gains p1, p2 of the paper's plant, from the observer solver and
+//! from the operator of the dual plant (models/deeponet-observer). Run with
 //! `cargo bench -p backstep-neural --bench gains`.
 
+use backstep::kernel::{ObserverSolver, Sensor};
 use backstep::plant::{Coefficient, KnownPlant, PlantFamily};
 use backstep::{GainSource, Gains, GeneralGains, KernelSolver, Kernels, PlantParams};
-use backstep_neural::{default_model_dir, GuardConfig, GuardedGains, NeuralGains};
+use backstep_neural::{
+    default_model_dir, GuardConfig, GuardedGains, NeuralGains, NeuralObserverGains,
+};
 use divan::{black_box, Bencher};
 
 fn main() {
@@ -109,6 +114,21 @@ fn family_guarded(bencher: Bencher, n: usize) {
         black_box(&out);
     });
     assert_eq!(guarded.report().fallbacks, 0);
+}
+
+#[divan::bench(args = [50, 200, 1000])]
+fn observer_numerical(bencher: Bencher, n: usize) {
+    let plant = backstep::GeneralPlant::default();
+    let mut solver = ObserverSolver::new(&plant, Sensor::AntiCollocated, n).unwrap();
+    bencher.bench_local(|| black_box(solver.gains().unwrap()));
+}
+
+#[divan::bench(args = [50, 200, 1000])]
+fn observer_neural(bencher: Bencher, n: usize) {
+    let dir = default_model_dir().with_file_name("deeponet-observer");
+    let sensor = Sensor::AntiCollocated;
+    let mut neural = NeuralObserverGains::load(&dir, &KnownPlant::paper(), sensor, n).unwrap();
+    bencher.bench_local(|| black_box(neural.gains(black_box(&M_HAT)).unwrap()));
 }
 
 #[divan::bench]

@@ -8,14 +8,16 @@ use std::fmt::Write as _;
 
 use anyhow::{bail, Context, Result};
 use backstep::grid::check_triangle;
+use backstep::kernel::observer::dual_known;
 use backstep::kernel::{ObserverSolver, Sensor};
 use backstep::plant::Coefficient;
 use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, KernelSolver, Kernels, PlantParams};
+use backstep_neural::NeuralObserverGains;
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use crate::args::{parse_m, PlantArgs};
-use crate::source::load_neural;
+use crate::source::{load_neural, observer_model_dir};
 
 /// Output format of `backstep kernel`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -62,11 +64,13 @@ pub struct KernelArgs {
     /// Kernel source.
     #[arg(long, value_enum, default_value_t = Source::Numerical)]
     pub source: Source,
-    /// Trained operator folder for `--source neural` (default: the bundled models/deeponet).
+    /// Trained operator folder for `--source neural` (default: the bundled models/deeponet;
+    /// with --observer anti-collocated, models/deeponet-observer).
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// Solve the observer kernels for this sensor instead, anti-collocated (y0 = φ(0)) or
-    /// collocated (y1 = ψ(1)), and print the output-injection gains p1(x), p2(x).
+    /// collocated (y1 = ψ(1)), and print the output-injection gains p1(x), p2(x); with
+    /// --source neural from the operator of the plant's dual (constant coefficients).
     #[arg(long)]
     pub observer: Option<Sensor>,
 }
@@ -161,19 +165,42 @@ fn observer(plant: &GeneralPlant, sensor: Sensor, args: &KernelArgs) -> Result<(
     if args.full {
         bail!("--observer prints the injection gains p1, p2 only (no --full)");
     }
-    if args.source != Source::Numerical {
-        bail!("--observer gains come from the numerical solver only (no --source neural)");
-    }
     let context = || {
         format!(
             "observer kernels for the {} sensor (the controller kernels of a dual plant, docs/observers.md)",
             sensor.name()
         )
     };
-    let mut solver = ObserverSolver::new(plant, sensor, args.n).with_context(context)?;
-    let t0 = Instant::now();
-    let g = solver.gains().with_context(context)?;
-    let solve_seconds = t0.elapsed().as_secs_f64();
+    let (g, solve_seconds) = match args.source {
+        Source::Numerical => {
+            let mut solver = ObserverSolver::new(plant, sensor, args.n).with_context(context)?;
+            let t0 = Instant::now();
+            let g = solver.gains().with_context(context)?;
+            (g, t0.elapsed().as_secs_f64())
+        }
+        Source::Neural => {
+            let Some(p) = plant.as_constant() else {
+                bail!("observer gains from the operator need constant coefficients (use --source numerical)");
+            };
+            let p = p.check()?;
+            let dir = observer_model_dir(args.model.as_deref(), sensor);
+            let mut neural = NeuralObserverGains::load(&dir, &p.known(), sensor, args.n)
+                .with_context(|| {
+                    let d = dual_known(&p.known(), sensor).ok();
+                    format!(
+                        "cannot use the model in {} for the {} observer (it must be trained for the dual plant λ* = {}, μ* = {}, q* = {})",
+                        dir.display(),
+                        sensor.name(),
+                        d.map_or(f64::NAN, |d| d.lambda),
+                        d.map_or(f64::NAN, |d| d.mu),
+                        d.map_or(f64::NAN, |d| d.q),
+                    )
+                })?;
+            let t0 = Instant::now();
+            let g = neural.gains(&p.m)?;
+            (g, t0.elapsed().as_secs_f64())
+        }
+    };
     let x = backstep::grid::points(args.n);
     let text = match args.format {
         Format::Json => {

@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use super::{Gains, KernelSolver, VaryingSolver};
 use crate::error::{Error, Result};
 use crate::grid::check_grid_len;
-use crate::plant::{GeneralPlant, PlantGrid, PlantParams};
+use crate::plant::{GeneralPlant, KnownPlant, PlantGrid, PlantParams};
 
 /// Where the observer's single boundary measurement is taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -105,26 +105,44 @@ impl ObserverGains {
         let n = dual.n()?;
         let (p1, p2) = match sensor {
             Sensor::AntiCollocated => (
-                (0..=n).map(|k| -mu0 * dual.alpha[n - k]).collect(),
-                (0..=n).map(|k| -mu0 * dual.beta[n - k]).collect(),
+                (0..=n).map(|k| neg(mu0 * dual.alpha[n - k])).collect(),
+                (0..=n).map(|k| neg(mu0 * dual.beta[n - k])).collect(),
             ),
             Sensor::Collocated => (
-                dual.beta.iter().map(|b| -lambda1 * b).collect(),
-                dual.alpha.iter().map(|a| -lambda1 * a).collect(),
+                dual.beta.iter().map(|b| neg(lambda1 * b)).collect(),
+                dual.alpha.iter().map(|a| neg(lambda1 * a)).collect(),
             ),
         };
         Ok(Self { sensor, p1, p2 })
     }
 }
 
+/// −v, with +0 for v = 0 (so that files show 0, not −0).
+fn neg(v: f64) -> f64 {
+    0.0 - v
+}
+
 /// The dual plant of a constant plant (see the module docs).
 pub fn dual_params(p: &PlantParams, sensor: Sensor) -> Result<PlantParams> {
-    let [m1, m2, m3, m4] = p.m;
+    dual_known(&p.known(), sensor)?.with_m(dual_m(&p.m, sensor))
+}
+
+/// λ*, μ*, q* of the dual of a constant plant: (λ, μ, 0) for the anti-collocated sensor,
+/// (μ, λ, qλ/μ) for the collocated one.
+pub fn dual_known(k: &KnownPlant, sensor: Sensor) -> Result<KnownPlant> {
     match sensor {
-        Sensor::AntiCollocated => PlantParams::new(p.lambda, p.mu, 0.0, [m1, m3, m2, m4]),
-        Sensor::Collocated => {
-            PlantParams::new(p.mu, p.lambda, p.q * p.lambda / p.mu, [m4, m2, m3, m1])
-        }
+        Sensor::AntiCollocated => KnownPlant::new(k.lambda, k.mu, 0.0),
+        Sensor::Collocated => KnownPlant::new(k.mu, k.lambda, k.q * k.lambda / k.mu),
+    }
+}
+
+/// m* of the dual of a constant plant: (m1, m3, m2, m4) for the anti-collocated sensor,
+/// (m4, m2, m3, m1) for the collocated one.
+pub fn dual_m(m: &[f64; 4], sensor: Sensor) -> [f64; 4] {
+    let [m1, m2, m3, m4] = *m;
+    match sensor {
+        Sensor::AntiCollocated => [m1, m3, m2, m4],
+        Sensor::Collocated => [m4, m2, m3, m1],
     }
 }
 

@@ -155,3 +155,48 @@ fn adaptive_control_of_the_sloped_channel_converges() {
     assert!(n_end < 1e-6, "{n_end:e}");
     assert!((m[2] - theta[2]).abs() < 0.05 && (m[3] - theta[3]).abs() < 0.05);
 }
+
+/// Robustness: 20 seeded plants with speeds λ = a(1 + b sin πx), μ = c(1 + d cos πx),
+/// shapes g_i = 1 + e_i x, q ∈ [1/2, 3/2] and θ ∈ [0.3, 1.5]⁴ (ChaCha8, seed 0x5eed_0010),
+/// couplings of the paper's sign and size. Every adaptive run with the default laws ends below
+/// 10⁻³ of its initial norm at T = 20, and at least half of the open loops grow.
+#[test]
+fn adaptive_control_converges_on_twenty_seeded_varying_plants() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_0010);
+    let mut worst: f64 = 0.0;
+    let mut growing = 0;
+    for k in 0..20 {
+        let mut u = |lo: f64, hi: f64| rng.gen_range(lo..=hi);
+        let (a, b, c, d) = (u(0.7, 1.5), u(-0.3, 0.3), u(0.7, 1.5), u(-0.3, 0.3));
+        let e: [f64; 4] = std::array::from_fn(|_| u(-0.5, 0.5));
+        let q = u(0.5, 1.5);
+        let theta: [f64; 4] = std::array::from_fn(|_| u(0.3, 1.5));
+        let plant = GeneralPlant {
+            lambda: expr(&format!("{a}*(1 + {b}*sin(pi*x))")),
+            mu: expr(&format!("{c}*(1 + {d}*cos(pi*x))")),
+            q,
+            m: theta.map(Coefficient::Constant),
+            g: e.map(|e| expr(&format!("1 + {e}*x"))),
+        };
+        let cfg = SimConfig {
+            plant: plant.clone(),
+            t_final: 20.0,
+            ..SimConfig::default()
+        };
+        let tr = run(&cfg, GeneralGains::known(&plant, cfg.n).unwrap());
+        let ratio = tr.norm.last().unwrap() / tr.norm[0];
+        let open = ClosedLoop::new(cfg.clone())
+            .unwrap()
+            .run(&mut backstep::sim::OpenLoop)
+            .map_or(f64::INFINITY, |t| *t.norm.last().unwrap() / t.norm[0]);
+        growing += usize::from(open > 1.0);
+        eprintln!(
+            "plant {k:2}: λ = {a:.2}(1 {b:+.2} sin πx), μ = {c:.2}(1 {d:+.2} cos πx), q = {q:+.2}, θ = {theta:+.2?}: ‖·‖(20)/‖·‖(0) = {ratio:.1e}, open loop {open:.1e}"
+        );
+        assert!(ratio.is_finite() && ratio < 1e-3, "plant {k}: {ratio:e}");
+        worst = worst.max(ratio);
+    }
+    eprintln!("worst ratio {worst:.2e}; {growing} of 20 open loops grow");
+    assert!(growing >= 10, "{growing} of 20 open loops grow");
+}

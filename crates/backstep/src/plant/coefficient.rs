@@ -39,8 +39,8 @@ fn nesting_depth(text: &str) -> usize {
 pub enum Coefficient {
     /// A constant value.
     Constant(f64),
-    /// An expression of `x` with exmex's operators (`+ - * / ^`, `sin`, `cos`, `exp`, `sqrt`,
-    /// `log`, `tanh`, …) and constants `PI`, `E`.
+    /// An expression of `x`: `+ - * / ^`, parentheses, `pi`, numbers and `sin cos tan exp ln
+    /// sqrt abs` (and exmex's other operators, `log10`, `tanh`, …, and constants `PI`, `E`).
     Expression(String),
 }
 
@@ -92,10 +92,60 @@ impl Coefficient {
     }
 }
 
+/// Step of the difference quotient for c′ where no symbolic derivative exists, on [0, 1]
+/// (one-sided three-point formulas within a step of the ends).
+pub const DIFF_STEP: f64 = 1e-6;
+
 /// What parsing an expression gave.
 enum Parsed {
     Constant(f64),
-    OfX(Box<FlatEx<f64>>, Box<FlatEx<f64>>),
+    OfX(Box<FlatEx<f64>>, Option<Box<FlatEx<f64>>>),
+}
+
+/// `text` as exmex reads it: each identifier `pi` as exmex's constant `PI` (an identifier is a
+/// letter or `_` followed by letters, digits and `_`, so `spin` and `pi2` stay), and each
+/// number with an exponent (`2.5e-3`, which exmex does not parse) as its plain decimal value.
+fn normalise(text: &str) -> String {
+    let chars: Vec<char> = text.chars().collect();
+    let mut out = String::with_capacity(text.len());
+    let mut k = 0;
+    let digit = |k: usize| chars.get(k).is_some_and(char::is_ascii_digit);
+    while k < chars.len() {
+        let c = chars[k];
+        if c.is_alphabetic() || c == '_' {
+            let start = k;
+            while k < chars.len() && (chars[k].is_alphanumeric() || chars[k] == '_') {
+                k += 1;
+            }
+            let word: String = chars[start..k].iter().collect();
+            out.push_str(if word == "pi" { "PI" } else { &word });
+        } else if c.is_ascii_digit() || (c == '.' && digit(k + 1)) {
+            let start = k;
+            while digit(k) || chars.get(k) == Some(&'.') {
+                k += 1;
+            }
+            let mut number: String = chars[start..k].iter().collect();
+            if matches!(chars.get(k), Some('e' | 'E')) {
+                let sign = usize::from(matches!(chars.get(k + 1), Some('+' | '-')));
+                if digit(k + 1 + sign) {
+                    let mut end = k + 1 + sign;
+                    while digit(end) {
+                        end += 1;
+                    }
+                    let written: String = chars[start..end].iter().collect();
+                    if let Ok(v) = written.parse::<f64>() {
+                        number = format!("{v}");
+                        k = end;
+                    }
+                }
+            }
+            out.push_str(&number);
+        } else {
+            out.push(c);
+            k += 1;
+        }
+    }
+    out
 }
 
 /// Stack of the thread that parses and differentiates: exmex recurses once per operator with
@@ -108,15 +158,13 @@ const PARSER_STACK: usize = 64 << 20;
 fn parse_on_large_stack(text: String) -> Option<std::result::Result<Parsed, String>> {
     let work = move || -> std::result::Result<Parsed, String> {
         // A FlatEx is ~20 kB inline; keep it on the heap.
-        let f = Box::new(exmex::parse::<f64>(&text).map_err(|e| e.to_string())?);
+        let f = Box::new(exmex::parse::<f64>(&normalise(&text)).map_err(|e| e.to_string())?);
         match f.var_names() {
             [] => Ok(Parsed::Constant(f.eval(&[]).map_err(|e| e.to_string())?)),
             [x] if x == "x" => {
-                let df = (*f)
-                    .clone()
-                    .partial(0)
-                    .map_err(|e| format!("cannot be differentiated in x: {e}"))?;
-                Ok(Parsed::OfX(f, Box::new(df)))
+                // exmex has no derivative of abs: then c′ by differences (CoefficientFn).
+                let df = (*f).clone().partial(0).ok().map(Box::new);
+                Ok(Parsed::OfX(f, df))
             }
             names => Err(format!(
                 "the only variable allowed is x, found {}",
@@ -162,8 +210,9 @@ pub enum CoefficientFn {
     Expression {
         /// c.
         f: Box<FlatEx<f64>>,
-        /// c′, differentiated symbolically.
-        df: Box<FlatEx<f64>>,
+        /// c′, differentiated symbolically; `None` where exmex cannot (`abs`), and then c′ is
+        /// a second-order difference with step [`DIFF_STEP`] (error ~10⁻¹⁰).
+        df: Option<Box<FlatEx<f64>>>,
     },
 }
 
@@ -188,7 +237,17 @@ impl CoefficientFn {
     pub fn derivative(&self, x: f64) -> f64 {
         match self {
             CoefficientFn::Constant(_) => 0.0,
-            CoefficientFn::Expression { df, .. } => df.eval(&[x]).unwrap_or(f64::NAN),
+            CoefficientFn::Expression { df: Some(df), .. } => df.eval(&[x]).unwrap_or(f64::NAN),
+            CoefficientFn::Expression { df: None, .. } => {
+                let (f, h) = (|x: f64| self.eval(x), DIFF_STEP);
+                if x - h < 0.0 {
+                    (-3.0 * f(x) + 4.0 * f(x + h) - f(x + 2.0 * h)) / (2.0 * h)
+                } else if x + h > 1.0 {
+                    (3.0 * f(x) - 4.0 * f(x - h) + f(x - 2.0 * h)) / (2.0 * h)
+                } else {
+                    (f(x + h) - f(x - h)) / (2.0 * h)
+                }
+            }
         }
     }
 }
@@ -239,5 +298,62 @@ mod tests {
         let toml: Vec<Coefficient> = serde_json::from_str("[1.5, \"x^2\"]").unwrap();
         assert_eq!(toml[0], Coefficient::Constant(1.5));
         assert_eq!(toml[1], Coefficient::Expression("x^2".into()));
+    }
+
+    /// The documented syntax: `+ - * / ^`, parentheses, `x`, `pi`, numbers and
+    /// `sin cos tan exp ln sqrt abs`, each against its f64 value and derivative.
+    #[test]
+    fn the_documented_syntax_parses_with_pi_as_the_constant() {
+        use std::f64::consts::PI;
+        type F = fn(f64) -> f64;
+        let cases: [(&str, F, F); 9] = [
+            (
+                "1 + 0.5*sin(pi*x)",
+                |x| 1.0 + 0.5 * (PI * x).sin(),
+                |x| 0.5 * PI * (PI * x).cos(),
+            ),
+            (
+                "cos(x) - tan(x/2)",
+                |x| x.cos() - (x / 2.0).tan(),
+                |x| -x.sin() - 0.5 / (x / 2.0).cos().powi(2),
+            ),
+            (
+                "exp(-x)*ln(2 + x)",
+                |x| (-x).exp() * (2.0 + x).ln(),
+                |x| -(-x).exp() * (2.0 + x).ln() + (-x).exp() / (2.0 + x),
+            ),
+            (
+                "sqrt(1 + x^2)",
+                |x| (1.0 + x * x).sqrt(),
+                |x| x / (1.0 + x * x).sqrt(),
+            ),
+            (
+                "abs(x - 0.5) + 2",
+                |x| (x - 0.5).abs() + 2.0,
+                |x| (x - 0.5).signum(),
+            ),
+            (
+                "(1 + x)/(2 - x)",
+                |x| (1.0 + x) / (2.0 - x),
+                |x| 3.0 / (2.0 - x).powi(2),
+            ),
+            ("2.5e-1*x^3", |x| 0.25 * x.powi(3), |x| 0.75 * x * x),
+            ("pi", |_| PI, |_| 0.0),
+            ("x*pi - pi/2", |x| x * PI - PI / 2.0, |_| PI),
+        ];
+        for (text, f, df) in cases {
+            let c = Coefficient::Expression(text.into())
+                .compile("lambda")
+                .unwrap();
+            // abs has no symbolic derivative: a difference quotient (~1e-10), also at the ends.
+            let tol = if text.contains("abs") { 1e-8 } else { 1e-12 };
+            for x in [0.0, 0.1, 0.3, 0.8, 1.0] {
+                assert!((c.eval(x) - f(x)).abs() < 1e-13, "{text} at {x}");
+                assert!((c.derivative(x) - df(x)).abs() < tol, "{text}′ at {x}");
+            }
+        }
+        // `pi` only as a whole identifier; exponents written out.
+        assert_eq!(normalise("spin(pi) + pi2 + pi_x"), "spin(PI) + pi2 + pi_x");
+        assert_eq!(normalise("1e3*x + 2.5E-2 - .5e1"), "1000*x + 0.025 - 5");
     }
 }

@@ -72,8 +72,8 @@ fn kernels_and_inverse_kernels_converge_at_second_order() {
         eprintln!("{name}: orders α β α_I β_I = {orders:.3?}");
         for (what, o) in ["alpha", "beta", "alpha_I", "beta_I"].iter().zip(orders) {
             assert!(
-                (1.8..=2.3).contains(&o),
-                "{name}: observed order of {what} = {o:.3}, expected ≈ 2"
+                o >= 1.8,
+                "{name}: observed order of {what} = {o:.3}, expected ≥ 2"
             );
         }
     }
@@ -104,7 +104,7 @@ fn kernel_matches_closed_form_when_m2_is_zero() {
         let (o1, o2) = ((e1 / e2).log2(), (e2 / e3).log2());
         eprintln!("m2 = 0, {p:?}: errors {e1:.2e} {e2:.2e} {e3:.2e}, orders {o1:.3} {o2:.3}");
         assert!(e3 < 1e-3, "error at N = 100 is {e3:e}");
-        assert!((1.8..=2.3).contains(&o2), "observed order {o2}");
+        assert!(o2 >= 1.8, "observed order {o2}");
     }
 }
 
@@ -143,8 +143,8 @@ fn discrete_kernels_satisfy_the_pde_and_boundary_conditions_to_second_order() {
             }
             (r_pde, r_bc)
         };
-        let (r1, bc1) = residual(80);
-        let (r2, bc2) = residual(160);
+        let (r1, bc1) = residual(160);
+        let (r2, bc2) = residual(320);
         let order = (r1 / r2).log2();
         eprintln!(
             "{name}: PDE residual {r1:.2e} → {r2:.2e} (order {order:.2}), BC {bc1:.1e} {bc2:.1e}"

@@ -104,9 +104,10 @@ fn relative_error(p: &PlantParams, values: &[Value], n: usize) -> f64 {
 }
 
 /// Per plant (in file order), the constant c of the bound max-relative-error ≤ c h²: the measured
-/// e·N² (0.0063, 1.046, 0.046, 0.30–0.31, 2.80, 81.0–81.1, 2.25–2.29 at N = 100, 200) rounded up
-/// by about 1.5×.
-const C_BOUND: [f64; 7] = [0.01, 1.6, 0.07, 0.5, 4.2, 120.0, 3.5];
+/// e·N² (0.0002, 0.070, 0.0008, 0.029, 0.11, 10.2, 0.60 at N = 100; smaller or equal at
+/// N = 200, where the four plants with λ = μ and the one with λ/μ = 17/6 converge at order
+/// about 3) rounded up by about 1.5×.
+const C_BOUND: [f64; 7] = [0.0004, 0.11, 0.0013, 0.045, 0.17, 16.0, 0.9];
 
 #[test]
 fn marching_solver_error_is_bounded_by_c_h_squared_and_observed_order_is_two() {
@@ -134,7 +135,7 @@ fn marching_solver_error_is_bounded_by_c_h_squared_and_observed_order_is_two() {
             );
         }
         assert!(
-            (1.9..=2.1).contains(&order),
+            order >= 1.9,
             "{p:?}: observed order {order} (errors {e1:e}, {e2:e})"
         );
     }

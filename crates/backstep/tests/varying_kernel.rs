@@ -276,20 +276,24 @@ fn error_at_400(k400: &Kernels, k800: &Kernels, k1600: &Kernels) -> f64 {
 }
 
 /// The accuracy aim, error ≤ 10⁻⁴ of max |K| at N = 400, holds on the varying plants (whose
-/// λ/μ ranges over [0.43, 3.3]) and for constant λ/μ ∈ {1/4, 1/2, 2} with strong couplings;
-/// λ/μ = 4 with the same couplings misses it (1.9·10⁻⁴, pinned below 2.5·10⁻⁴): there the
-/// trapezoid rule along α, over a characteristic that crosses 4h in ξ per row, dominates
-/// (docs/numerics.md). Both solvers do the same arithmetic, so their errors coincide.
+/// λ/μ ranges over [0.43, 3.3]), for constant λ/μ ∈ {1/4, 1/2, 2, 3, 4} with strong couplings
+/// (3.3·10⁻⁵, 1.8·10⁻⁵, 1.3·10⁻⁶, 3.2·10⁻⁶, 6.4·10⁻⁶), and for λ = 3, μ = 1 with the strong
+/// reflection q = 2 (β(x, 0) = 6 α(x, 0); 1.3·10⁻⁵). Both solvers do the same arithmetic, so
+/// their errors coincide.
 #[test]
-fn kernel_error_at_n_400_meets_the_aim_except_at_lambda_over_mu_4() {
-    for kappa in [0.25, 0.5, 2.0, 4.0] {
-        let p = PlantParams::new(kappa, 1.0, 0.8, [1.5, -2.0, 3.0, -1.0]).unwrap();
+fn kernel_error_at_n_400_meets_the_aim_for_lambda_over_mu_from_a_quarter_to_4() {
+    let mut plants: Vec<PlantParams> = [0.25, 0.5, 2.0, 3.0, 4.0]
+        .iter()
+        .map(|&kappa| PlantParams::new(kappa, 1.0, 0.8, [1.5, -2.0, 3.0, -1.0]).unwrap())
+        .collect();
+    plants.push(PlantParams::new(3.0, 1.0, 2.0, [0.5, -1.5, 2.5, 1.0]).unwrap());
+    for p in plants {
         let ks: Vec<Kernels> = [400, 800, 1600]
             .iter()
             .map(|&n| solve_kernels(&p, n).unwrap())
             .collect();
         let g = GeneralPlant {
-            lambda: expr(&format!("{kappa} + 0*x")),
+            lambda: expr(&format!("{} + 0*x", p.lambda)),
             ..GeneralPlant::from(p)
         };
         let gs: Vec<Kernels> = [400, 800, 1600]
@@ -300,12 +304,12 @@ fn kernel_error_at_n_400_meets_the_aim_except_at_lambda_over_mu_4() {
             error_at_400(&ks[0], &ks[1], &ks[2]),
             error_at_400(&gs[0], &gs[1], &gs[2]),
         );
+        let (kappa, q) = (p.lambda / p.mu, p.q);
         eprintln!(
-            "λ/μ = {kappa}: error at N = 400, constant solver {e:.2e}, varying march {e_general:.2e}"
+            "λ/μ = {kappa}, q = {q}: error at N = 400, constant solver {e:.2e}, varying march {e_general:.2e}"
         );
         assert!((e - e_general).abs() < 1e-6 * e);
-        let aim = if kappa < 4.0 { 1e-4 } else { 2.5e-4 };
-        assert!(e < aim, "λ/μ = {kappa}: {e:.2e}");
+        assert!(e < 1e-4, "λ/μ = {kappa}, q = {q}: {e:.2e}");
     }
     for (name, p) in varying_cases() {
         let ks: Vec<Kernels> = [400, 800, 1600]

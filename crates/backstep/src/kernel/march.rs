@@ -1,18 +1,24 @@
-//! Second-order marching solver of the kernel Goursat problem.
+//! Marching solver of the kernel Goursat problem, second order or better.
 //!
-//! Row x_i depends on row x_{i−1} only, so the solver marches in x at O(N²) cost:
+//! Row x_i depends on rows x_{i−1} and x_{i−2} only, so the solver marches in x at O(N²) cost:
 //!
-//! * β follows the diagonal direction: from (x_{i−1}, ξ_{j−1}) to (x_i, ξ_j),
-//!   `β_ij = β_{i−1,j−1} + h m2/(2μ) (α_ij + α_{i−1,j−1})` (trapezoid), and `β_i0 = qλ/μ α_i0`.
-//! * α follows (μ, −λ): traced back by s = h/μ it lands on row i−1 at ξ_j + (λ/μ) h, where it
-//!   is interpolated quadratically; near the diagonal (and on rows 1, 2) it is traced to ξ = x
-//!   instead, where
-//!   α = −m3/(λ+μ) and β is known in closed form ([`beta_diagonal`]). The trapezoid rule along
-//!   the characteristic, `α_ij = α_f + s/2 [(m1−m4)(α_ij + α_f) + m3 (β_ij + β_f)]`, couples α_ij
-//!   and β_ij; the 2×2 local system is solved in closed form.
+//! * β follows the diagonal direction: from (x_{i−2}, ξ_{j−2}) and (x_{i−1}, ξ_{j−1}) to
+//!   (x_i, ξ_j), the third-order Adams–Moulton rule for μ dβ/dx = m2 α,
+//!   `β_ij = β_{i−1,j−1} + h m2/(12μ) (5 α_ij + 8 α_{i−1,j−1} − α_{i−2,j−2})`; the trapezoid
+//!   from (x_{i−1}, 0) at j = 1, and `β_i0 = qλ/μ α_i0`.
+//! * α follows (μ, −λ): traced back by s = h/μ it lands on row i−1 at ξ_j + (λ/μ) h, and by 2s
+//!   on row i−2 at ξ_j + 2(λ/μ) h, where the right-hand side F = (m1−m4) α + m3 β is
+//!   interpolated quadratically. Adams–Moulton along the characteristic,
+//!   `α_ij = α_f + s/12 (5 F_ij + 8 F_f − F_ff)`, couples α_ij and β_ij; the 2×2 local system
+//!   is solved in closed form. Where the point on row i−2 is missing (near the diagonal, rows
+//!   ≤ 3) the trapezoid `α_ij = α_f + s/2 (F_ij + F_f)` takes its place, and near the diagonal
+//!   (and on rows 1, 2) the characteristic is traced to ξ = x instead, where
+//!   α = −m3/(λ+μ) and β is known in closed form ([`beta_diagonal`]).
 //!
-//! Local errors are O(h³) (trapezoid and quadratic interpolation), so the solver is second order.
-
+//! The quadrature along both characteristics is third order; the quadratic interpolation of
+//! the feet has O(h³) local errors, so the solver is second order in general and third order
+//! when λ/μ and 2λ/μ are integers (the feet are nodes, as for λ = μ).
+//!
 use super::closed_form::beta_diagonal;
 use super::{Gains, Kernels};
 use crate::error::{Error, Result};
@@ -23,10 +29,21 @@ use crate::plant::PlantParams;
 #[derive(Debug, Clone)]
 pub struct KernelSolver {
     n: usize,
+    rows: Box<Rows>,
+}
+
+/// Row buffers of the march (boxed, so that the solver stays small beside other solvers).
+#[derive(Debug, Clone)]
+struct Rows {
+    prev2_alpha: Vec<f64>,
     prev_alpha: Vec<f64>,
     prev_beta: Vec<f64>,
     cur_alpha: Vec<f64>,
     cur_beta: Vec<f64>,
+    /// F = (m1 − m4) α + m3 β, the right-hand side along α, on rows i−2, i−1, i.
+    prev2_f: Vec<f64>,
+    prev_f: Vec<f64>,
+    cur_f: Vec<f64>,
 }
 
 /// Per-solve constants of the march.
@@ -43,17 +60,24 @@ struct Coeffs {
     m3: f64,
     /// h m2 / (2μ): the β trapezoid factor.
     d: f64,
-    /// Row-foot step s = h/μ: c s/2, m3 s/2 and 1/(1 − c s/2 − m3 s/2 · d).
-    c1: f64,
-    c2: f64,
+    /// h m2 / (12μ): the β Adams–Moulton factor.
+    e: f64,
+    /// s/12 for the row step s = h/μ: the α Adams–Moulton factor.
+    g: f64,
+    /// 1/(1 − 5g(c + 5 m3 e)): the interior pivot.
     inv_den: f64,
-    /// Quadratic interpolation offset ⌊κ⌋ and weights at t = κ − ⌊κ⌋ for the interior band.
+    /// Quadratic interpolation offsets ⌊κ⌋, ⌊2κ⌋ and weights at their fractional parts for the
+    /// interior band (feet on rows i−1 and i−2).
     k0: usize,
     w: [f64; 3],
+    k2: usize,
+    w2: [f64; 3],
+    /// κ and 2κ are integers: every foot of the band is a node.
+    on_nodes: bool,
     params: PlantParams,
 }
 
-/// Smallest pivot 1 − c1 − c2 d of a local trapezoid system that the march accepts.
+/// Smallest pivot of a local trapezoid or Adams–Moulton system that the march accepts.
 const MIN_PIVOT: f64 = 1e-3;
 
 /// Largest N suggested as a remedy for a too-coarse grid.
@@ -121,12 +145,14 @@ impl Coeffs {
         let s = h / p.mu;
         let c = m1 - m4;
         let d = h * m2 / (2.0 * p.mu);
-        let c1 = 0.5 * s * c;
-        let c2 = 0.5 * s * m3;
-        let den = 1.0 - c1 - c2 * d;
+        let e = h * m2 / (12.0 * p.mu);
+        let g = s / 12.0;
+        let den = 1.0 - 5.0 * g * (c + 5.0 * m3 * e);
         // κ within 1e-9 of an integer lands on a grid point.
         let k0f = (kappa + 1e-9).floor();
         let t = (kappa - k0f).max(0.0);
+        let k2f = (2.0 * kappa + 1e-9).floor();
+        let t2 = (2.0 * kappa - k2f).max(0.0);
         let coeffs = Self {
             h,
             kappa,
@@ -135,110 +161,195 @@ impl Coeffs {
             c,
             m3,
             d,
-            c1,
-            c2,
+            e,
+            g,
             inv_den: 1.0 / den,
             k0: k0f as usize,
             w: quad_weights(t),
+            k2: k2f as usize,
+            w2: quad_weights(t2),
+            on_nodes: t == 0.0 && t2 == 0.0,
             params: p,
         };
-        // The interior solves; the j = 0 solve uses d → r; the diagonal-foot solves use
-        // s ≤ h/μ, where the pivot is no smaller.
-        let a = c / (2.0 * p.mu);
-        check_pivot(
-            "1 − h(m1−m4)/(2μ) − h² m2 m3/(4μ²)",
-            a,
-            m2 * m3 / (4.0 * p.mu * p.mu),
-            n,
-        )?;
-        check_pivot(
-            "1 − h(m1−m4)/(2μ) − h q λ m3/(2μ²)",
-            a + m3 * coeffs.r / (2.0 * p.mu),
-            0.0,
-            n,
-        )?;
+        // Pivots 1 − a h − b h² of every local solve: α by the trapezoid (a = c/(2μ)) or by
+        // Adams–Moulton (a = 5c/(12μ)), β by the trapezoid (d), Adams–Moulton (5e) or the
+        // boundary relation (r). The diagonal-foot solves use s ≤ h/μ, where the pivot is no
+        // smaller.
+        let mu2 = p.mu * p.mu;
+        let checks = [
+            (
+                "1 − h(m1−m4)/(2μ) − h² m2 m3/(4μ²)",
+                c / (2.0 * p.mu),
+                m2 * m3 / (4.0 * mu2),
+            ),
+            (
+                "1 − h(m1−m4)/(2μ) − h q λ m3/(2μ²)",
+                (c + m3 * coeffs.r) / (2.0 * p.mu),
+                0.0,
+            ),
+            (
+                "1 − h(m1−m4)/(2μ) − 5h² m2 m3/(24μ²)",
+                c / (2.0 * p.mu),
+                5.0 * m2 * m3 / (24.0 * mu2),
+            ),
+            (
+                "1 − 5h(m1−m4)/(12μ) − 25h² m2 m3/(144μ²)",
+                5.0 * c / (12.0 * p.mu),
+                25.0 * m2 * m3 / (144.0 * mu2),
+            ),
+            (
+                "1 − 5h(m1−m4)/(12μ) − 5h² m2 m3/(24μ²)",
+                5.0 * c / (12.0 * p.mu),
+                5.0 * m2 * m3 / (24.0 * mu2),
+            ),
+            (
+                "1 − 5h(m1−m4)/(12μ) − 5h q λ m3/(12μ²)",
+                5.0 * (c + m3 * coeffs.r) / (12.0 * p.mu),
+                0.0,
+            ),
+        ];
+        for (name, a, b) in checks {
+            check_pivot(name, a, b, n)?;
+        }
         debug_assert!(den >= MIN_PIVOT);
         Ok(coeffs)
     }
 
-    /// Solve the 2×2 trapezoid system for (α_ij, β_ij) given the α-foot (step s, values
-    /// α_f, β_f) and the β relation β = b0 + d α.
+    /// The β relation β_ij = b0 + dd α_ij at (x_i, ξ_j): the boundary condition at j = 0, the
+    /// trapezoid from (x_{i−1}, 0) at j = 1, Adams–Moulton over (x_{i−2}, ξ_{j−2}),
+    /// (x_{i−1}, ξ_{j−1}) beyond.
     #[inline]
-    fn local(&self, s: f64, alpha_f: f64, beta_f: f64, b0: f64, d: f64) -> (f64, f64) {
-        let c1 = 0.5 * s * self.c;
-        let c2 = 0.5 * s * self.m3;
-        let a0 = alpha_f * (1.0 + c1) + c2 * beta_f;
-        let a = (a0 + c2 * b0) / (1.0 - c1 - c2 * d);
-        (a, b0 + d * a)
+    fn beta_relation(&self, j: usize, pa: &[f64], pb: &[f64], ppa: &[f64]) -> (f64, f64) {
+        match j {
+            0 => (0.0, self.r),
+            1 => (pb[0] + self.d * pa[0], self.d),
+            _ => (
+                pb[j - 1] + self.e * (8.0 * pa[j - 1] - ppa[j - 2]),
+                5.0 * self.e,
+            ),
+        }
     }
 
-    /// α-foot of (x_i, ξ_j), j < i: (s, α_f, β_f), with row i−1 in `pa`, `pb` (length i).
+    /// One point (x_i, ξ_j), j < i, outside the uniform band: (α, β, F = cα + m3β). Row i−1
+    /// is in `pa`, `pb`, `pf` (length i), row i−2 in `ppa`, `ppf` (length i−1; empty for i = 1).
+    #[allow(clippy::too_many_arguments)]
     #[inline]
-    fn foot(&self, i: usize, j: usize, pa: &[f64], pb: &[f64]) -> (f64, f64, f64) {
-        let p = j as f64 + self.kappa;
+    fn point(
+        &self,
+        i: usize,
+        j: usize,
+        pa: &[f64],
+        pb: &[f64],
+        pf: &[f64],
+        ppa: &[f64],
+        ppf: &[f64],
+    ) -> (f64, f64, f64) {
+        let (b0, dd) = self.beta_relation(j, pa, pb, ppa);
+        let p1 = j as f64 + self.kappa;
         let last = i - 1;
         // Rows 1 and 2 have too few points for a quadratic stencil; there the diagonal is
         // at most 2h/(λ+μ) away, so trace straight to it.
-        if last >= 2 && p <= last as f64 + 1e-9 {
-            let s = self.h / self.params.mu;
-            let k = (p.floor() as usize).min(last - 2);
-            let w = quad_weights(p - k as f64);
+        let a = if last >= 2 && p1 <= last as f64 + 1e-9 {
+            let k = (p1.floor() as usize).min(last - 2);
+            let w = quad_weights(p1 - k as f64);
             let af = w[0] * pa[k] + w[1] * pa[k + 1] + w[2] * pa[k + 2];
-            let bf = w[0] * pb[k] + w[1] * pb[k + 1] + w[2] * pb[k + 2];
-            (s, af, bf)
+            let f1 = w[0] * pf[k] + w[1] * pf[k + 1] + w[2] * pf[k + 2];
+            let p2 = j as f64 + 2.0 * self.kappa;
+            if i >= 4 && p2 <= (i - 2) as f64 + 1e-9 {
+                // Adams–Moulton over the feet on rows i−1 and i−2.
+                let k = (p2.floor() as usize).min(i - 4);
+                let w = quad_weights(p2 - k as f64);
+                let f2 = w[0] * ppf[k] + w[1] * ppf[k + 1] + w[2] * ppf[k + 2];
+                let g = self.g;
+                (af + g * (8.0 * f1 - f2) + 5.0 * g * self.m3 * b0)
+                    / (1.0 - 5.0 * g * (self.c + self.m3 * dd))
+            } else {
+                let half = 0.5 * self.h / self.params.mu;
+                (af + half * (f1 + self.m3 * b0)) / (1.0 - half * (self.c + self.m3 * dd))
+            }
         } else {
             // The characteristic reaches the diagonal first, at s = (x_i − ξ_j)/(λ + μ).
             let pp = &self.params;
             let s = (i - j) as f64 * self.h / (pp.lambda + pp.mu);
             let x_d = i as f64 * self.h - pp.mu * s;
-            (s, self.alpha_diag, beta_diagonal(pp, x_d))
-        }
+            let af = self.alpha_diag;
+            let f1 = self.c * af + self.m3 * beta_diagonal(pp, x_d);
+            let half = 0.5 * s;
+            (af + half * (f1 + self.m3 * b0)) / (1.0 - half * (self.c + self.m3 * dd))
+        };
+        let b = b0 + dd * a;
+        (a, b, self.c * a + self.m3 * b)
     }
 
     /// Row 0: the single point (0, 0).
-    fn row0(&self, ca: &mut [f64], cb: &mut [f64]) {
+    fn row0(&self, ca: &mut [f64], cb: &mut [f64], cf: &mut [f64]) {
         ca[0] = self.alpha_diag;
         cb[0] = self.r * self.alpha_diag;
+        cf[0] = self.c * ca[0] + self.m3 * cb[0];
     }
 
-    /// Fill row i (`ca`, `cb`, length i+1) from row i−1 (`pa`, `pb`, length i).
-    fn row(&self, i: usize, pa: &[f64], pb: &[f64], ca: &mut [f64], cb: &mut [f64]) {
+    /// Fill row i (`cur`: α, β, F, length i+1) from rows i−1 (`prev`: α, β, F, length i)
+    /// and i−2 (`prev2`: α, F, length i−1, empty for i = 1).
+    fn row(&self, i: usize, prev: [&[f64]; 3], prev2: [&[f64]; 2], cur: [&mut [f64]; 3]) {
+        let [pa, pb, pf] = prev;
+        let [ppa, ppf] = prev2;
+        let [ca, cb, cf] = cur;
         debug_assert!(i >= 1 && pa.len() == i && ca.len() == i + 1);
         let x_i = i as f64 * self.h;
         ca[i] = self.alpha_diag;
         cb[i] = beta_diagonal(&self.params, x_i);
+        cf[i] = self.c * ca[i] + self.m3 * cb[i];
 
-        // ξ = 0: β = r α.
-        let (s, af, bf) = self.foot(i, 0, pa, pb);
-        let (a, b) = self.local(s, af, bf, 0.0, self.r);
-        ca[0] = a;
-        cb[0] = b;
-
-        // Interior band: uniform stencil j + k0 .. j + k0 + 2 ≤ i − 1.
-        let band_end = (i - 1).saturating_sub(self.k0 + 2);
-        if band_end >= 1 {
-            let [w0, w1, w2] = self.w;
-            let (c1, c2, d, inv_den) = (self.c1, self.c2, self.d, self.inv_den);
-            let k0 = self.k0;
-            let na = &pa[1 + k0..];
-            let nb = &pb[1 + k0..];
-            for j in 1..=band_end {
-                let q = j - 1;
-                let af = w0 * na[q] + w1 * na[q + 1] + w2 * na[q + 2];
-                let bf = w0 * nb[q] + w1 * nb[q + 1] + w2 * nb[q + 2];
-                let b0 = pb[q] + d * pa[q];
-                let a = (af * (1.0 + c1) + c2 * bf + c2 * b0) * inv_den;
-                ca[j] = a;
-                cb[j] = b0 + d * a;
+        // Interior band, j = 2..=band_end: uniform stencils j + k0 .. j + k0 + 2 ≤ i − 1 on
+        // row i−1 and j + k2 .. j + k2 + 2 ≤ i − 2 on row i−2 (a single node each when κ
+        // and 2κ are integers).
+        let reach = if self.on_nodes { 0 } else { 2 };
+        let band_end = if i >= 4 {
+            (i - 1)
+                .saturating_sub(self.k0 + reach)
+                .min((i - 2).saturating_sub(self.k2 + reach))
+        } else {
+            0
+        };
+        let (c, m3, e, g, inv_den) = (self.c, self.m3, self.e, self.g, self.inv_den);
+        let (e5, g5m3) = (5.0 * e, 5.0 * g * m3);
+        if band_end >= 2 {
+            let (k0, k2) = (self.k0, self.k2);
+            if self.on_nodes {
+                for j in 2..=band_end {
+                    let (af, f1, f2) = (pa[j + k0], pf[j + k0], ppf[j + k2]);
+                    let b0 = pb[j - 1] + e * (8.0 * pa[j - 1] - ppa[j - 2]);
+                    let a = (af + g * (8.0 * f1 - f2) + g5m3 * b0) * inv_den;
+                    let b = b0 + e5 * a;
+                    ca[j] = a;
+                    cb[j] = b;
+                    cf[j] = c * a + m3 * b;
+                }
+            } else {
+                let [w0, w1, w2] = self.w;
+                let [v0, v1, v2] = self.w2;
+                for j in 2..=band_end {
+                    let (q, q2) = (j + k0, j + k2);
+                    let af = w0 * pa[q] + w1 * pa[q + 1] + w2 * pa[q + 2];
+                    let f1 = w0 * pf[q] + w1 * pf[q + 1] + w2 * pf[q + 2];
+                    let f2 = v0 * ppf[q2] + v1 * ppf[q2 + 1] + v2 * ppf[q2 + 2];
+                    let b0 = pb[j - 1] + e * (8.0 * pa[j - 1] - ppa[j - 2]);
+                    let a = (af + g * (8.0 * f1 - f2) + g5m3 * b0) * inv_den;
+                    let b = b0 + e5 * a;
+                    ca[j] = a;
+                    cb[j] = b;
+                    cf[j] = c * a + m3 * b;
+                }
             }
         }
-        // Near the diagonal: clamped stencil or diagonal foot.
-        for j in (band_end + 1).max(1)..i {
-            let (s, af, bf) = self.foot(i, j, pa, pb);
-            let b0 = pb[j - 1] + self.d * pa[j - 1];
-            let (a, b) = self.local(s, af, bf, b0, self.d);
+        // ξ = 0, ξ_1 and the points near the diagonal: clamped stencils, the trapezoid or the
+        // diagonal foot.
+        let rest = (0..i.min(2)).chain(band_end.max(1) + 1..i);
+        for j in rest {
+            let (a, b, f) = self.point(i, j, pa, pb, pf, ppa, ppf);
             ca[j] = a;
             cb[j] = b;
+            cf[j] = f;
         }
     }
 }
@@ -247,12 +358,19 @@ impl KernelSolver {
     /// Workspace for grids of N intervals per side (N ≥ 2).
     pub fn new(n: usize) -> Result<Self> {
         check_n(n)?;
+        let row = || vec![0.0; n + 1];
         Ok(Self {
             n,
-            prev_alpha: vec![0.0; n + 1],
-            prev_beta: vec![0.0; n + 1],
-            cur_alpha: vec![0.0; n + 1],
-            cur_beta: vec![0.0; n + 1],
+            rows: Box::new(Rows {
+                prev2_alpha: row(),
+                prev_alpha: row(),
+                prev_beta: row(),
+                cur_alpha: row(),
+                cur_beta: row(),
+                prev2_f: row(),
+                prev_f: row(),
+                cur_f: row(),
+            }),
         })
     }
 
@@ -291,22 +409,38 @@ impl KernelSolver {
     ) -> Result<()> {
         out.check_len(self.n)?;
         let co = Coeffs::new(params, self.n)?;
-        co.row0(&mut self.cur_alpha[..1], &mut self.cur_beta[..1]);
-        on_row(&self.cur_alpha[..1], &self.cur_beta[..1]);
+        co.row0(
+            &mut self.rows.cur_alpha[..1],
+            &mut self.rows.cur_beta[..1],
+            &mut self.rows.cur_f[..1],
+        );
+        on_row(&self.rows.cur_alpha[..1], &self.rows.cur_beta[..1]);
         for i in 1..=self.n {
-            std::mem::swap(&mut self.prev_alpha, &mut self.cur_alpha);
-            std::mem::swap(&mut self.prev_beta, &mut self.cur_beta);
+            // prev2 ← prev, prev ← cur; the old prev2 becomes the new cur.
+            std::mem::swap(&mut self.rows.prev2_alpha, &mut self.rows.prev_alpha);
+            std::mem::swap(&mut self.rows.prev_alpha, &mut self.rows.cur_alpha);
+            std::mem::swap(&mut self.rows.prev_beta, &mut self.rows.cur_beta);
+            std::mem::swap(&mut self.rows.prev2_f, &mut self.rows.prev_f);
+            std::mem::swap(&mut self.rows.prev_f, &mut self.rows.cur_f);
+            let i2 = i.saturating_sub(1);
             co.row(
                 i,
-                &self.prev_alpha[..i],
-                &self.prev_beta[..i],
-                &mut self.cur_alpha[..=i],
-                &mut self.cur_beta[..=i],
+                [
+                    &self.rows.prev_alpha[..i],
+                    &self.rows.prev_beta[..i],
+                    &self.rows.prev_f[..i],
+                ],
+                [&self.rows.prev2_alpha[..i2], &self.rows.prev2_f[..i2]],
+                [
+                    &mut self.rows.cur_alpha[..=i],
+                    &mut self.rows.cur_beta[..=i],
+                    &mut self.rows.cur_f[..=i],
+                ],
             );
-            on_row(&self.cur_alpha[..=i], &self.cur_beta[..=i]);
+            on_row(&self.rows.cur_alpha[..=i], &self.rows.cur_beta[..=i]);
         }
-        out.alpha.copy_from_slice(&self.cur_alpha);
-        out.beta.copy_from_slice(&self.cur_beta);
+        out.alpha.copy_from_slice(&self.rows.cur_alpha);
+        out.beta.copy_from_slice(&self.rows.cur_beta);
         finite_or_overflow(&out.alpha, &out.beta, self.n)
     }
 
@@ -321,13 +455,30 @@ impl KernelSolver {
             });
         }
         let co = Coeffs::new(params, self.n)?;
-        co.row0(&mut out.alpha[..1], &mut out.beta[..1]);
+        co.row0(
+            &mut out.alpha[..1],
+            &mut out.beta[..1],
+            &mut self.rows.cur_f[..1],
+        );
         for i in 1..=self.n {
+            std::mem::swap(&mut self.rows.prev2_f, &mut self.rows.prev_f);
+            std::mem::swap(&mut self.rows.prev_f, &mut self.rows.cur_f);
             let s = Triangle::row_start(i);
             let (pa, ca) = out.alpha.split_at_mut(s);
             let (pb, cb) = out.beta.split_at_mut(s);
             let p0 = Triangle::row_start(i - 1);
-            co.row(i, &pa[p0..], &pb[p0..], &mut ca[..=i], &mut cb[..=i]);
+            let p2 = if i >= 2 {
+                Triangle::row_start(i - 2)
+            } else {
+                0
+            };
+            let i2 = i.saturating_sub(1);
+            co.row(
+                i,
+                [&pa[p0..], &pb[p0..], &self.rows.prev_f[..i]],
+                [&pa[p2..p2 + i2], &self.rows.prev2_f[..i2]],
+                [&mut ca[..=i], &mut cb[..=i], &mut self.rows.cur_f[..=i]],
+            );
         }
         finite_or_overflow(&out.alpha, &out.beta, self.n)
     }

@@ -1,4 +1,5 @@
-//! Second-order marching solver of the kernel equations with coefficients that vary in x
+//! Marching solver, second order or better, of the kernel equations with coefficients that
+//! vary in x
 //! (docs/model.md#spatially-varying-coefficients):
 //!
 //! ```text
@@ -20,10 +21,12 @@
 //! Values at a foot are quadratic Lagrange interpolants in the travel-time variable itself
 //! (T_λ on a row for α, T_μ for β, T_μ + T_λ on the diagonal, T_μ on the column ξ = 0), whose
 //! nodes come from the exact tables of [`PlantGrid`]: no characteristic is integrated and no
-//! equation is solved for a foot. The trapezoid rule along each characteristic couples α_ij and
-//! β_ij in a 2×2 system, solved in closed form. Local errors are O(h³), so the solver is second
-//! order; with constant coefficients it performs the operations of [`super::march`] up to
-//! rounding.
+//! equation is solved for a foot. Along each characteristic the right-hand side is integrated by
+//! the third-order Adams–Moulton rule over the points on rows i−1 and i−2 (steps Δ_i, Δ_{i−1}),
+//! by the trapezoid rule where the point on row i−2 is missing (near the diagonal and ξ = 0, and
+//! from the diagonal or ξ = 0); this couples α_ij and β_ij in a 2×2 system, solved in closed
+//! form. The interpolation has O(h³) local errors, so the solver is second order; with constant
+//! coefficients it performs the operations of [`super::march`] up to rounding.
 //!
 //! On the diagonal, β(x, x) solves (μ β)′ = −m2 m3/(λ+μ) (the diagonal is a β characteristic),
 //! integrated by a fourth-order rule on the nodes.
@@ -137,6 +140,8 @@ pub struct VaryingSolver {
     den_mu: Vec<[f64; 3]>,
     den_diag: Vec<[f64; 3]>,
     tables: Tables,
+    prev2_alpha: Vec<f64>,
+    prev2_beta: Vec<f64>,
     prev_alpha: Vec<f64>,
     prev_beta: Vec<f64>,
     cur_alpha: Vec<f64>,
@@ -193,6 +198,8 @@ impl VaryingSolver {
             t_diag,
             grid,
             tables,
+            prev2_alpha: z.clone(),
+            prev2_beta: z.clone(),
             prev_alpha: z.clone(),
             prev_beta: z.clone(),
             cur_alpha: z.clone(),
@@ -290,6 +297,8 @@ impl VaryingSolver {
         self.fill_tables(theta);
         let n = self.grid.n;
         for buf in [
+            &mut self.prev2_alpha,
+            &mut self.prev2_beta,
             &mut self.prev_alpha,
             &mut self.prev_beta,
             &mut self.cur_alpha,
@@ -302,6 +311,9 @@ impl VaryingSolver {
         self.col0[0] = self.cur_alpha[0];
         on_row(0, &self.cur_alpha[..1], &self.cur_beta[..1]);
         for i in 1..=n {
+            // prev2 ← prev, prev ← cur; the old prev2 becomes the new cur.
+            std::mem::swap(&mut self.prev2_alpha, &mut self.prev_alpha);
+            std::mem::swap(&mut self.prev2_beta, &mut self.prev_beta);
             std::mem::swap(&mut self.prev_alpha, &mut self.cur_alpha);
             std::mem::swap(&mut self.prev_beta, &mut self.cur_beta);
             self.row(i)?;
@@ -321,7 +333,7 @@ impl VaryingSolver {
 
     /// α-foot of (x_i, ξ_j) with `ka`, `kd` the row and diagonal search pointers.
     #[inline]
-    fn alpha_foot(&self, i: usize, j: usize, ka: &mut usize, kd: &mut usize) -> Foot {
+    fn alpha_foot(&self, i: usize, j: usize, ka: &mut usize, kd: &mut usize) -> (Foot, bool) {
         let g = &self.grid;
         let t = &self.tables;
         let last = i - 1;
@@ -333,13 +345,14 @@ impl VaryingSolver {
                 *ka += 1;
             }
             let st = Stencil::quadratic(tl, &self.den_lambda, (*ka).min(last - 2), target);
-            return Foot {
+            let foot = Foot {
                 s: delta,
                 alpha: st.at(&self.prev_alpha),
                 beta: st.at(&self.prev_beta),
                 c_alpha: st.at(&t.a) - t.m4[last],
                 c_beta: st.at(&t.m3),
             };
+            return (foot, true);
         }
         // Reaches the diagonal first: T_μ(x_d) + T_λ(x_d) = T_μ(x_i) + T_λ(ξ_j).
         let td = &self.t_diag;
@@ -349,19 +362,20 @@ impl VaryingSolver {
             *kd += 1;
         }
         let st = Stencil::on(td, &self.den_diag, *kd, i, target);
-        Foot {
+        let foot = Foot {
             s: g.t_mu[i] - st.at(&g.t_mu),
             alpha: st.at(&t.alpha_diag),
             beta: st.at(&t.beta_diag),
             c_alpha: st.at(&t.a) - st.at(&t.m4),
             c_beta: st.at(&t.m3),
-        }
+        };
+        (foot, false)
     }
 
     /// β-foot of (x_i, ξ_j), j ≥ 1, with `kb` the row search pointer; α(x_i, 0) must be in
     /// `col0[i]`.
     #[inline]
-    fn beta_foot(&self, i: usize, j: usize, kb: &mut usize) -> Foot {
+    fn beta_foot(&self, i: usize, j: usize, kb: &mut usize) -> (Foot, bool) {
         let g = &self.grid;
         let t = &self.tables;
         let last = i - 1;
@@ -374,13 +388,14 @@ impl VaryingSolver {
                 *kb += 1;
             }
             let st = Stencil::on(tm, &self.den_mu, *kb, last, target);
-            return Foot {
+            let foot = Foot {
                 s: delta,
                 alpha: st.at(&self.prev_alpha),
                 beta: st.at(&self.prev_beta),
                 c_alpha: st.at(&t.m2),
                 c_beta: st.at(&t.b) - t.m4[last],
             };
+            return (foot, true);
         }
         // Starts on ξ = 0 at T_μ(x_b) = T_μ(x_i) − T_μ(ξ_j), between rows i−1 and i.
         let target = tm[i] - tm[j];
@@ -391,26 +406,112 @@ impl VaryingSolver {
         };
         let alpha = st.at(&self.col0);
         let r = g.q * g.lambda[0] / g.mu[0];
-        Foot {
+        let foot = Foot {
             s: tm[j],
             alpha,
             beta: r * alpha,
             c_alpha: t.m2[0],
             c_beta: t.b[0] - st.at(&t.m4),
-        }
+        };
+        (foot, false)
     }
 
-    /// Row i from row i−1 (in `prev_*`) into `cur_*`.
+    /// Right-hand side along α at the α characteristic's point on row i−2 (i ≥ 4), when it
+    /// lies on that row: T_λ(ξ) = T_λ(ξ_j) + Δ_i + Δ_{i−1}; `ka` is the row search pointer.
+    #[inline]
+    fn alpha_second(&self, i: usize, j: usize, ka: &mut usize) -> Option<f64> {
+        if i < 4 {
+            return None;
+        }
+        let g = &self.grid;
+        let t = &self.tables;
+        let last = i - 2;
+        let tl = &g.t_lambda;
+        let target = tl[j] + (g.t_mu[i] - g.t_mu[last]);
+        if target > tl[last] + 1e-9 * (tl[last] - tl[last - 1]) {
+            return None;
+        }
+        while *ka + 1 < last && tl[*ka + 1] <= target {
+            *ka += 1;
+        }
+        let st = Stencil::quadratic(tl, &self.den_lambda, (*ka).min(last - 2), target);
+        Some(
+            (st.at(&t.a) - t.m4[last]) * st.at(&self.prev2_alpha)
+                + st.at(&t.m3) * st.at(&self.prev2_beta),
+        )
+    }
+
+    /// Right-hand side along β at the β characteristic's point on row i−2 (i ≥ 3), when it
+    /// lies on that row: T_μ(ξ) = T_μ(ξ_j) − Δ_i − Δ_{i−1} ≥ 0; `kb` is the row search pointer.
+    #[inline]
+    fn beta_second(&self, i: usize, j: usize, kb: &mut usize) -> Option<f64> {
+        if i < 3 {
+            return None;
+        }
+        let g = &self.grid;
+        let t = &self.tables;
+        let last = i - 2;
+        let tm = &g.t_mu;
+        let target = tm[j] - (tm[i] - tm[last]);
+        if target < -1e-9 * tm[1] {
+            return None;
+        }
+        let target = target.max(0.0);
+        while *kb + 1 < last && tm[*kb + 1] <= target {
+            *kb += 1;
+        }
+        let st = Stencil::on(tm, &self.den_mu, *kb, last, target);
+        Some(
+            st.at(&t.m2) * st.at(&self.prev2_alpha)
+                + (st.at(&t.b) - t.m4[last]) * st.at(&self.prev2_beta),
+        )
+    }
+
+    /// Row i from rows i−1 and i−2 (in `prev_*`, `prev2_*`) into `cur_*`.
+    ///
+    /// Along each characteristic, with the step s1 = Δ_i from row i−1 and s2 = Δ_{i−1} from
+    /// row i−2, the integral of the right-hand side F over [0, s1] is the Adams–Moulton rule
+    /// w0 F_ij + w1 F(row i−1) + w2 F(row i−2) of the quadratic through the three points,
+    /// when the characteristic's point on row i−2 exists; the trapezoid rule otherwise (and
+    /// from the diagonal or from ξ = 0).
     fn row(&mut self, i: usize) -> Result<()> {
         let r = self.grid.q * self.grid.lambda[0] / self.grid.mu[0];
         let (mut ka, mut kd, mut kb) = (0, 0, 0);
+        let (mut ka2, mut kb2) = (0, 0);
         let m4x = self.tables.m4[i];
+        let s1 = self.grid.t_mu[i] - self.grid.t_mu[i - 1];
+        let s2 = if i >= 2 {
+            self.grid.t_mu[i - 1] - self.grid.t_mu[i - 2]
+        } else {
+            s1
+        };
+        let am = [
+            s1 * (2.0 * s1 + 3.0 * s2) / (6.0 * (s1 + s2)),
+            s1 * (s1 + 3.0 * s2) / (6.0 * s2),
+            -s1 * s1 * s1 / (6.0 * s2 * (s1 + s2)),
+        ];
+        // (implicit weight, explicit part) of one characteristic: Adams–Moulton when the
+        // foot is on row i−1 and the second point exists, the trapezoid otherwise.
+        let rule = |f: &Foot, on_row: bool, second: Option<f64>| {
+            let f1 = f.c_alpha * f.alpha + f.c_beta * f.beta;
+            match second {
+                Some(f2) if on_row => (am[0], f.alpha + am[1] * f1 + am[2] * f2),
+                _ => (0.5 * f.s, f.alpha + 0.5 * f.s * f1),
+            }
+        };
+        let rule_beta = |f: &Foot, on_row: bool, second: Option<f64>| {
+            let f1 = f.c_alpha * f.alpha + f.c_beta * f.beta;
+            match second {
+                Some(f2) if on_row => (am[0], f.beta + am[1] * f1 + am[2] * f2),
+                _ => (0.5 * f.s, f.beta + 0.5 * f.s * f1),
+            }
+        };
 
-        // ξ = 0: β = r α, α from its trapezoid.
-        let f = self.alpha_foot(i, 0, &mut ka, &mut kd);
-        let half = 0.5 * f.s;
-        let a0 = f.alpha + half * (f.c_alpha * f.alpha + f.c_beta * f.beta);
-        let pivot = 1.0 - half * (self.tables.a[0] - m4x) - half * self.tables.m3[0] * r;
+        // ξ = 0: β = r α, α from its rule.
+        let (f, on_row) = self.alpha_foot(i, 0, &mut ka, &mut kd);
+        let second = self.alpha_second(i, 0, &mut ka2);
+        let (wa, a0) = rule(&f, on_row, second);
+        let pivot = 1.0 - wa * (self.tables.a[0] - m4x) - wa * self.tables.m3[0] * r;
         if pivot.is_nan() || pivot < MIN_PIVOT {
             return Err(self.pivot_error(pivot, i));
         }
@@ -420,12 +521,13 @@ impl VaryingSolver {
         self.col0[i] = alpha0;
 
         for j in 1..i {
-            let fa = self.alpha_foot(i, j, &mut ka, &mut kd);
-            let fb = self.beta_foot(i, j, &mut kb);
+            let (fa, a_on_row) = self.alpha_foot(i, j, &mut ka, &mut kd);
+            let (fb, b_on_row) = self.beta_foot(i, j, &mut kb);
+            let sa = self.alpha_second(i, j, &mut ka2);
+            let sb = self.beta_second(i, j, &mut kb2);
+            let (ha, a0) = rule(&fa, a_on_row, sa);
+            let (hb, b0) = rule_beta(&fb, b_on_row, sb);
             let t = &self.tables;
-            let (ha, hb) = (0.5 * fa.s, 0.5 * fb.s);
-            let a0 = fa.alpha + ha * (fa.c_alpha * fa.alpha + fa.c_beta * fa.beta);
-            let b0 = fb.beta + hb * (fb.c_alpha * fb.alpha + fb.c_beta * fb.beta);
             let c1 = ha * (t.a[j] - m4x);
             let c2 = ha * t.m3[j];
             let d1 = hb * t.m2[j];

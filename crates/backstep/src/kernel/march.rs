@@ -314,31 +314,37 @@ impl Coeffs {
         let (c, m3, e, g, inv_den) = (self.c, self.m3, self.e, self.g, self.inv_den);
         let (e5, g5m3) = (5.0 * e, 5.0 * g * m3);
         if band_end >= 2 {
-            let (k0, k2) = (self.k0, self.k2);
+            // j = 2..=band_end as t = 0..l on slices of length l (no bounds checks inside).
+            let l = band_end - 1;
+            let (k0, k2) = (2 + self.k0, 2 + self.k2);
+            let (ca, cb, cf) = (&mut ca[2..][..l], &mut cb[2..][..l], &mut cf[2..][..l]);
+            let (pam, pbm, ppam) = (&pa[1..][..l], &pb[1..][..l], &ppa[..l]);
             if self.on_nodes {
-                for j in 2..=band_end {
-                    let (af, f1, f2) = (pa[j + k0], pf[j + k0], ppf[j + k2]);
-                    let b0 = pb[j - 1] + e * (8.0 * pa[j - 1] - ppa[j - 2]);
-                    let a = (af + g * (8.0 * f1 - f2) + g5m3 * b0) * inv_den;
+                let (a1, f1, f2) = (&pa[k0..][..l], &pf[k0..][..l], &ppf[k2..][..l]);
+                for t in 0..l {
+                    let b0 = pbm[t] + e * (8.0 * pam[t] - ppam[t]);
+                    let a = (a1[t] + g * (8.0 * f1[t] - f2[t]) + g5m3 * b0) * inv_den;
                     let b = b0 + e5 * a;
-                    ca[j] = a;
-                    cb[j] = b;
-                    cf[j] = c * a + m3 * b;
+                    ca[t] = a;
+                    cb[t] = b;
+                    cf[t] = c * a + m3 * b;
                 }
             } else {
                 let [w0, w1, w2] = self.w;
                 let [v0, v1, v2] = self.w2;
-                for j in 2..=band_end {
-                    let (q, q2) = (j + k0, j + k2);
-                    let af = w0 * pa[q] + w1 * pa[q + 1] + w2 * pa[q + 2];
-                    let f1 = w0 * pf[q] + w1 * pf[q + 1] + w2 * pf[q + 2];
-                    let f2 = v0 * ppf[q2] + v1 * ppf[q2 + 1] + v2 * ppf[q2 + 2];
-                    let b0 = pb[j - 1] + e * (8.0 * pa[j - 1] - ppa[j - 2]);
-                    let a = (af + g * (8.0 * f1 - f2) + g5m3 * b0) * inv_den;
+                let (a0, a1, a2) = (&pa[k0..][..l], &pa[k0 + 1..][..l], &pa[k0 + 2..][..l]);
+                let (f0, f1, f2) = (&pf[k0..][..l], &pf[k0 + 1..][..l], &pf[k0 + 2..][..l]);
+                let (h0, h1, h2) = (&ppf[k2..][..l], &ppf[k2 + 1..][..l], &ppf[k2 + 2..][..l]);
+                for t in 0..l {
+                    let af = w0 * a0[t] + w1 * a1[t] + w2 * a2[t];
+                    let ff = w0 * f0[t] + w1 * f1[t] + w2 * f2[t];
+                    let fff = v0 * h0[t] + v1 * h1[t] + v2 * h2[t];
+                    let b0 = pbm[t] + e * (8.0 * pam[t] - ppam[t]);
+                    let a = (af + g * (8.0 * ff - fff) + g5m3 * b0) * inv_den;
                     let b = b0 + e5 * a;
-                    ca[j] = a;
-                    cb[j] = b;
-                    cf[j] = c * a + m3 * b;
+                    ca[t] = a;
+                    cb[t] = b;
+                    cf[t] = c * a + m3 * b;
                 }
             }
         }

@@ -24,7 +24,8 @@
 //! equation is solved for a foot. Along each characteristic the right-hand side is integrated by
 //! the third-order Adams–Moulton rule over the points on rows i−1 and i−2 (steps Δ_i, Δ_{i−1}),
 //! by the trapezoid rule where the point on row i−2 is missing (near the diagonal and ξ = 0, and
-//! from the diagonal or ξ = 0); this couples α_ij and β_ij in a 2×2 system, solved in closed
+//! from the diagonal or ξ = 0); the right-hand sides are kept per row, so a foot on a row
+//! interpolates them directly; this couples α_ij and β_ij in a 2×2 system, solved in closed
 //! form. The interpolation has O(h³) local errors, so the solver is second order; with constant
 //! coefficients it performs the operations of [`super::march`] up to rounding.
 //!
@@ -124,9 +125,20 @@ struct Foot {
     s: f64,
     alpha: f64,
     beta: f64,
-    /// For α: λ′ + m1 − m4(x_foot) and m3; for β: m2 and m4 − m4(x_foot) − μ′.
-    c_alpha: f64,
-    c_beta: f64,
+    /// The right-hand side there: for α, (λ′ + m1 − m4(x_foot)) α + m3 β; for β,
+    /// m2 α + (m4 − m4(x_foot) − μ′) β.
+    f: f64,
+}
+
+/// Right-hand-side rows of the march.
+#[derive(Debug, Clone)]
+struct RhsRows {
+    prev2_a: Vec<f64>,
+    prev2_b: Vec<f64>,
+    prev_a: Vec<f64>,
+    prev_b: Vec<f64>,
+    cur_a: Vec<f64>,
+    cur_b: Vec<f64>,
 }
 
 /// Reusable workspace for one known general plant on one grid: after
@@ -140,8 +152,9 @@ pub struct VaryingSolver {
     den_mu: Vec<[f64; 3]>,
     den_diag: Vec<[f64; 3]>,
     tables: Tables,
-    prev2_alpha: Vec<f64>,
-    prev2_beta: Vec<f64>,
+    /// Right-hand sides along α and β, (λ′ + m1 − m4(x_i)) α + m3 β and
+    /// m2 α + (m4 − m4(x_i) − μ′) β, on rows i−2, i−1, i.
+    rhs: Box<RhsRows>,
     prev_alpha: Vec<f64>,
     prev_beta: Vec<f64>,
     cur_alpha: Vec<f64>,
@@ -198,8 +211,14 @@ impl VaryingSolver {
             t_diag,
             grid,
             tables,
-            prev2_alpha: z.clone(),
-            prev2_beta: z.clone(),
+            rhs: Box::new(RhsRows {
+                prev2_a: z.clone(),
+                prev2_b: z.clone(),
+                prev_a: z.clone(),
+                prev_b: z.clone(),
+                cur_a: z.clone(),
+                cur_b: z.clone(),
+            }),
             prev_alpha: z.clone(),
             prev_beta: z.clone(),
             cur_alpha: z.clone(),
@@ -297,8 +316,12 @@ impl VaryingSolver {
         self.fill_tables(theta);
         let n = self.grid.n;
         for buf in [
-            &mut self.prev2_alpha,
-            &mut self.prev2_beta,
+            &mut self.rhs.prev2_a,
+            &mut self.rhs.prev2_b,
+            &mut self.rhs.prev_a,
+            &mut self.rhs.prev_b,
+            &mut self.rhs.cur_a,
+            &mut self.rhs.cur_b,
             &mut self.prev_alpha,
             &mut self.prev_beta,
             &mut self.cur_alpha,
@@ -309,14 +332,19 @@ impl VaryingSolver {
         self.cur_alpha[0] = self.tables.alpha_diag[0];
         self.cur_beta[0] = self.tables.beta_diag[0];
         self.col0[0] = self.cur_alpha[0];
+        self.rhs_row(0);
         on_row(0, &self.cur_alpha[..1], &self.cur_beta[..1]);
         for i in 1..=n {
             // prev2 ← prev, prev ← cur; the old prev2 becomes the new cur.
-            std::mem::swap(&mut self.prev2_alpha, &mut self.prev_alpha);
-            std::mem::swap(&mut self.prev2_beta, &mut self.prev_beta);
+            let f = &mut *self.rhs;
+            std::mem::swap(&mut f.prev2_a, &mut f.prev_a);
+            std::mem::swap(&mut f.prev2_b, &mut f.prev_b);
+            std::mem::swap(&mut f.prev_a, &mut f.cur_a);
+            std::mem::swap(&mut f.prev_b, &mut f.cur_b);
             std::mem::swap(&mut self.prev_alpha, &mut self.cur_alpha);
             std::mem::swap(&mut self.prev_beta, &mut self.cur_beta);
             self.row(i)?;
+            self.rhs_row(i);
             on_row(i, &self.cur_alpha[..=i], &self.cur_beta[..=i]);
         }
         if self
@@ -348,9 +376,8 @@ impl VaryingSolver {
             let foot = Foot {
                 s: delta,
                 alpha: st.at(&self.prev_alpha),
-                beta: st.at(&self.prev_beta),
-                c_alpha: st.at(&t.a) - t.m4[last],
-                c_beta: st.at(&t.m3),
+                beta: 0.0,
+                f: st.at(&self.rhs.prev_a),
             };
             return (foot, true);
         }
@@ -362,12 +389,12 @@ impl VaryingSolver {
             *kd += 1;
         }
         let st = Stencil::on(td, &self.den_diag, *kd, i, target);
+        let (alpha, beta) = (st.at(&t.alpha_diag), st.at(&t.beta_diag));
         let foot = Foot {
             s: g.t_mu[i] - st.at(&g.t_mu),
-            alpha: st.at(&t.alpha_diag),
-            beta: st.at(&t.beta_diag),
-            c_alpha: st.at(&t.a) - st.at(&t.m4),
-            c_beta: st.at(&t.m3),
+            alpha,
+            beta,
+            f: (st.at(&t.a) - st.at(&t.m4)) * alpha + st.at(&t.m3) * beta,
         };
         (foot, false)
     }
@@ -390,10 +417,9 @@ impl VaryingSolver {
             let st = Stencil::on(tm, &self.den_mu, *kb, last, target);
             let foot = Foot {
                 s: delta,
-                alpha: st.at(&self.prev_alpha),
+                alpha: 0.0,
                 beta: st.at(&self.prev_beta),
-                c_alpha: st.at(&t.m2),
-                c_beta: st.at(&t.b) - t.m4[last],
+                f: st.at(&self.rhs.prev_b),
             };
             return (foot, true);
         }
@@ -406,12 +432,12 @@ impl VaryingSolver {
         };
         let alpha = st.at(&self.col0);
         let r = g.q * g.lambda[0] / g.mu[0];
+        let beta = r * alpha;
         let foot = Foot {
             s: tm[j],
             alpha,
-            beta: r * alpha,
-            c_alpha: t.m2[0],
-            c_beta: t.b[0] - st.at(&t.m4),
+            beta,
+            f: t.m2[0] * alpha + (t.b[0] - st.at(&t.m4)) * beta,
         };
         (foot, false)
     }
@@ -424,7 +450,6 @@ impl VaryingSolver {
             return None;
         }
         let g = &self.grid;
-        let t = &self.tables;
         let last = i - 2;
         let tl = &g.t_lambda;
         let target = tl[j] + (g.t_mu[i] - g.t_mu[last]);
@@ -435,10 +460,7 @@ impl VaryingSolver {
             *ka += 1;
         }
         let st = Stencil::quadratic(tl, &self.den_lambda, (*ka).min(last - 2), target);
-        Some(
-            (st.at(&t.a) - t.m4[last]) * st.at(&self.prev2_alpha)
-                + st.at(&t.m3) * st.at(&self.prev2_beta),
-        )
+        Some(st.at(&self.rhs.prev2_a))
     }
 
     /// Right-hand side along β at the β characteristic's point on row i−2 (i ≥ 3), when it
@@ -449,7 +471,6 @@ impl VaryingSolver {
             return None;
         }
         let g = &self.grid;
-        let t = &self.tables;
         let last = i - 2;
         let tm = &g.t_mu;
         let target = tm[j] - (tm[i] - tm[last]);
@@ -461,10 +482,19 @@ impl VaryingSolver {
             *kb += 1;
         }
         let st = Stencil::on(tm, &self.den_mu, *kb, last, target);
-        Some(
-            st.at(&t.m2) * st.at(&self.prev2_alpha)
-                + (st.at(&t.b) - t.m4[last]) * st.at(&self.prev2_beta),
-        )
+        Some(st.at(&self.rhs.prev2_b))
+    }
+
+    /// The right-hand sides along α and β on row i (in `cur_*`) into `rhs.cur_*`.
+    fn rhs_row(&mut self, i: usize) {
+        let t = &self.tables;
+        let m4x = t.m4[i];
+        let f = &mut *self.rhs;
+        for l in 0..=i {
+            let (a, b) = (self.cur_alpha[l], self.cur_beta[l]);
+            f.cur_a[l] = (t.a[l] - m4x) * a + t.m3[l] * b;
+            f.cur_b[l] = t.m2[l] * a + (t.b[l] - m4x) * b;
+        }
     }
 
     /// Row i from rows i−1 and i−2 (in `prev_*`, `prev2_*`) into `cur_*`.
@@ -492,19 +522,13 @@ impl VaryingSolver {
         ];
         // (implicit weight, explicit part) of one characteristic: Adams–Moulton when the
         // foot is on row i−1 and the second point exists, the trapezoid otherwise.
-        let rule = |f: &Foot, on_row: bool, second: Option<f64>| {
-            let f1 = f.c_alpha * f.alpha + f.c_beta * f.beta;
-            match second {
-                Some(f2) if on_row => (am[0], f.alpha + am[1] * f1 + am[2] * f2),
-                _ => (0.5 * f.s, f.alpha + 0.5 * f.s * f1),
-            }
+        let rule = |f: &Foot, on_row: bool, second: Option<f64>| match second {
+            Some(f2) if on_row => (am[0], f.alpha + am[1] * f.f + am[2] * f2),
+            _ => (0.5 * f.s, f.alpha + 0.5 * f.s * f.f),
         };
-        let rule_beta = |f: &Foot, on_row: bool, second: Option<f64>| {
-            let f1 = f.c_alpha * f.alpha + f.c_beta * f.beta;
-            match second {
-                Some(f2) if on_row => (am[0], f.beta + am[1] * f1 + am[2] * f2),
-                _ => (0.5 * f.s, f.beta + 0.5 * f.s * f1),
-            }
+        let rule_beta = |f: &Foot, on_row: bool, second: Option<f64>| match second {
+            Some(f2) if on_row => (am[0], f.beta + am[1] * f.f + am[2] * f2),
+            _ => (0.5 * f.s, f.beta + 0.5 * f.s * f.f),
         };
 
         // ξ = 0: β = r α, α from its rule.

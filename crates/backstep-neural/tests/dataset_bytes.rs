@@ -5,15 +5,15 @@ use backstep_neural::{DatasetConfig, KernelDataset, Shard};
 use indicatif::ProgressBar;
 use sha2::{Digest, Sha256};
 
-/// SHA-256 of `backstep dataset --samples 2000 --n 50 --seed 0 --out FILE`, the data set of
-/// `models/deeponet`, written by the release binary built from commit f2643e5 (before
-/// samples were drawn one by one). That build wrote the two metadata entries in hash-map
-/// order, so its file had one of two byte strings; this is the one with `config` before
-/// `format`, the key order written now (the other was
-/// 412a8017c85be3e7dce1451b15d884b9ff9940b19ceaf33cc4e33ec287541540; both hold the same
-/// tensors).
+/// SHA-256 of `backstep dataset --samples 2000 --n 50 --seed 0 --out FILE`, the recipe of the
+/// data set of `models/deeponet`, with the kernel marches' third-order rule along the
+/// characteristics. The model itself was trained on the same draws solved with the earlier
+/// second-order rule (kernels within 3e-6 of max |K| of these; that file's SHA-256 was
+/// 391c9c1cdbddf8fb10e6018884aa261a3b08e5a96ec0c54fc4e4c974ae2ee648, written by the release
+/// binary of commit f2643e5 before samples were drawn one by one, and reproduced by the
+/// one-by-one draw until the rule changed).
 const BUNDLED_DATASET_SHA256: &str =
-    "391c9c1cdbddf8fb10e6018884aa261a3b08e5a96ec0c54fc4e4c974ae2ee648";
+    "e0d536e61c2be19a539cdc03c002aaf314f0746663aba1778f4abffa29014480";
 
 fn sha256(bytes: &[u8]) -> String {
     Sha256::digest(bytes)

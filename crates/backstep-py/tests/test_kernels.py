@@ -50,7 +50,9 @@ def closed_form_alpha(lam, mu, q, m, x, xi):
 
 
 @pytest.mark.parametrize("plant", [(1, 1, 1, (0.4, 0, 1, 0.8)), (2, 0.5, -0.7, (-3, 0, -2, 1))])
-def test_kernels_converge_at_second_order_to_the_closed_form(plant):
+def test_kernels_converge_at_second_order_or_better_to_the_closed_form(plant):
+    # Third order here: λ/μ = 1 and 4 put every characteristic foot on a node, and the rule
+    # along the characteristics is third order (docs/numerics.md); second order otherwise.
     lam, mu, q, m = plant
     errors = []
     for n in (20, 40, 80, 160):
@@ -64,7 +66,7 @@ def test_kernels_converge_at_second_order_to_the_closed_form(plant):
         errors[-1] = max(errors[-1], np.max(np.abs(k["beta"][inside] - beta[inside])))
         assert np.all(np.isnan(k["alpha"][~inside]))
     orders = [math.log2(errors[i] / errors[i + 1]) for i in range(3)]
-    assert all(1.9 < p < 2.1 for p in orders), (errors, orders)
+    assert all(2.8 < p < 3.2 for p in orders), (errors, orders)
 
 
 def test_the_solver_object_gives_the_functions_values():

@@ -34,7 +34,8 @@ fn channel() -> SimConfig {
 }
 
 /// Unit shapes through [`GeneralGains`] are the paper's run, bit for bit: the final norm is the
-/// 1.698e-9 that examples/paper.rs has printed since the constant-coefficient controller.
+/// 1.696e-9 that examples/paper.rs prints (1.698e-9 with the second-order rule along the
+/// characteristics, before the third-order one).
 #[test]
 fn unit_shapes_reproduce_the_paper_run_exactly() {
     let cfg = SimConfig::default();
@@ -43,7 +44,7 @@ fn unit_shapes_reproduce_the_paper_run_exactly() {
     let general = run(&cfg, GeneralGains::known(&cfg.plant, cfg.n).unwrap());
     assert_eq!(numerical, general);
     let last = *general.norm.last().unwrap();
-    assert_eq!(format!("{last:.3e}"), "1.698e-9");
+    assert_eq!(format!("{last:.3e}"), "1.696e-9");
 
     // The same constants written as an expression of x take the varying road (travel-time
     // feet, the general march) and agree to far below the discretisation error.

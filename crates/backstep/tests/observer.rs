@@ -8,30 +8,12 @@ use backstep::plant::{Coefficient, GeneralPlant, PlantGrid};
 use backstep::sim::{Observer, PlantSim, PlantState, SimConfig};
 use backstep::{Gains, Kernels};
 
-fn expr(s: &str) -> Coefficient {
-    Coefficient::Expression(s.into())
-}
+mod common;
+use common::varying;
 
 /// The paper's plant: λ = μ = q = 1, m = (0.4, 0.6, 1, 0.8); t_F = 2.
 fn paper() -> GeneralPlant {
     GeneralPlant::default()
-}
-
-/// A plant with every coefficient varying: λ = 2x + 1, μ = e^{2x} + 2, m1 = m3 = 2(x + 1),
-/// m2 = 2(cosh x + 1), m4 = 0, q = 2/3.
-fn varying() -> GeneralPlant {
-    GeneralPlant {
-        lambda: expr("2*x + 1"),
-        mu: expr("exp(2*x) + 2"),
-        q: 2.0 / 3.0,
-        m: [
-            expr("2*(x + 1)"),
-            expr("2*(cosh(x) + 1)"),
-            expr("2*(x + 1)"),
-            Coefficient::Constant(0.0),
-        ],
-        ..GeneralPlant::default()
-    }
 }
 
 const SENSORS: [Sensor; 2] = [Sensor::AntiCollocated, Sensor::Collocated];

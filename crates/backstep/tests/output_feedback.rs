@@ -2,31 +2,14 @@
 //! feedback by about the observer's t_F, and stays bounded with sensor noise.
 
 use backstep::kernel::Sensor;
-use backstep::plant::{Coefficient, GeneralPlant};
+use backstep::plant::GeneralPlant;
 use backstep::sim::{
     ClosedLoop, ExactBackstepping, ObserverConfig, OutputFeedback, SimConfig, Trajectory,
 };
 use backstep::GeneralGains;
 
-fn expr(s: &str) -> Coefficient {
-    Coefficient::Expression(s.into())
-}
-
-/// λ = 2x + 1, μ = e^{2x} + 2, m1 = m3 = 2(x + 1), m2 = 2(cosh x + 1), m4 = 0, q = 2/3.
-fn varying() -> GeneralPlant {
-    GeneralPlant {
-        lambda: expr("2*x + 1"),
-        mu: expr("exp(2*x) + 2"),
-        q: 2.0 / 3.0,
-        m: [
-            expr("2*(x + 1)"),
-            expr("2*(cosh(x) + 1)"),
-            expr("2*(x + 1)"),
-            Coefficient::Constant(0.0),
-        ],
-        ..GeneralPlant::default()
-    }
-}
+mod common;
+use common::varying;
 
 fn plants() -> [(&'static str, GeneralPlant); 2] {
     [("paper", GeneralPlant::default()), ("varying", varying())]

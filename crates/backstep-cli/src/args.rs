@@ -1,53 +1,43 @@
 //! Arguments shared by several commands. Every numeric flag takes negative values in the
 //! natural spelling (`--q -0.7`, `--m -3,3.5,-2,1`).
 
-use anyhow::{bail, Result};
-use backstep::{GeneralPlant, KnownPlant};
+use std::path::Path;
+
+use anyhow::Result;
+use backstep::GeneralPlant;
+use backstep_experiment::overrides::four;
+use backstep_experiment::{Experiment, PlantOverrides};
 use clap::Args;
 
 /// The known plant data `--lambda`, `--mu`, `--q`; each one not given keeps its base value
-/// (the paper's 1 for `kernel` and `dataset`, the config file's for `simulate`).
+/// (the config file's, else the paper's 1).
 #[derive(Debug, Clone, Copy, Default, Args)]
 pub struct PlantArgs {
-    /// Speed λ > 0 of ψ [default: 1; simulate: the config's].
+    /// Speed λ > 0 of ψ [default: the config's, else 1].
     #[arg(long, allow_hyphen_values = true)]
     pub lambda: Option<f64>,
-    /// Speed μ > 0 of φ [default: 1; simulate: the config's].
+    /// Speed μ > 0 of φ [default: the config's, else 1].
     #[arg(long, allow_hyphen_values = true)]
     pub mu: Option<f64>,
-    /// Boundary reflection q [default: 1; simulate: the config's].
+    /// Boundary reflection q [default: the config's, else 1].
     #[arg(long, allow_hyphen_values = true)]
     pub q: Option<f64>,
 }
 
 impl PlantArgs {
-    /// A general plant with the flags given applied (each a number), validated as numbers.
-    pub fn apply_general(&self, mut base: GeneralPlant) -> Result<GeneralPlant> {
-        KnownPlant {
-            lambda: self.lambda.unwrap_or(1.0),
-            mu: self.mu.unwrap_or(1.0),
-            q: self.q.unwrap_or(base.q),
-        }
-        .check()?;
-        if let Some(v) = self.lambda {
-            base.lambda = v.into();
-        }
-        if let Some(v) = self.mu {
-            base.mu = v.into();
-        }
-        if let Some(v) = self.q {
-            base.q = v;
-        }
-        Ok(base)
+    /// The overrides of the plant, with `--m` if given.
+    pub fn overrides(&self, m: Option<&[f64]>) -> Result<PlantOverrides> {
+        Ok(PlantOverrides {
+            lambda: self.lambda,
+            mu: self.mu,
+            q: self.q,
+            m: m.map(|m| four("--m", m)).transpose()?,
+        })
+    }
+
+    /// The `[sim.plant]` of `config` (default: the paper's plant) with the flags applied.
+    pub fn plant(&self, config: Option<&Path>, m: Option<&[f64]>) -> Result<GeneralPlant> {
+        let base = Experiment::load_or_default(config)?.sim.plant;
+        self.overrides(m)?.apply(base)
     }
 }
-
-/// `--m m1,m2,m3,m4` as the four couplings.
-pub fn parse_m(m: &[f64]) -> Result<[f64; 4]> {
-    match m {
-        [a, b, c, d] => Ok([*a, *b, *c, *d]),
-        _ => bail!("--m needs exactly four values m1,m2,m3,m4, got {}", m.len()),
-    }
-}
-
-pub use crate::limits::check_kernel_work;

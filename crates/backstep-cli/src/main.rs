@@ -5,12 +5,9 @@
 
 mod args;
 mod commands;
-mod experiment;
-mod limits;
 mod output;
 mod plots;
 mod progress;
-mod source;
 
 use std::process::ExitCode;
 

@@ -1,7 +1,8 @@
 //! Golden outputs: the README's runs (the paper's case with every controller, the sloped
 //! channel with every controller, output feedback with both sensors and with noise, the
 //! timing table, and the kernel reports) compared key by key, numbers bit for bit, with the
-//! files under `tests/golden/`. Timing keys (`*_seconds`, `speedup`) are left out; `model`
+//! files under `tests/golden/`. Timing keys (those naming `seconds`, and `speedup`) are left
+//! out; `model`
 //! is compared by its folder name (the path depends on the checkout).
 //!
 //! The files were written by the command line before its application layer moved into the
@@ -32,7 +33,7 @@ fn comparable(value: &Value) -> Value {
     match value {
         Value::Object(map) => Value::Object(
             map.iter()
-                .filter(|(k, _)| !k.ends_with("_seconds") && k.as_str() != "speedup")
+                .filter(|(k, _)| !k.contains("seconds") && k.as_str() != "speedup")
                 .map(|(k, v)| {
                     let v = match (k.as_str(), v) {
                         ("model", Value::String(s)) => Value::String(
@@ -71,7 +72,11 @@ fn difference(path: &str, a: &Value, b: &Value) -> Option<String> {
         }
         (Value::Array(x), Value::Array(y)) => {
             if x.len() != y.len() {
-                return Some(format!("{path}: length {} golden, {} fresh", x.len(), y.len()));
+                return Some(format!(
+                    "{path}: length {} golden, {} fresh",
+                    x.len(),
+                    y.len()
+                ));
             }
             x.iter()
                 .zip(y)
@@ -101,7 +106,7 @@ fn check(name: &str, fresh: &Value) {
     }
     let text = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("{}: {e} (BACKSTEP_BLESS=1 writes it)", path.display()));
-    let golden: Value = serde_json::from_str(&text).unwrap();
+    let golden = comparable(&serde_json::from_str(&text).unwrap());
     if let Some(d) = difference(name, &golden, &fresh) {
         panic!("{name} differs from {}: {d}", path.display());
     }
@@ -207,7 +212,10 @@ fn the_kernel_reports_match_their_golden_files() {
         ],
     );
     for sensor in ["anti-collocated", "collocated"] {
-        kernel(&format!("kernel-observer-{sensor}"), &["--observer", sensor]);
+        kernel(
+            &format!("kernel-observer-{sensor}"),
+            &["--observer", sensor],
+        );
         kernel(
             &format!("kernel-observer-{sensor}-neural"),
             &["--observer", sensor, "--source", "neural"],

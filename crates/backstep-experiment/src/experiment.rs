@@ -1,4 +1,5 @@
-//! Experiment files: the TOML that `backstep simulate --config` and `backstep table` read.
+//! Experiment files: the TOML that `backstep simulate --config`, `backstep table` and
+//! `backstep.simulate(config=…)` read.
 //!
 //! ```toml
 //! [sim]                 # backstep::sim::SimConfig
@@ -53,6 +54,11 @@ impl Experiment {
             };
             anyhow!("malformed config {}:{sep}{e}", path.display())
         })
+    }
+
+    /// The file at `path`, or the paper's case without one.
+    pub fn load_or_default(path: Option<&Path>) -> Result<Self> {
+        path.map_or_else(|| Ok(Self::default()), Self::load)
     }
 
     /// Parse TOML text; the error reads `LINE:COL: message (at `the line`)`.

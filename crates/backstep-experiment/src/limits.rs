@@ -1,5 +1,5 @@
-//! Limits on the work a command may ask for (also compiled into the Python module, which
-//! refuses the same runs with the same message).
+//! Limits on the work a run may ask for (the command line and Python refuse the same runs
+//! with the same message).
 
 use anyhow::{bail, Result};
 

@@ -38,6 +38,31 @@ pub fn triangle<'py>(py: Python<'py>, n: usize, packed: &[f64]) -> Bound<'py, Py
     a.into_pyarray(py)
 }
 
+/// The couplings of a plant: a float array when all are numbers, else a list of numbers and
+/// expression strings.
+pub fn coefficients<'py>(
+    py: Python<'py>,
+    m: &[backstep::Coefficient; 4],
+) -> PyResult<Bound<'py, PyAny>> {
+    let values: Option<Vec<f64>> = m.iter().map(backstep::Coefficient::as_number).collect();
+    match values {
+        Some(v) => Ok(vec1(py, v).into_any()),
+        None => {
+            let text =
+                serde_json::to_string(m).map_err(|e| PyValueError::new_err(e.to_string()))?;
+            py.import("json")?.call_method1("loads", (text,))
+        }
+    }
+}
+
+/// A numpy array of the items (e.g. strings: a unicode array).
+pub fn numpy_array<'py, T: IntoPyObject<'py>>(
+    py: Python<'py>,
+    items: Vec<T>,
+) -> PyResult<Bound<'py, PyAny>> {
+    py.import("numpy")?.call_method1("array", (items,))
+}
+
 /// Four couplings (m1, m2, m3, m4) from any sequence of four numbers.
 pub fn four(name: &str, v: Vec<f64>) -> PyResult<[f64; 4]> {
     match v[..] {

@@ -4,9 +4,10 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use backstep::KnownPlant;
+use backstep_experiment::dataset::{family_dataset, merge_files};
+use backstep_experiment::PlantOverrides;
 use backstep_neural::dataset::triangle_coordinates;
-use backstep_neural::{DatasetConfig, KernelDataset, Shard};
+use backstep_neural::{KernelDataset, Shard};
 use indicatif::ProgressBar;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -37,11 +38,14 @@ fn to_dict<'py>(py: Python<'py>, data: KernelDataset) -> PyResult<Bound<'py, PyD
     Ok(d)
 }
 
-/// Kernels for seeded random couplings, as `backstep dataset` makes them: all samples, or
-/// shard "I/N" of them; written to `out` (safetensors) when given. The GIL is released and
-/// the samples are solved in parallel.
+/// Kernels for seeded couplings m uniform in [-m_bar, m_bar]^4, as ``backstep dataset`` makes
+/// them (in parallel, GIL released): all ``samples``, or ``shard="I/N"`` of them; written to
+/// ``out`` (safetensors) when given. ``config`` (an experiment file or mapping, or a plant
+/// mapping) gives the plant family: its lambda(x), mu(x), q and shapes g are kept, its m is
+/// replaced by the draws theta. Returns ``m``, ``alpha``, ``beta`` (packed by rows), ``x``,
+/// ``xi``, ``config``, ``shard`` and ``first``.
 #[pyfunction]
-#[pyo3(signature = (samples=2000, n=50, seed=0, m_bar=4.0, lam=1.0, mu=1.0, q=1.0, shard=None, out=None))]
+#[pyo3(signature = (samples=2000, n=50, seed=0, m_bar=4.0, lam=None, mu=None, q=None, shard=None, out=None, config=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn dataset<'py>(
     py: Python<'py>,
@@ -49,24 +53,22 @@ pub fn dataset<'py>(
     n: usize,
     seed: u64,
     m_bar: f64,
-    lam: f64,
-    mu: f64,
-    q: f64,
+    lam: Option<f64>,
+    mu: Option<f64>,
+    q: Option<f64>,
     shard: Option<&str>,
     out: Option<PathBuf>,
+    config: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let plant = KnownPlant::new(lam, mu, q).py()?;
-    let shard: Option<Shard> = shard.map(str::parse).transpose().py()?;
-    let config = DatasetConfig {
-        samples,
-        n,
-        seed,
-        m_bar: [m_bar; 4],
-        lambda: plant.lambda,
-        mu: plant.mu,
-        q: plant.q,
-        family: None,
+    let overrides = PlantOverrides {
+        lambda: lam,
+        mu,
+        q,
+        m: None,
     };
+    let plant = overrides.apply(crate::config::plant(py, config)?).py()?;
+    let shard: Option<Shard> = shard.map(str::parse).transpose().py()?;
+    let config = family_dataset(&plant, samples, n, seed, m_bar).py()?;
     let data = py
         .detach(|| -> anyhow::Result<KernelDataset> {
             let data = KernelDataset::generate_part(&config, shard, &ProgressBar::hidden())?;
@@ -91,13 +93,7 @@ pub fn merge_datasets<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let data = py
         .detach(|| -> anyhow::Result<KernelDataset> {
-            let parts = files
-                .iter()
-                .map(|f| KernelDataset::load(f))
-                .collect::<Result<Vec<_>, _>>()?;
-            let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
-            let data = KernelDataset::merge(parts)
-                .with_context(|| format!("cannot merge {}", names.join(", ")))?;
+            let data = merge_files(&files)?;
             if let Some(out) = &out {
                 data.save(out)
                     .with_context(|| format!("writing {}", out.display()))?;

@@ -6,8 +6,9 @@
 //! other I/O `OSError`; a run that diverged [`DivergedError`] (a `RuntimeError`).
 
 use pyo3::create_exception;
+use pyo3::exceptions::PyUserWarning;
 use pyo3::exceptions::{PyFileNotFoundError, PyOSError, PyRuntimeError, PyValueError};
-use pyo3::PyErr;
+use pyo3::prelude::*;
 
 create_exception!(
     backstep,
@@ -65,4 +66,10 @@ impl<T, E: Into<anyhow::Error>> IntoPy<T> for Result<T, E> {
     fn py(self) -> pyo3::PyResult<T> {
         self.map_err(|e| to_py(e.into()))
     }
+}
+
+/// Issue a `UserWarning` with `msg`.
+pub fn warn(py: Python<'_>, msg: &str) -> PyResult<()> {
+    let msg = std::ffi::CString::new(msg).expect("no NUL in the message");
+    PyErr::warn(py, &py.get_type::<PyUserWarning>(), &msg, 1)
 }

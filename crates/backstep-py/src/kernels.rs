@@ -2,131 +2,70 @@
 //! trained operator, as `backstep kernel` reports them.
 
 use std::path::PathBuf;
-use std::time::Instant;
 
 use backstep::grid::check_triangle;
-use backstep::plant::Coefficient;
+use backstep::kernel::Sensor;
 use backstep::{Gains, GeneralPlant, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
+use backstep_experiment::report::{observer_gains as observer_gains_of, solve_kernels, Source};
+use backstep_experiment::PlantOverrides;
 use numpy::{PyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{four, rows, triangle, vec1, Pair1, Pair2};
-use crate::errors::IntoPy;
-use crate::operator::load;
+use crate::config::plant;
+use crate::errors::{warn, IntoPy};
 
-fn max_abs(v: &[f64]) -> f64 {
-    v.iter().fold(0.0, |a, b| a.max(b.abs()))
-}
-
-/// What one solve produced (the CLI's report before it is written).
-struct Solved {
-    gains: Gains,
-    max_abs: (f64, f64),
-    kernels: Option<Kernels>,
-    seconds: f64,
-}
-
-fn solve(
-    p: &PlantParams,
-    n: usize,
-    full: bool,
-    source: &str,
-    model: Option<PathBuf>,
-) -> anyhow::Result<Solved> {
-    match source {
-        "numerical" => {
-            let mut solver = Solver::new(n)?;
-            let mut gains = Gains::zeros(n);
-            if full {
-                check_triangle(n)?;
-                let mut k = Kernels::zeros(n);
-                let t0 = Instant::now();
-                solver.kernels(p, &mut k)?;
-                let seconds = t0.elapsed().as_secs_f64();
-                return Ok(Solved {
-                    gains: k.gains(),
-                    max_abs: (max_abs(&k.alpha), max_abs(&k.beta)),
-                    kernels: Some(k),
-                    seconds,
-                });
-            }
-            let t0 = Instant::now();
-            solver.gains(p, &mut gains)?;
-            let seconds = t0.elapsed().as_secs_f64();
-            let max_abs = solver.gains_and_max_abs(p, &mut gains)?;
-            Ok(Solved {
-                gains,
-                max_abs,
-                kernels: None,
-                seconds,
-            })
-        }
-        "neural" => {
-            check_triangle(n)?;
-            let mut neural = load(model.as_deref(), &p.known(), n)?;
-            let mut k = Kernels::zeros(n);
-            let mut gains = Gains::zeros(n);
-            let t0 = Instant::now();
-            if full {
-                neural.kernels(&p.m, &mut k)?;
-                gains = k.gains();
-            } else {
-                neural.gains_into(&p.m, &mut gains)?;
-            }
-            let seconds = t0.elapsed().as_secs_f64();
-            if !full {
-                neural.kernels(&p.m, &mut k)?;
-            }
-            Ok(Solved {
-                gains,
-                max_abs: (max_abs(&k.alpha), max_abs(&k.beta)),
-                kernels: full.then_some(k),
-                seconds,
-            })
-        }
-        other => anyhow::bail!("unknown kernel source {other:?}: use \"numerical\" or \"neural\""),
-    }
-}
-
-/// Solve the backstepping kernels for the plant (λ, μ, q, m) on N intervals, as
-/// `backstep kernel` does; see the stub file for the keys of the returned dict.
+/// Solve the backstepping kernels on N intervals, as ``backstep kernel`` does, for the plant
+/// (``lam``, ``mu``, ``q``, ``m``) or the ``[sim.plant]`` of ``config`` (an experiment file, a
+/// mapping of the same shape, or a mapping of the plant table; coefficients may be
+/// expressions of x), each keyword overriding it.
+///
+/// Returns ``n``, ``xi``, ``alpha_row``, ``beta_row`` (the gains), ``alpha_max_abs``,
+/// ``beta_max_abs``, ``solve_seconds``; with ``full=True`` also ``alpha``, ``beta`` as
+/// (N+1, N+1) arrays, NaN above the diagonal. ``source="neural"`` evaluates the operator in
+/// ``model`` (default: the bundled one), refusing couplings outside its training box unless
+/// ``allow_extrapolation=True`` (the numerical solver then answers and ``fallback`` is
+/// ``"domain"``).
 #[pyfunction]
-#[pyo3(signature = (lam=1.0, mu=1.0, q=1.0, m=vec![0.4, 0.6, 1.0, 0.8], n=50, full=false, source="numerical", model=None))]
+#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=50, full=false, source="numerical", model=None, config=None, allow_extrapolation=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn kernels<'py>(
     py: Python<'py>,
-    lam: f64,
-    mu: f64,
-    q: f64,
-    m: Vec<f64>,
+    lam: Option<f64>,
+    mu: Option<f64>,
+    q: Option<f64>,
+    m: Option<Vec<f64>>,
     n: usize,
     full: bool,
     source: &str,
     model: Option<PathBuf>,
+    config: Option<&Bound<'py, PyAny>>,
+    allow_extrapolation: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let m = four("m", m)?;
-    // Checked as the command line checks a plant (λ, μ, q, then the couplings), for the same
-    // messages.
-    let known = KnownPlant::new(lam, mu, q).py()?;
-    GeneralPlant {
-        lambda: lam.into(),
-        mu: mu.into(),
-        q,
-        m: m.map(Coefficient::Constant),
-        ..GeneralPlant::default()
-    }
-    .check()
-    .py()?;
-    let p = known.with_m(m).py()?;
-    if model.is_some() && source != "neural" {
+    let plant = overridden_plant(py, config, lam, mu, q, m)?;
+    let source: Source = source.parse().map_err(PyValueError::new_err)?;
+    if model.is_some() && source != Source::Neural {
         return Err(PyValueError::new_err(
             "model is only read with source=\"neural\"",
         ));
     }
-    let source = source.to_string();
-    let s = py.detach(move || solve(&p, n, full, &source, model)).py()?;
+    let s = py
+        .detach(|| {
+            solve_kernels(
+                &plant,
+                n,
+                full,
+                source,
+                model.as_deref(),
+                allow_extrapolation,
+            )
+        })
+        .py()?;
+    if s.fallback.is_some() {
+        warn(py, "m lies outside the operator's training box: the numerical solver answered (fallback = \"domain\")")?;
+    }
     let d = PyDict::new(py);
     d.set_item("n", n)?;
     d.set_item("xi", vec1(py, backstep::grid::points(n)))?;
@@ -135,11 +74,74 @@ pub fn kernels<'py>(
     d.set_item("alpha_max_abs", s.max_abs.0)?;
     d.set_item("beta_max_abs", s.max_abs.1)?;
     d.set_item("solve_seconds", s.seconds)?;
+    if let Some(f) = s.fallback {
+        d.set_item("fallback", f)?;
+    }
     if let Some(k) = s.kernels {
         d.set_item("alpha", triangle(py, n, &k.alpha))?;
         d.set_item("beta", triangle(py, n, &k.beta))?;
     }
     Ok(d)
+}
+
+/// The output-injection gains p1(x_k), p2(x_k) of a boundary observer, as
+/// ``backstep kernel --observer`` prints them: ``n``, ``sensor``, ``x``, ``p1``, ``p2``,
+/// ``solve_seconds``. ``sensor`` is ``"anti-collocated"`` (y0 = phi(0)) or ``"collocated"``
+/// (y1 = psi(1)); the plant as for :func:`kernels`. ``source="neural"`` evaluates the operator
+/// of the plant's dual (default models: ``deeponet-observer`` anti-collocated, ``deeponet``
+/// collocated; constant coefficients).
+#[pyfunction]
+#[pyo3(signature = (sensor="anti-collocated", lam=None, mu=None, q=None, m=None, n=50, config=None, source="numerical", model=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn observer_gains<'py>(
+    py: Python<'py>,
+    sensor: &str,
+    lam: Option<f64>,
+    mu: Option<f64>,
+    q: Option<f64>,
+    m: Option<Vec<f64>>,
+    n: usize,
+    config: Option<&Bound<'py, PyAny>>,
+    source: &str,
+    model: Option<PathBuf>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let sensor: Sensor = sensor.parse().map_err(PyValueError::new_err)?;
+    let plant = overridden_plant(py, config, lam, mu, q, m)?;
+    let source: Source = source.parse().map_err(PyValueError::new_err)?;
+    if model.is_some() && source != Source::Neural {
+        return Err(PyValueError::new_err(
+            "model is only read with source=\"neural\"",
+        ));
+    }
+    let r = py
+        .detach(|| observer_gains_of(&plant, sensor, n, source, model.as_deref()))
+        .py()?;
+    let d = PyDict::new(py);
+    d.set_item("n", r.n)?;
+    d.set_item("sensor", r.sensor)?;
+    d.set_item("x", vec1(py, r.x))?;
+    d.set_item("p1", vec1(py, r.p1))?;
+    d.set_item("p2", vec1(py, r.p2))?;
+    d.set_item("solve_seconds", r.solve_seconds)?;
+    Ok(d)
+}
+
+/// The plant of `config` (default: the paper's) with the keywords applied.
+fn overridden_plant(
+    py: Python<'_>,
+    config: Option<&Bound<'_, PyAny>>,
+    lam: Option<f64>,
+    mu: Option<f64>,
+    q: Option<f64>,
+    m: Option<Vec<f64>>,
+) -> PyResult<GeneralPlant> {
+    let overrides = PlantOverrides {
+        lambda: lam,
+        mu,
+        q,
+        m: m.map(|m| four("m", m)).transpose()?,
+    };
+    overrides.apply(plant(py, config)?).py()
 }
 
 /// The marching solver for one known plant (λ, μ, q) on N intervals, reused across calls.

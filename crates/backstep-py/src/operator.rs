@@ -1,32 +1,18 @@
 //! `backstep.NeuralOperator`: the trained DeepONet's gains and kernels.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::Context;
 use backstep::grid::check_triangle;
+use backstep::plant::PlantFamily;
 use backstep::{Gains, Kernels, KnownPlant};
-use backstep_neural::{default_model_dir, NeuralGains};
+use backstep_experiment::source::{load_neural, model_dir};
+use backstep_neural::NeuralGains;
 use numpy::PyReadonlyArray2;
 use pyo3::prelude::*;
 
 use crate::arrays::{four, rows, triangle, vec1, Pair1, Pair2};
 use crate::errors::IntoPy;
 use crate::kernels::m_rows;
-
-/// The model folder: `model` if given, else the bundled one.
-pub fn model_dir(model: Option<&Path>) -> PathBuf {
-    model
-        .map(Path::to_path_buf)
-        .unwrap_or_else(default_model_dir)
-}
-
-/// Load the operator in `model` (default: the bundled one) for this plant and grid, with the
-/// command line's message on failure.
-pub fn load(model: Option<&Path>, plant: &KnownPlant, n: usize) -> anyhow::Result<NeuralGains> {
-    let dir = model_dir(model);
-    NeuralGains::load(&dir, plant, n)
-        .with_context(|| format!("cannot use the model in {}", dir.display()))
-}
 
 /// A trained operator loaded from a model folder, evaluated on N intervals.
 #[pyclass(module = "backstep")]
@@ -51,7 +37,8 @@ impl NeuralOperator {
     ) -> PyResult<Self> {
         let plant = KnownPlant::new(lam, mu, q).py()?;
         let dir = model_dir(model.as_deref());
-        let neural = py.detach(|| load(Some(&dir), &plant, n)).py()?;
+        let family = PlantFamily::from(plant);
+        let neural = py.detach(|| load_neural(Some(&dir), &family, n)).py()?;
         Ok(Self { neural, dir, n })
     }
 

@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use backstep_neural::{DatasetConfig, KernelDataset, Shard};
+use backstep_experiment::dataset::{family_dataset, merge_files};
+use backstep_neural::{KernelDataset, Shard};
 
 use crate::args::PlantArgs;
 use crate::progress::Bar;
@@ -63,25 +64,9 @@ pub struct MergeArgs {
     pub out: PathBuf,
 }
 
-/// Read data sets (whole or shards) and join them into one ([`KernelDataset::merge`]).
-pub fn read_merged(files: &[PathBuf]) -> anyhow::Result<KernelDataset> {
-    let parts = files
-        .iter()
-        .map(|f| KernelDataset::load(f))
-        .collect::<Result<Vec<_>, _>>()?;
-    let names = || {
-        files
-            .iter()
-            .map(|f| f.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    KernelDataset::merge(parts).with_context(|| format!("cannot merge {}", names()))
-}
-
 fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     let start = Instant::now();
-    let data = read_merged(&args.files)?;
+    let data = merge_files(&args.files)?;
     data.save(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
     eprintln!(
@@ -101,24 +86,8 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<()> {
         return merge(m);
     }
     let out = args.out.as_ref().context("--out is required")?;
-    let base = match &args.config {
-        Some(path) => crate::experiment::Experiment::load(path)?.sim.plant,
-        None => backstep::GeneralPlant::default(),
-    };
-    let family = args.plant.apply_general(base)?.family();
-    // A constant family is the constant-coefficient data set, as without --config.
-    let grid = family.grid(2)?;
-    let config = DatasetConfig {
-        samples: args.samples,
-        n: args.n,
-        seed: args.seed,
-        m_bar: [args.m_bar; 4],
-        lambda: grid.lambda[0],
-        mu: grid.mu[0],
-        q: family.q,
-        family: family.as_constant().is_none().then_some(family),
-    };
-    config.check()?;
+    let plant = args.plant.plant(args.config.as_deref(), None)?;
+    let config = family_dataset(&plant, args.samples, args.n, args.seed, args.m_bar)?;
     let start = Instant::now();
     let bar = Bar::shown(
         args.samples as u64,

@@ -4,58 +4,24 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use backstep::adaptive::AdaptiveController;
 use backstep::kernel::Sensor;
-use backstep::plant::{Coefficient, PlantFamily};
-use backstep::sim::{
-    ClosedLoop, Controller, ExactBackstepping, OpenLoop, OutputFeedback, Trajectory,
-};
+use backstep::sim::{ClosedLoop, Trajectory};
 use backstep::transport::Scheme;
-use backstep::{GainSource, GeneralGains, ParamBounds, Timed};
-use backstep_neural::guard::{Fallback, GuardReport, GuardStep};
-use backstep_neural::metrics::{kernel_errors_observed, KernelErrors, Sampling};
-use backstep_neural::NeuralGains;
-use clap::{Args, ValueEnum};
-use serde::Serialize;
+use backstep::{GainSource, GeneralGains};
+use backstep_experiment::{
+    run as run_experiment, ControllerKind, Experiment, Overrides, RunResult, RunSpec, Spelling,
+};
+use backstep_neural::guard::{Fallback, GuardStep};
+use clap::Args;
 
-use crate::args::{check_kernel_work, parse_m, PlantArgs};
-use crate::experiment::Experiment;
+use crate::args::PlantArgs;
 use crate::output::{print, write_atomic, write_json};
 use crate::plots::simulate::{
     write_guard_plots, write_neural_plots, write_plots, Snapshots, SNAPSHOTS,
 };
 use crate::progress::Bar;
-use crate::source::{model_dir, NeuralSource};
-
-/// Which controller closes the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ControllerKind {
-    /// Backstepping with the true parameters.
-    Exact,
-    /// U = 0.
-    OpenLoop,
-    /// Adaptive backstepping, gains from the numerical kernel solver.
-    Adaptive,
-    /// Adaptive backstepping, gains from the trained neural operator (Û).
-    AdaptiveNeural,
-    /// Backstepping with the true parameters on the state of a boundary observer.
-    OutputFeedback,
-}
-
-impl ControllerKind {
-    /// The name used in reports (`exact`, `open-loop`, `adaptive`, `adaptive-neural`).
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Exact => "exact",
-            Self::OpenLoop => "open-loop",
-            Self::Adaptive => "adaptive",
-            Self::AdaptiveNeural => "adaptive-neural",
-            Self::OutputFeedback => "output-feedback",
-        }
-    }
-}
 
 /// Arguments of `backstep simulate`.
 #[derive(Debug, Args)]
@@ -132,327 +98,98 @@ pub struct SimulateArgs {
 }
 
 impl SimulateArgs {
-    /// The first flag given that only `adaptive-neural` reads.
-    fn neural_flag(&self) -> Option<&'static str> {
-        [
-            ("--model", self.model.is_some()),
-            ("--no-guard", self.no_guard),
-            ("--guard-every", self.guard_every.is_some()),
-            ("--guard-n-coarse", self.guard_n_coarse.is_some()),
-            ("--guard-tolerance", self.guard_tolerance.is_some()),
-            ("--allow-extrapolation", self.allow_extrapolation),
-            ("--full-diagnostics", self.full_diagnostics),
-        ]
-        .into_iter()
-        .find_map(|(flag, given)| given.then_some(flag))
+    /// The flags as overrides of the experiment file.
+    pub fn overrides(&self) -> Result<Overrides> {
+        Ok(Overrides {
+            plant: self.plant.overrides(self.m.as_deref())?,
+            n: self.n,
+            dt: self.dt,
+            t_final: self.t_final,
+            scheme: self.scheme,
+            max_steps: self.max_steps,
+            model: self.model.clone(),
+            guard: self.no_guard.then_some(false),
+            guard_every: self.guard_every,
+            guard_n_coarse: self.guard_n_coarse,
+            guard_tolerance: self.guard_tolerance,
+            allow_extrapolation: self.allow_extrapolation,
+            full_diagnostics: self.full_diagnostics,
+            sensor: self.sensor,
+            sensor_noise: self.sensor_noise,
+            seed: self.seed,
+        })
     }
 
-    /// The first flag given that only `output-feedback` reads.
-    fn observer_flag(&self) -> Option<&'static str> {
-        [
-            ("--sensor", self.sensor.is_some()),
-            ("--sensor-noise", self.sensor_noise.is_some()),
-            ("--seed", self.seed.is_some()),
-        ]
-        .into_iter()
-        .find_map(|(flag, given)| given.then_some(flag))
+    /// The checked run these arguments ask for.
+    pub fn spec(&self) -> Result<RunSpec> {
+        let base = Experiment::load_or_default(self.config.as_deref())?;
+        RunSpec::new(self.controller, base, &self.overrides()?, Spelling::Flag)
     }
-}
-
-/// Where a run that diverged stopped.
-#[derive(Serialize)]
-struct Diverged {
-    time: f64,
-    reason: String,
-}
-
-#[derive(Serialize)]
-struct Summary<'a> {
-    controller: &'a str,
-    gain_source: &'a str,
-    n: usize,
-    dt: f64,
-    steps: usize,
-    t_final: f64,
-    scheme: Scheme,
-    t: &'a [f64],
-    norm: &'a [f64],
-    u: &'a [f64],
-    final_norm: f64,
-    kernel_seconds_total: f64,
-    /// Run and (neural runs) kernel-error evaluation: from the first step to this summary.
-    wall_seconds: f64,
-    /// The closed-loop run alone.
-    run_seconds: f64,
-    /// Neural runs: the after-the-run kernel-error evaluation.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    evaluation_seconds: Option<f64>,
-    /// Neural runs: where the kernel error was evaluated.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    diagnostics: Option<Diagnostics>,
-    m_true: &'a [Coefficient; 4],
-    #[serde(skip_serializing_if = "Option::is_none")]
-    m_hat_final: Option<[f64; 4]>,
-    /// Output-feedback runs: where the observer's measurement is taken.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    sensor: Option<&'a str>,
-    /// Output-feedback runs: ‖ψ − ψ̂‖ + ‖φ − φ̂‖ at each time of `t`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    estimation_error: Option<&'a [f64]>,
-    /// Neural runs: time average of the triangle mean of |α − α̂| + |β − β̂|.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    kernel_error_mean: Option<f64>,
-    /// Neural runs: (1/T)∫∫∫ (|α̃| + |β̃|) dξ dx dt (docs/metrics.md; = mean / 2).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    kernel_error_integral: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    model: Option<String>,
-    /// Guarded neural runs: checks, fallbacks and discrepancies.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    guard: Option<GuardReport>,
-    /// Present when the run stopped early; the trajectory ends at the last good sample.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    diverged: Option<Diverged>,
-    config: &'a Experiment,
-}
-
-/// The `diagnostics` object of `summary.json`.
-#[derive(Serialize)]
-struct Diagnostics {
-    #[serde(flatten)]
-    sampling: Sampling,
-    /// Number of evaluated times.
-    evaluations: usize,
-}
-
-/// Apply command-line overrides to the experiment and validate it.
-pub fn experiment(args: &SimulateArgs) -> Result<Experiment> {
-    let mut exp = match &args.config {
-        Some(p) => Experiment::load(p)?,
-        None => Experiment::default(),
-    };
-    exp.sim.plant = args.plant.apply_general(exp.sim.plant)?;
-    if let Some(m) = &args.m {
-        exp.sim.plant.m = parse_m(m)?.map(Coefficient::Constant);
-    }
-    if let Some(n) = args.n {
-        exp.sim.n = n;
-    }
-    if let Some(dt) = args.dt {
-        exp.sim.dt = dt;
-    }
-    if let Some(t) = args.t_final {
-        exp.sim.t_final = t;
-    }
-    if let Some(s) = args.scheme {
-        exp.sim.scheme = s;
-    }
-    if let Some(s) = args.max_steps {
-        exp.sim.max_steps = s;
-    }
-    let guard = &mut exp.guard;
-    guard.enabled &= !args.no_guard;
-    guard.every = args.guard_every.unwrap_or(guard.every);
-    guard.n_coarse = args.guard_n_coarse.unwrap_or(guard.n_coarse);
-    guard.tolerance = args.guard_tolerance.or(guard.tolerance);
-    guard.allow_extrapolation |= args.allow_extrapolation;
-    let observer = &mut exp.observer;
-    observer.sensor = args.sensor.unwrap_or(observer.sensor);
-    observer.noise = args.sensor_noise.unwrap_or(observer.noise);
-    observer.seed = args.seed.unwrap_or(observer.seed);
-    exp.check()?;
-    Ok(exp)
 }
 
 /// Run `backstep simulate`.
 pub fn run(args: &SimulateArgs) -> Result<()> {
     let process = Instant::now();
-    let exp = experiment(args)?;
-    if let Some(flag) = args.neural_flag() {
-        if args.controller != ControllerKind::AdaptiveNeural {
-            bail!("{flag} is only read by --controller adaptive-neural");
-        }
+    let spec = args.spec()?;
+    for w in &spec.warnings {
+        eprintln!("warning: {w}");
     }
-    if let Some(flag) = args.observer_flag() {
-        if args.controller != ControllerKind::OutputFeedback {
-            bail!("{flag} is only read by --controller output-feedback");
-        }
-    }
-    let sim = ClosedLoop::new(exp.sim.clone())?;
-    let setup = sim.setup().clone();
-    let plant = &exp.sim.plant;
-    let family = plant.family();
-    let adaptive = matches!(
-        args.controller,
-        ControllerKind::Adaptive | ControllerKind::AdaptiveNeural
-    );
-    if adaptive {
-        check_kernel_work(exp.sim.steps(), exp.sim.n)?;
-        let Some(theta) = plant.theta() else {
-            bail!("the adaptive controller estimates constants θ_i in m_i(x) = θ_i g_i(x): write [sim.plant] m as four numbers and put the x-dependence in the shapes g");
-        };
-        if !ParamBounds::new(exp.adaptive.m_bar)?.contains(&theta) {
-            eprintln!(
-                "warning: the true m = {:?} lies outside the adaptive bound m̄ = {:?}; the estimates cannot reach it",
-                theta, exp.adaptive.m_bar
-            );
-        }
-    }
-    let mut neural = match args.controller {
-        ControllerKind::AdaptiveNeural => Some(NeuralSource::load(
-            args.model.as_deref(),
-            &family,
-            setup.n,
-            &exp.guard,
-            &exp.adaptive.m_bar,
-        )?),
-        _ => None,
-    };
+    let exp = &spec.experiment;
     let name = args.controller.name();
     let steps = exp.sim.steps();
     let stride = (steps / SNAPSHOTS).max(1);
-    let mut snaps = Snapshots::new(setup.n);
+    let mut snaps = Snapshots::new(exp.sim.n);
     let bar = Bar::new(
         steps as u64 + 1,
         "{bar:40} {pos}/{len} steps  t = {msg}  eta {eta}",
     );
     let start = Instant::now();
-
-    // The controller borrows the operator; the block ends the borrow for the evaluation after.
-    let (tr, outcome, gain_source) = {
-        let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
-            Some(nn) => nn.source(),
-            None if matches!(
-                args.controller,
-                ControllerKind::Exact | ControllerKind::OutputFeedback
-            ) =>
-            {
-                Box::new(GeneralGains::actual(plant, setup.n)?)
+    let mut evaluation_bar = None;
+    let mut r = run_experiment(
+        &spec,
+        &mut |k, t, state| {
+            if args.plots && (k % stride == 0 || k == steps) {
+                snaps.record(t, &state.psi, &state.phi);
             }
-            None => Box::new(GeneralGains::known(plant, setup.n)?),
-        });
-        let gain_source = match args.controller {
-            ControllerKind::OpenLoop => "none".to_string(),
-            _ => source.name().to_string(),
-        };
-        let clock = source.clock();
-        let mut controller: Box<dyn Controller + '_> = match args.controller {
-            ControllerKind::OpenLoop => Box::new(OpenLoop),
-            ControllerKind::Exact => {
-                // The true couplings are the exact source's shapes (θ = 1).
-                Box::new(ExactBackstepping::new(&setup, &[1.0; 4], source)?)
+            if k % 20 == 0 {
+                bar.tick(k as u64, || format!("{t:.2}"));
             }
-            ControllerKind::Adaptive | ControllerKind::AdaptiveNeural => {
-                Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?)
-            }
-            ControllerKind::OutputFeedback => Box::new(OutputFeedback::new(
-                &setup,
-                plant,
-                &[1.0; 4],
-                source,
-                &exp.observer,
-            )?),
-        };
-        let (tr, outcome) =
-            sim.clone()
-                .with_kernel_clock(clock)
-                .run_partial(controller.as_mut(), |k, t, state| {
-                    if args.plots && (k % stride == 0 || k == steps) {
-                        snaps.record(t, &state.psi, &state.phi);
-                    }
-                    if k % 20 == 0 {
-                        bar.tick(k as u64, || format!("{t:.2}"));
-                    }
-                });
-        (tr, outcome, gain_source)
-    };
-    bar.finish();
-    let run_seconds = start.elapsed().as_secs_f64();
-    let diverged = outcome.as_ref().err().map(|e| Diverged {
-        time: match e {
-            backstep::Error::Diverged { time, .. } => *time,
-            _ => tr.t.last().copied().unwrap_or(0.0),
         },
-        reason: e.to_string(),
-    });
-
-    let guard = neural.as_ref().and_then(NeuralSource::report);
-    if let Some(g) = guard.as_ref().filter(|g| g.fallbacks > 0) {
-        eprintln!(
-            "warning: the guard used the numerical solver at {} of {} steps ({} outside the training box; largest discrepancy {:.3e}, tolerance {:.3e}); see \"guard\" in summary.json",
-            g.fallbacks,
-            tr.t.len(),
-            g.domain_fallbacks,
-            g.max_discrepancy,
-            g.tolerance
-        );
+        &mut |k, total| {
+            if k == 0 {
+                bar.finish();
+            }
+            let b = evaluation_bar.get_or_insert_with(|| {
+                Bar::new(
+                    total as u64,
+                    "{bar:40} {pos}/{len} kernel-error evaluations  eta {eta}",
+                )
+            });
+            if k % 20 == 0 {
+                b.tick(k as u64 + 1, String::new);
+            }
+        },
+    )?;
+    bar.finish();
+    if let Some(b) = evaluation_bar {
+        b.finish();
     }
-    let evaluation = Instant::now();
-    let sampling = if args.full_diagnostics {
-        Sampling::full()
-    } else {
-        Sampling::thinned(steps, setup.n)
-    };
-    let kernel_error = match (neural.as_mut(), &diverged) {
-        (Some(nn), None) => Some(kernel_errors_shown(
-            &family,
-            nn.neural_mut(),
-            &tr.m_hat,
-            sampling,
-        )?),
-        _ => None,
-    };
-    let evaluation_seconds = kernel_error
-        .as_ref()
-        .map(|_| evaluation.elapsed().as_secs_f64());
-    let kernel_error_mean = kernel_error.as_ref().map(|e| e.time_average(&tr.t));
-
-    let summary = Summary {
-        controller: name,
-        gain_source: &gain_source,
-        n: setup.n,
-        dt: setup.dt,
-        steps,
-        t_final: exp.sim.t_final,
-        scheme: setup.scheme,
-        t: &tr.t,
-        norm: &tr.norm,
-        u: &tr.u,
-        final_norm: tr.norm.last().copied().unwrap_or(f64::NAN),
-        kernel_seconds_total: tr.kernel_seconds_total(),
-        wall_seconds: start.elapsed().as_secs_f64(),
-        run_seconds,
-        evaluation_seconds,
-        diagnostics: kernel_error.as_ref().map(|e| Diagnostics {
-            sampling: e.sampling,
-            evaluations: e.index.len(),
-        }),
-        m_true: &plant.m,
-        m_hat_final: tr.m_hat.last().copied(),
-        sensor: (args.controller == ControllerKind::OutputFeedback)
-            .then(|| exp.observer.sensor.name()),
-        estimation_error: (!tr.estimation_error.is_empty()).then_some(&tr.estimation_error[..]),
-        kernel_error_mean,
-        kernel_error_integral: kernel_error_mean.map(|e| e / 2.0),
-        model: neural
-            .as_ref()
-            .map(|_| model_dir(args.model.as_deref()).display().to_string()),
-        guard,
-        diverged,
-        config: &exp,
-    };
+    if let Some(w) = r.fallback_warning() {
+        eprintln!("warning: {w}");
+    }
+    let summary = r.summary();
+    let final_norm = r.trajectory.norm.last().copied().unwrap_or(f64::NAN);
     let files = Instant::now();
     write_json(&args.out.join("summary.json"), &summary)?;
-    let per_step = kernel_error.as_ref().map(|e| e.per_step(tr.t.len()));
-    let guard_steps = neural
+    let per_step = r
+        .kernel_error
         .as_ref()
-        .and_then(NeuralSource::guard)
-        .map(|g| g.steps());
+        .map(|e| e.per_step(r.trajectory.t.len()));
     write_atomic(
         &args.out.join("trajectory.csv"),
-        trajectory_csv(&tr, per_step.as_deref(), guard_steps).as_bytes(),
+        trajectory_csv(&r.trajectory, per_step.as_deref(), r.guard_steps()).as_bytes(),
     )?;
-    if let Err(e) = outcome {
+    if let Some(e) = r.failure.take() {
         return Err(e).with_context(|| {
             format!(
                 "{name} run failed (trajectory up to the failure written to {})",
@@ -463,74 +200,31 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let files_seconds = files.elapsed().as_secs_f64();
     let figures = Instant::now();
     if args.plots {
-        let guarded = neural.as_ref().and_then(NeuralSource::guard).is_some();
-        let count = figure_count(adaptive, kernel_error.is_some(), guarded);
-        let bar = Bar::new(count, "{bar:40} {pos}/{len} figures  {msg}");
-        let mut done = |name: &str| bar.inc(|| name.to_string());
-        match neural.as_mut() {
-            Some(nn) => {
-                let name = if guarded { "guarded neural" } else { "neural" };
-                let mut applied =
-                    |k: usize, g: &mut backstep::Gains| nn.applied(k, &tr.m_hat[k], g);
-                write_plots(
-                    &args.out,
-                    &exp,
-                    &tr,
-                    &snaps,
-                    (name, &mut applied),
-                    &mut done,
-                )?;
-                if let Some(err) = kernel_error.as_ref() {
-                    write_neural_plots(&args.out, &family, nn.neural_mut(), &tr, err, &mut done)?;
-                }
-                if guarded {
-                    // The same run with the operator alone, for the comparison figure.
-                    let bare = nn.neural_mut().clone();
-                    let mut c = AdaptiveController::new(&setup, exp.adaptive, bare)?;
-                    let (tr_bare, _) = sim.run_partial(&mut c, |_, _, _| {});
-                    if let Some(g) = nn.guard() {
-                        write_guard_plots(&args.out, g, &tr, &tr_bare, &mut done)?;
-                    }
-                }
-            }
-            None => {
-                let mut numerical = GeneralGains::known(plant, setup.n)?;
-                let mut applied = |k: usize, g: &mut backstep::Gains| {
-                    numerical.gains(&tr.m_hat[k], g).map_err(Into::into)
-                };
-                write_plots(
-                    &args.out,
-                    &exp,
-                    &tr,
-                    &snaps,
-                    ("numerical", &mut applied),
-                    &mut done,
-                )?;
-            }
-        }
-        bar.finish();
+        figures_of(args, &mut r, &snaps)?;
     }
     let figures_seconds = args.plots.then(|| figures.elapsed().as_secs_f64());
 
     // The printed wall time is the whole command's, the same as the total of the time line.
     let total = process.elapsed().as_secs_f64();
+    let tr = &r.trajectory;
     let mut text = format!(
         "{name}: N = {}, dt = {}, {} steps, ‖ψ‖+‖φ‖: {:.3e} → {:.3e}, kernel time {:.3} s, wall {:.2} s\n",
-        setup.n,
-        setup.dt,
+        exp.sim.n,
+        exp.sim.dt,
         steps,
         tr.norm[0],
-        summary.final_norm,
-        summary.kernel_seconds_total,
+        final_norm,
+        tr.kernel_seconds_total(),
         total
     );
-    if let Some(m) = summary.m_hat_final {
+    if let Some(m) = tr.m_hat.last() {
+        let plant = &exp.sim.plant;
         let truth = plant
             .theta()
             .map_or_else(|| format!("{:?}", plant.m), |t| format!("{t:?}"));
         let _ = writeln!(text, "m̂(T) = {:.4?}  (true m = {truth})", m);
     }
-    if let Some(e) = kernel_error_mean {
+    if let Some(e) = r.kernel_error_mean() {
         let _ = writeln!(
             text,
             "kernel error |α−α̂|+|β−β̂|: time-averaged triangle mean {e:.3e} (error integral {:.3e}, docs/metrics.md)",
@@ -542,8 +236,8 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         "time: {}",
         time_parts(
             start.duration_since(process).as_secs_f64(),
-            run_seconds,
-            evaluation_seconds,
+            r.run_seconds,
+            r.evaluation_seconds,
             files_seconds,
             figures_seconds,
             total
@@ -553,24 +247,54 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     print(&text)
 }
 
-/// [`kernel_errors_observed`] with a progress bar (shown once the work takes a second).
-fn kernel_errors_shown(
-    family: &PlantFamily,
-    neural: &NeuralGains,
-    m_hat: &[[f64; 4]],
-    sampling: Sampling,
-) -> Result<KernelErrors> {
-    let bar = Bar::new(
-        m_hat.len() as u64,
-        "{bar:40} {pos}/{len} kernel-error evaluations  eta {eta}",
-    );
-    let values = kernel_errors_observed(family, neural, m_hat, sampling, |k, _| {
-        if k % 20 == 0 {
-            bar.tick(k as u64 + 1, String::new);
+/// The figures of `--plots`, from the gains the controller applied at each step.
+fn figures_of(args: &SimulateArgs, r: &mut RunResult, snaps: &Snapshots) -> Result<()> {
+    let exp = r.spec.experiment.clone();
+    let adaptive = args.controller.is_adaptive();
+    let guarded = r.guard_steps().is_some();
+    let count = figure_count(adaptive, r.kernel_error.is_some(), guarded);
+    let bar = Bar::new(count, "{bar:40} {pos}/{len} figures  {msg}");
+    let mut done = |name: &str| bar.inc(|| name.to_string());
+    let tr = &r.trajectory;
+    match r.neural.as_mut() {
+        Some(nn) => {
+            let name = if guarded { "guarded neural" } else { "neural" };
+            let mut applied = |k: usize, g: &mut backstep::Gains| nn.applied(k, &tr.m_hat[k], g);
+            write_plots(&args.out, &exp, tr, snaps, (name, &mut applied), &mut done)?;
+            if let Some(err) = r.kernel_error.as_ref() {
+                write_neural_plots(&args.out, &r.family, nn.neural_mut(), tr, err, &mut done)?;
+            }
+            if guarded {
+                // The comparison figure needs the same run with the operator alone.
+                eprintln!(
+                    "guard_norm figure: running the same closed loop with the operator alone"
+                );
+                let bare = nn.neural_mut().clone();
+                let sim = ClosedLoop::new(exp.sim.clone())?;
+                let mut c = AdaptiveController::new(sim.setup(), exp.adaptive, bare)?;
+                let (tr_bare, _) = sim.run_partial(&mut c, |_, _, _| {});
+                if let Some(g) = nn.guard() {
+                    write_guard_plots(&args.out, g, tr, &tr_bare, &mut done)?;
+                }
+            }
         }
-    })?;
+        None => {
+            let mut numerical = GeneralGains::known(&exp.sim.plant, exp.sim.n)?;
+            let mut applied = |k: usize, g: &mut backstep::Gains| {
+                numerical.gains(&tr.m_hat[k], g).map_err(Into::into)
+            };
+            write_plots(
+                &args.out,
+                &exp,
+                tr,
+                snaps,
+                ("numerical", &mut applied),
+                &mut done,
+            )?;
+        }
+    }
     bar.finish();
-    Ok(values)
+    Ok(())
 }
 
 /// The figures `simulate --plots` writes: ψ and φ (transient, whole run, surface), norm and

@@ -14,11 +14,11 @@ use backstep_neural::metrics::{kernel_errors, Sampling};
 use clap::Args;
 use serde::Serialize;
 
-use crate::args::check_kernel_work;
-use crate::experiment::Experiment;
 use crate::output::{print, write_atomic, write_json};
 use crate::progress::Bar;
-use crate::source::NeuralSource;
+use backstep_experiment::limits::check_kernel_work;
+use backstep_experiment::source::NeuralSource;
+use backstep_experiment::Experiment;
 
 /// Arguments of `backstep table`.
 #[derive(Debug, Args)]
@@ -81,10 +81,7 @@ fn adaptive_run(exp: &Experiment, source: impl GainSource) -> Result<(Trajectory
 
 /// Run `backstep table`.
 pub fn run(args: &TableArgs) -> Result<()> {
-    let base = match &args.config {
-        Some(p) => Experiment::load(p)?,
-        None => Experiment::default(),
-    };
+    let base = Experiment::load_or_default(args.config.as_deref())?;
     let mut exps = Vec::new();
     for &dx in &args.dx {
         if !(dx.is_finite() && dx > 0.0 && dx <= 0.5) {

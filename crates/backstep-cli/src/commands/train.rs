@@ -128,7 +128,7 @@ mod with_burn {
             config.branch_epochs = epochs;
         }
         config.check()?;
-        let data = crate::commands::dataset::read_merged(&args.data)?;
+        let data = backstep_experiment::dataset::merge_files(&args.data)?;
         let bar = Bar::shown(
             config.epochs as u64,
             "epoch {bar:40} {pos}/{len} [{elapsed_precise}<{eta_precise}] {msg}",

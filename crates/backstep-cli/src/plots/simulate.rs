@@ -25,7 +25,7 @@ use super::{
     heat_map, line_plot, surface, tick_label, ColourMap, Dash, HeatMap, LinePlot, Scale, Series,
     Surface,
 };
-use crate::experiment::Experiment;
+use backstep_experiment::Experiment;
 
 /// Heat maps keep at most this many grid columns (readable and small SVGs on fine grids).
 pub const MAX_COLUMNS: usize = 200;

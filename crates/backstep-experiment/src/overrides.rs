@@ -1,0 +1,276 @@
+//! What a user sets on top of an experiment file: the command line's flags and the Python
+//! keywords fill the same [`Overrides`].
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+use backstep::kernel::Sensor;
+use backstep::plant::Coefficient;
+use backstep::transport::Scheme;
+use backstep::{GeneralPlant, KnownPlant};
+
+use crate::{ControllerKind, Experiment};
+
+/// How a front end names its settings in error messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Spelling {
+    /// Command-line flags: `--guard-every is only read by --controller adaptive-neural`.
+    Flag,
+    /// Python keywords: `guard_every is only read by controller="adaptive-neural"`.
+    Keyword,
+}
+
+impl Spelling {
+    fn setting(self, keyword: &'static str, flag: &'static str) -> &'static str {
+        match self {
+            Self::Flag => flag,
+            Self::Keyword => keyword,
+        }
+    }
+
+    fn controller(self, c: ControllerKind) -> String {
+        match self {
+            Self::Flag => format!("--controller {}", c.name()),
+            Self::Keyword => format!("controller=\"{}\"", c.name()),
+        }
+    }
+}
+
+/// λ, μ, q and the couplings m, each replacing the base plant's when given.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PlantOverrides {
+    /// Speed λ > 0 of ψ.
+    pub lambda: Option<f64>,
+    /// Speed μ > 0 of φ.
+    pub mu: Option<f64>,
+    /// Boundary reflection q.
+    pub q: Option<f64>,
+    /// Constant couplings m1..m4.
+    pub m: Option<[f64; 4]>,
+}
+
+impl PlantOverrides {
+    /// `base` with the given values applied; λ, μ, q are checked as numbers first (for the
+    /// messages of [`KnownPlant::check`]), the plant as a whole by its user.
+    pub fn apply(&self, mut base: GeneralPlant) -> Result<GeneralPlant> {
+        KnownPlant {
+            lambda: self.lambda.unwrap_or(1.0),
+            mu: self.mu.unwrap_or(1.0),
+            q: self.q.unwrap_or(base.q),
+        }
+        .check()?;
+        if let Some(v) = self.lambda {
+            base.lambda = v.into();
+        }
+        if let Some(v) = self.mu {
+            base.mu = v.into();
+        }
+        if let Some(v) = self.q {
+            base.q = v;
+        }
+        if let Some(m) = self.m {
+            base.m = m.map(Coefficient::Constant);
+        }
+        Ok(base)
+    }
+}
+
+/// Four couplings from a list of values, or the error that names the setting.
+pub fn four(name: &str, v: &[f64]) -> Result<[f64; 4]> {
+    match v {
+        [a, b, c, d] => Ok([*a, *b, *c, *d]),
+        _ => bail!(
+            "{name} needs exactly four values m1,m2,m3,m4, got {}",
+            v.len()
+        ),
+    }
+}
+
+/// Settings of one run on top of its experiment file; `None` (or `false`) keeps the file's.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// λ, μ, q, m of the plant.
+    pub plant: PlantOverrides,
+    /// Grid intervals N.
+    pub n: Option<usize>,
+    /// Time step.
+    pub dt: Option<f64>,
+    /// Final time.
+    pub t_final: Option<f64>,
+    /// Transport scheme.
+    pub scheme: Option<Scheme>,
+    /// Largest number of steps.
+    pub max_steps: Option<usize>,
+    /// `adaptive-neural`: the operator's folder (default: the bundled one).
+    pub model: Option<PathBuf>,
+    /// `adaptive-neural`: guard on (`Some(true)`) or off (`--no-guard`, `guard=False`).
+    pub guard: Option<bool>,
+    /// `adaptive-neural`: check every K-th step.
+    pub guard_every: Option<usize>,
+    /// `adaptive-neural`: intervals of the coarse check grid.
+    pub guard_n_coarse: Option<usize>,
+    /// `adaptive-neural`: largest accepted discrepancy.
+    pub guard_tolerance: Option<f64>,
+    /// `adaptive-neural`: accept an adaptive bound beyond the training box.
+    pub allow_extrapolation: bool,
+    /// `adaptive-neural`: evaluate the kernel error at every step on the whole triangle.
+    pub full_diagnostics: bool,
+    /// `output-feedback`: where the measurement is taken.
+    pub sensor: Option<Sensor>,
+    /// `output-feedback`: standard deviation of the measurement noise.
+    pub sensor_noise: Option<f64>,
+    /// `output-feedback`: seed of the noise.
+    pub seed: Option<u64>,
+}
+
+impl Overrides {
+    /// Refuse a setting that `controller` does not read, named as `spelling` names it.
+    pub fn check_for(&self, controller: ControllerKind, spelling: Spelling) -> Result<()> {
+        let neural = [
+            ("model", "--model", self.model.is_some()),
+            ("guard", "--no-guard", self.guard.is_some()),
+            ("guard_every", "--guard-every", self.guard_every.is_some()),
+            (
+                "guard_n_coarse",
+                "--guard-n-coarse",
+                self.guard_n_coarse.is_some(),
+            ),
+            (
+                "guard_tolerance",
+                "--guard-tolerance",
+                self.guard_tolerance.is_some(),
+            ),
+            (
+                "allow_extrapolation",
+                "--allow-extrapolation",
+                self.allow_extrapolation,
+            ),
+            (
+                "full_diagnostics",
+                "--full-diagnostics",
+                self.full_diagnostics,
+            ),
+        ];
+        let observer = [
+            ("sensor", "--sensor", self.sensor.is_some()),
+            (
+                "sensor_noise",
+                "--sensor-noise",
+                self.sensor_noise.is_some(),
+            ),
+            ("seed", "--seed", self.seed.is_some()),
+        ];
+        for (reader, settings) in [
+            (ControllerKind::AdaptiveNeural, &neural[..]),
+            (ControllerKind::OutputFeedback, &observer[..]),
+        ] {
+            if controller == reader {
+                continue;
+            }
+            if let Some((keyword, flag, _)) = settings.iter().find(|s| s.2) {
+                bail!(
+                    "{} is only read by {}",
+                    spelling.setting(keyword, flag),
+                    spelling.controller(reader)
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// `exp` with these settings applied, validated.
+    pub fn apply(&self, mut exp: Experiment) -> Result<Experiment> {
+        exp.sim.plant = self.plant.apply(exp.sim.plant)?;
+        let sim = &mut exp.sim;
+        sim.n = self.n.unwrap_or(sim.n);
+        sim.dt = self.dt.unwrap_or(sim.dt);
+        sim.t_final = self.t_final.unwrap_or(sim.t_final);
+        sim.scheme = self.scheme.unwrap_or(sim.scheme);
+        sim.max_steps = self.max_steps.unwrap_or(sim.max_steps);
+        let guard = &mut exp.guard;
+        guard.enabled = self.guard.unwrap_or(guard.enabled);
+        guard.every = self.guard_every.unwrap_or(guard.every);
+        guard.n_coarse = self.guard_n_coarse.unwrap_or(guard.n_coarse);
+        guard.tolerance = self.guard_tolerance.or(guard.tolerance);
+        guard.allow_extrapolation |= self.allow_extrapolation;
+        let observer = &mut exp.observer;
+        observer.sensor = self.sensor.unwrap_or(observer.sensor);
+        observer.noise = self.sensor_noise.unwrap_or(observer.noise);
+        observer.seed = self.seed.unwrap_or(observer.seed);
+        exp.check()?;
+        Ok(exp)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_of_another_controller_are_named_in_the_front_ends_spelling() {
+        let o = Overrides {
+            guard_every: Some(2),
+            ..Overrides::default()
+        };
+        let e = o
+            .check_for(ControllerKind::Adaptive, Spelling::Flag)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--guard-every is only read by --controller adaptive-neural"
+        );
+        let e = o
+            .check_for(ControllerKind::Exact, Spelling::Keyword)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "guard_every is only read by controller=\"adaptive-neural\""
+        );
+        assert!(o
+            .check_for(ControllerKind::AdaptiveNeural, Spelling::Flag)
+            .is_ok());
+        let o = Overrides {
+            seed: Some(1),
+            ..Overrides::default()
+        };
+        let e = o
+            .check_for(ControllerKind::AdaptiveNeural, Spelling::Flag)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--seed is only read by --controller output-feedback"
+        );
+    }
+
+    #[test]
+    fn overrides_replace_the_files_values_and_are_checked() {
+        let o = Overrides {
+            plant: PlantOverrides {
+                q: Some(-0.7),
+                m: Some([1.0, 2.0, 3.0, 4.0]),
+                ..PlantOverrides::default()
+            },
+            n: Some(40),
+            guard: Some(false),
+            ..Overrides::default()
+        };
+        let exp = o.apply(Experiment::default()).unwrap();
+        assert_eq!(exp.sim.n, 40);
+        assert_eq!(exp.sim.plant.q, -0.7);
+        assert_eq!(exp.sim.plant.theta(), Some([1.0, 2.0, 3.0, 4.0]));
+        assert!(!exp.guard.enabled);
+        let bad = Overrides {
+            plant: PlantOverrides {
+                mu: Some(-1.0),
+                ..PlantOverrides::default()
+            },
+            ..Overrides::default()
+        };
+        assert!(bad.apply(Experiment::default()).is_err());
+        let bad = Overrides {
+            dt: Some(-1.0),
+            ..Overrides::default()
+        };
+        assert!(bad.apply(Experiment::default()).is_err());
+    }
+}

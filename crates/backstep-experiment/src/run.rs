@@ -1,0 +1,348 @@
+//! One closed-loop run: a checked [`RunSpec`] in, a [`RunResult`] out, and its
+//! serialisable [`Summary`] (the keys of `summary.json` and of the dict `backstep.simulate`
+//! returns).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Result};
+use backstep::adaptive::AdaptiveController;
+use backstep::plant::{Coefficient, PlantFamily};
+use backstep::sim::{
+    ClosedLoop, Controller, ExactBackstepping, OpenLoop, OutputFeedback, PlantState, Trajectory,
+};
+use backstep::transport::Scheme;
+use backstep::{GainSource, GeneralGains, ParamBounds, Timed};
+use backstep_neural::guard::{GuardReport, GuardStep};
+use backstep_neural::metrics::{kernel_errors_observed, KernelErrors, Sampling};
+use serde::Serialize;
+
+use crate::limits::check_kernel_work;
+use crate::source::{model_dir, NeuralSource};
+use crate::{ControllerKind, Experiment, Overrides, Spelling};
+
+/// A run that can start: the controller, its validated experiment and the settings that are
+/// not part of the file.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// The controller.
+    pub controller: ControllerKind,
+    /// The experiment with the overrides applied, validated.
+    pub experiment: Experiment,
+    /// `adaptive-neural`: the operator's folder (`None`: the bundled one).
+    pub model: Option<PathBuf>,
+    /// `adaptive-neural`: the kernel error at every step on the whole triangle.
+    pub full_diagnostics: bool,
+    /// Notes for the user that do not stop the run (the true m outside the adaptive bound).
+    pub warnings: Vec<String>,
+}
+
+impl RunSpec {
+    /// `base` with `overrides` applied, checked for `controller`: settings it does not read
+    /// are refused (named as `spelling` names them), the kernel work of adaptive runs is
+    /// bounded, and their true couplings must be constants θ behind known shapes.
+    pub fn new(
+        controller: ControllerKind,
+        base: Experiment,
+        overrides: &Overrides,
+        spelling: Spelling,
+    ) -> Result<Self> {
+        overrides.check_for(controller, spelling)?;
+        let experiment = overrides.apply(base)?;
+        let mut warnings = Vec::new();
+        if controller.is_adaptive() {
+            check_kernel_work(experiment.sim.steps(), experiment.sim.n)?;
+            let Some(theta) = experiment.sim.plant.theta() else {
+                bail!("the adaptive controller estimates constants θ_i in m_i(x) = θ_i g_i(x): write [sim.plant] m as four numbers and put the x-dependence in the shapes g");
+            };
+            if !ParamBounds::new(experiment.adaptive.m_bar)?.contains(&theta) {
+                warnings.push(format!(
+                    "the true m = {:?} lies outside the adaptive bound m̄ = {:?}; the estimates cannot reach it",
+                    theta, experiment.adaptive.m_bar
+                ));
+            }
+        }
+        Ok(Self {
+            controller,
+            experiment,
+            model: overrides.model.clone(),
+            full_diagnostics: overrides.full_diagnostics,
+            warnings,
+        })
+    }
+}
+
+/// Where a run that diverged stopped.
+#[derive(Debug, Clone, Serialize)]
+pub struct Diverged {
+    /// The time of the failure.
+    pub time: f64,
+    /// What failed.
+    pub reason: String,
+}
+
+/// Everything a run produced.
+#[derive(Debug)]
+pub struct RunResult {
+    /// What was run.
+    pub spec: RunSpec,
+    /// The plant family of the experiment (what the gains are for).
+    pub family: PlantFamily,
+    /// Where the gains came from (`numerical`, `neural`, `guarded neural`, `none`).
+    pub gain_source: String,
+    /// The records, up to the failure if the run stopped early.
+    pub trajectory: Trajectory,
+    /// The failure that stopped the run early, if any.
+    pub failure: Option<backstep::Error>,
+    /// `adaptive-neural`: the operator (bare or guarded), for the guard's log and the figures.
+    pub neural: Option<NeuralSource>,
+    /// `adaptive-neural` runs that did not fail: the kernel error along the estimates.
+    pub kernel_error: Option<KernelErrors>,
+    /// The closed-loop run alone.
+    pub run_seconds: f64,
+    /// The kernel-error evaluation after the run.
+    pub evaluation_seconds: Option<f64>,
+    /// Run and evaluation.
+    pub wall_seconds: f64,
+}
+
+/// Run `spec`. `on_step(k, t_k, state)` sees every sample (progress bars, snapshots),
+/// `on_evaluation(k, total)` the kernel-error evaluation of neural runs. Setup errors (a
+/// model that does not fit, a grid the solver refuses) are errors; a run that fails part way
+/// returns its records up to the failure, with [`RunResult::failure`] set.
+pub fn run(
+    spec: &RunSpec,
+    on_step: &mut dyn FnMut(usize, f64, &PlantState),
+    on_evaluation: &mut dyn FnMut(usize, usize),
+) -> Result<RunResult> {
+    let exp = &spec.experiment;
+    let sim = ClosedLoop::new(exp.sim.clone())?;
+    let setup = sim.setup().clone();
+    let plant = &exp.sim.plant;
+    let family = plant.family();
+    let mut neural = match spec.controller {
+        ControllerKind::AdaptiveNeural => Some(NeuralSource::load(
+            spec.model.as_deref(),
+            &family,
+            setup.n,
+            &exp.guard,
+            &exp.adaptive.m_bar,
+        )?),
+        _ => None,
+    };
+    let start = Instant::now();
+    // The controller borrows the operator; the block ends the borrow for the evaluation after.
+    let (trajectory, outcome, gain_source) = {
+        let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
+            Some(nn) => nn.source(),
+            None if spec.controller.uses_true_plant() => {
+                Box::new(GeneralGains::actual(plant, setup.n)?)
+            }
+            None => Box::new(GeneralGains::known(plant, setup.n)?),
+        });
+        let gain_source = match spec.controller {
+            ControllerKind::OpenLoop => "none".to_string(),
+            _ => source.name().to_string(),
+        };
+        let clock = source.clock();
+        let mut controller: Box<dyn Controller + '_> = match spec.controller {
+            ControllerKind::OpenLoop => Box::new(OpenLoop),
+            // The true couplings are the exact source's shapes (θ = 1).
+            ControllerKind::Exact => Box::new(ExactBackstepping::new(&setup, &[1.0; 4], source)?),
+            ControllerKind::Adaptive | ControllerKind::AdaptiveNeural => {
+                Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?)
+            }
+            ControllerKind::OutputFeedback => Box::new(OutputFeedback::new(
+                &setup,
+                plant,
+                &[1.0; 4],
+                source,
+                &exp.observer,
+            )?),
+        };
+        let (tr, outcome) = sim
+            .with_kernel_clock(clock)
+            .run_partial(controller.as_mut(), |k, t, state| on_step(k, t, state));
+        (tr, outcome, gain_source)
+    };
+    let run_seconds = start.elapsed().as_secs_f64();
+    let failure = outcome.err();
+    let evaluation = Instant::now();
+    let sampling = if spec.full_diagnostics {
+        Sampling::full()
+    } else {
+        Sampling::thinned(exp.sim.steps(), setup.n)
+    };
+    let kernel_error = match (neural.as_mut(), &failure) {
+        (Some(nn), None) => Some(kernel_errors_observed(
+            &family,
+            nn.neural_mut(),
+            &trajectory.m_hat,
+            sampling,
+            &mut *on_evaluation,
+        )?),
+        _ => None,
+    };
+    let evaluation_seconds = kernel_error
+        .as_ref()
+        .map(|_| evaluation.elapsed().as_secs_f64());
+    Ok(RunResult {
+        spec: spec.clone(),
+        family,
+        gain_source,
+        trajectory,
+        failure,
+        neural,
+        kernel_error,
+        run_seconds,
+        evaluation_seconds,
+        wall_seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The `diagnostics` object of a summary: how the kernel error was sampled.
+#[derive(Debug, Serialize)]
+pub struct Diagnostics {
+    #[serde(flatten)]
+    sampling: Sampling,
+    /// Number of evaluated times.
+    evaluations: usize,
+}
+
+/// The summary of a run; every key is documented in `docs/outputs.md`.
+#[derive(Debug, Serialize)]
+pub struct Summary<'a> {
+    controller: &'static str,
+    gain_source: &'a str,
+    n: usize,
+    dt: f64,
+    steps: usize,
+    t_final: f64,
+    scheme: Scheme,
+    t: &'a [f64],
+    norm: &'a [f64],
+    u: &'a [f64],
+    final_norm: f64,
+    kernel_seconds_total: f64,
+    wall_seconds: f64,
+    run_seconds: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    evaluation_seconds: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    diagnostics: Option<Diagnostics>,
+    m_true: &'a [Coefficient; 4],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    m_hat_final: Option<[f64; 4]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sensor: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    estimation_error: Option<&'a [f64]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    kernel_error_mean: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    kernel_error_integral: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    model: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    guard: Option<GuardReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    diverged: Option<Diverged>,
+    config: &'a Experiment,
+}
+
+impl RunResult {
+    /// The controller's name.
+    pub fn name(&self) -> &'static str {
+        self.spec.controller.name()
+    }
+
+    /// Where a failed run stopped.
+    pub fn diverged(&self) -> Option<Diverged> {
+        self.failure.as_ref().map(|e| Diverged {
+            time: match e {
+                backstep::Error::Diverged { time, .. } => *time,
+                _ => self.trajectory.t.last().copied().unwrap_or(0.0),
+            },
+            reason: e.to_string(),
+        })
+    }
+
+    /// The time average of the triangle mean of |α − α̂| + |β − β̂| (neural runs).
+    pub fn kernel_error_mean(&self) -> Option<f64> {
+        self.kernel_error
+            .as_ref()
+            .map(|e| e.time_average(&self.trajectory.t))
+    }
+
+    /// The guard's per-step log (guarded neural runs).
+    pub fn guard_steps(&self) -> Option<&[GuardStep]> {
+        self.neural
+            .as_ref()
+            .and_then(NeuralSource::guard)
+            .map(|g| g.steps())
+    }
+
+    /// The guard's summary (guarded neural runs).
+    pub fn guard_report(&self) -> Option<GuardReport> {
+        self.neural.as_ref().and_then(NeuralSource::report)
+    }
+
+    /// The operator's folder (neural runs).
+    pub fn model_dir(&self) -> Option<PathBuf> {
+        self.neural
+            .as_ref()
+            .map(|_| model_dir(self.spec.model.as_deref()))
+    }
+
+    /// The warning to print when the guard fell back to the numerical solver.
+    pub fn fallback_warning(&self) -> Option<String> {
+        let g = self.guard_report().filter(|g| g.fallbacks > 0)?;
+        Some(format!(
+            "the guard used the numerical solver at {} of {} steps ({} outside the training box; largest discrepancy {:.3e}, tolerance {:.3e}); see \"guard\" in summary.json",
+            g.fallbacks,
+            self.trajectory.t.len(),
+            g.domain_fallbacks,
+            g.max_discrepancy,
+            g.tolerance
+        ))
+    }
+
+    /// The summary (`summary.json`).
+    pub fn summary(&self) -> Summary<'_> {
+        let exp = &self.spec.experiment;
+        let tr = &self.trajectory;
+        let kernel_error_mean = self.kernel_error_mean();
+        let output_feedback = self.spec.controller == ControllerKind::OutputFeedback;
+        Summary {
+            controller: self.name(),
+            gain_source: &self.gain_source,
+            n: exp.sim.n,
+            dt: exp.sim.dt,
+            steps: exp.sim.steps(),
+            t_final: exp.sim.t_final,
+            scheme: exp.sim.scheme,
+            t: &tr.t,
+            norm: &tr.norm,
+            u: &tr.u,
+            final_norm: tr.norm.last().copied().unwrap_or(f64::NAN),
+            kernel_seconds_total: tr.kernel_seconds_total(),
+            wall_seconds: self.wall_seconds,
+            run_seconds: self.run_seconds,
+            evaluation_seconds: self.evaluation_seconds,
+            diagnostics: self.kernel_error.as_ref().map(|e| Diagnostics {
+                sampling: e.sampling,
+                evaluations: e.index.len(),
+            }),
+            m_true: &exp.sim.plant.m,
+            m_hat_final: tr.m_hat.last().copied(),
+            sensor: output_feedback.then(|| exp.observer.sensor.name()),
+            estimation_error: (!tr.estimation_error.is_empty()).then_some(&tr.estimation_error[..]),
+            kernel_error_mean,
+            kernel_error_integral: kernel_error_mean.map(|e| e / 2.0),
+            model: self.model_dir().map(|d| d.display().to_string()),
+            guard: self.guard_report(),
+            diverged: self.diverged(),
+            config: exp,
+        }
+    }
+}

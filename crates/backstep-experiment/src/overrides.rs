@@ -21,7 +21,8 @@ pub enum Spelling {
 }
 
 impl Spelling {
-    fn setting(self, keyword: &'static str, flag: &'static str) -> &'static str {
+    /// `keyword` or `flag`, as this front end names the setting.
+    pub fn setting(self, keyword: &'static str, flag: &'static str) -> &'static str {
         match self {
             Self::Flag => flag,
             Self::Keyword => keyword,

@@ -12,7 +12,8 @@ use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, KernelSolver, Kern
 use backstep_neural::NeuralObserverGains;
 use serde::Serialize;
 
-use crate::source::{load_neural, observer_model_dir};
+use crate::source::{load_neural, observer_model_dir, outside_box};
+use crate::Spelling;
 
 /// Where the kernels come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -82,6 +83,7 @@ pub fn solve_kernels(
     source: Source,
     model: Option<&Path>,
     allow_extrapolation: bool,
+    spelling: Spelling,
 ) -> Result<Solved> {
     plant.check()?;
     match (source, plant.as_constant()) {
@@ -108,7 +110,7 @@ pub fn solve_kernels(
             })
         }
         (Source::Numerical, None) => solve_varying(plant, n, full),
-        (Source::Neural, _) => solve_neural(plant, n, full, model, allow_extrapolation),
+        (Source::Neural, _) => solve_neural(plant, n, full, model, allow_extrapolation, spelling),
     }
 }
 
@@ -144,6 +146,7 @@ fn solve_neural(
     full: bool,
     model: Option<&Path>,
     allow_extrapolation: bool,
+    spelling: Spelling,
 ) -> Result<Solved> {
     check_triangle(n)?;
     let Some(theta) = plant.theta() else {
@@ -151,14 +154,16 @@ fn solve_neural(
     };
     let mut neural = load_neural(model, &plant.family(), n)?;
     let bound = neural.info().m_bar;
-    if theta.iter().zip(&bound).any(|(t, b)| t.abs() > *b) {
+    if outside_box(&theta, &bound) {
         if !allow_extrapolation {
             bail!(
-                "m = {theta:?} lies outside the box [−m̄, m̄] with m̄ = {bound:?} that the operator was trained on; use couplings inside it, the numerical solver (--source numerical), or --allow-extrapolation (the numerical solver answers outside the box)"
+                "m = {theta:?} lies outside the box [−m̄, m̄] with m̄ = {bound:?} that the operator was trained on; use couplings inside it, the numerical solver ({}), or {} (the numerical solver answers outside the box)",
+                spelling.setting("source=\"numerical\"", "--source numerical"),
+                spelling.setting("allow_extrapolation=True", "--allow-extrapolation"),
             );
         }
         let mut solved = match plant.as_constant() {
-            Some(_) => solve_kernels(plant, n, full, Source::Numerical, None, false)?,
+            Some(_) => solve_kernels(plant, n, full, Source::Numerical, None, false, spelling)?,
             None => solve_varying(plant, n, full)?,
         };
         solved.fallback = Some("domain");

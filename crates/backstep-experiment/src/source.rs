@@ -35,6 +35,11 @@ pub fn load_neural(model: Option<&Path>, family: &PlantFamily, n: usize) -> Resu
         .with_context(|| format!("cannot use the model in {}", dir.display()))
 }
 
+/// Whether θ lies outside the box |θ_i| ≤ m̄_i an operator was trained on.
+pub fn outside_box(theta: &[f64; 4], m_bar: &[f64; 4]) -> bool {
+    theta.iter().zip(m_bar).any(|(t, b)| t.abs() > *b)
+}
+
 /// The operator of an `adaptive-neural` run: guarded (the default) or bare.
 #[derive(Debug)]
 pub enum NeuralSource {

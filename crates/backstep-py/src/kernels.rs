@@ -7,7 +7,7 @@ use backstep::grid::check_triangle;
 use backstep::kernel::Sensor;
 use backstep::{Gains, GeneralPlant, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
 use backstep_experiment::report::{observer_gains as observer_gains_of, solve_kernels, Source};
-use backstep_experiment::PlantOverrides;
+use backstep_experiment::{PlantOverrides, Spelling};
 use numpy::{PyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -60,6 +60,7 @@ pub fn kernels<'py>(
                 source,
                 model.as_deref(),
                 allow_extrapolation,
+                Spelling::Keyword,
             )
         })
         .py()?;

@@ -5,13 +5,14 @@ use std::path::PathBuf;
 use backstep::grid::check_triangle;
 use backstep::plant::PlantFamily;
 use backstep::{Gains, Kernels, KnownPlant};
-use backstep_experiment::source::{load_neural, model_dir};
+use backstep_experiment::source::{load_neural, model_dir, outside_box};
 use backstep_neural::NeuralGains;
 use numpy::PyReadonlyArray2;
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::arrays::{four, rows, triangle, vec1, Pair1, Pair2};
-use crate::errors::IntoPy;
+use crate::errors::{warn, IntoPy};
 use crate::kernels::m_rows;
 
 /// A trained operator loaded from a model folder, evaluated on N intervals.
@@ -20,13 +21,35 @@ pub struct NeuralOperator {
     neural: NeuralGains,
     dir: PathBuf,
     n: usize,
+    allow_extrapolation: bool,
+}
+
+impl NeuralOperator {
+    /// Refuse couplings outside the training box unless extrapolation was allowed (then warn).
+    fn inside(&self, py: Python<'_>, m: &[f64; 4]) -> PyResult<()> {
+        let bound = self.neural.info().m_bar;
+        if !outside_box(m, &bound) {
+            return Ok(());
+        }
+        let msg = format!(
+            "m = {m:?} lies outside the box [-m_bar, m_bar] with m_bar = {bound:?} that the operator was trained on"
+        );
+        if !self.allow_extrapolation {
+            return Err(PyValueError::new_err(format!(
+                "{msg}; pass allow_extrapolation=True to evaluate it there anyway, or use KernelSolver"
+            )));
+        }
+        warn(py, &format!("{msg}: the operator extrapolates"))
+    }
 }
 
 #[pymethods]
 impl NeuralOperator {
     /// Load `model` (default: the bundled `models/deeponet`) for λ, μ, q on N intervals.
+    /// Couplings outside the training box are refused unless `allow_extrapolation=True`
+    /// (then evaluated, with a warning).
     #[new]
-    #[pyo3(signature = (model=None, n=50, lam=1.0, mu=1.0, q=1.0))]
+    #[pyo3(signature = (model=None, n=50, lam=1.0, mu=1.0, q=1.0, allow_extrapolation=false))]
     fn new(
         py: Python<'_>,
         model: Option<PathBuf>,
@@ -34,12 +57,18 @@ impl NeuralOperator {
         lam: f64,
         mu: f64,
         q: f64,
+        allow_extrapolation: bool,
     ) -> PyResult<Self> {
         let plant = KnownPlant::new(lam, mu, q).py()?;
         let dir = model_dir(model.as_deref());
         let family = PlantFamily::from(plant);
         let neural = py.detach(|| load_neural(Some(&dir), &family, n)).py()?;
-        Ok(Self { neural, dir, n })
+        Ok(Self {
+            neural,
+            dir,
+            n,
+            allow_extrapolation,
+        })
     }
 
     /// Intervals N of the grid.
@@ -64,6 +93,7 @@ impl NeuralOperator {
     /// The operator's gains (α̂(1, ξ_j), β̂(1, ξ_j)) for couplings m.
     fn gains<'py>(&mut self, py: Python<'py>, m: Vec<f64>) -> PyResult<Pair1<'py>> {
         let m = four("m", m)?;
+        self.inside(py, &m)?;
         let mut g = Gains::zeros(self.n);
         self.neural.gains_into(&m, &mut g).py()?;
         Ok((vec1(py, g.alpha), vec1(py, g.beta)))
@@ -72,6 +102,7 @@ impl NeuralOperator {
     /// The operator's kernels on the triangle as (N+1) × (N+1) arrays, NaN above the diagonal.
     fn kernels<'py>(&mut self, py: Python<'py>, m: Vec<f64>) -> PyResult<Pair2<'py>> {
         let m = four("m", m)?;
+        self.inside(py, &m)?;
         check_triangle(self.n).py()?;
         let mut k = Kernels::zeros(self.n);
         let neural = &mut self.neural;
@@ -89,6 +120,9 @@ impl NeuralOperator {
         m: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<Pair2<'py>> {
         let ms = m_rows(&m)?;
+        for mi in &ms {
+            self.inside(py, mi)?;
+        }
         let n = self.n;
         let neural = &mut self.neural;
         let (a, b) = py

@@ -4,18 +4,21 @@
 use backstep::grid::l2_norm;
 use backstep::sim::{PlantSim, PlantState};
 use backstep::transport::Scheme;
-use backstep::{Gains, PlantParams};
+use backstep::{Gains, GeneralPlant};
+use backstep_experiment::PlantOverrides;
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::arrays::{four, to_vec, vec1};
+use crate::arrays::{coefficients, four, to_vec, vec1};
+use crate::config::plant;
 use crate::errors::IntoPy;
 
-/// The plant (λ, μ, q, m) on N intervals, advanced by one control step dt per call.
+/// The plant (lam, mu, q, m), or the ``[sim.plant]`` of ``config`` (coefficients may vary in
+/// x), on N intervals, advanced by one control step dt per :meth:`step`.
 #[pyclass(module = "backstep")]
 pub struct Plant {
-    params: PlantParams,
+    plant: GeneralPlant,
     sim: PlantSim,
     state: PlantState,
     n: usize,
@@ -38,19 +41,30 @@ impl Plant {
 
 #[pymethods]
 impl Plant {
-    /// The plant with true couplings m; the state starts at ψ = φ = 0.
+    /// The plant with true couplings m (default: the paper's, or the config's); the state
+    /// starts at ψ = φ = 0.
     #[new]
-    #[pyo3(signature = (lam=1.0, mu=1.0, q=1.0, m=vec![0.4, 0.6, 1.0, 0.8], n=50, dt=0.005, scheme="characteristic"))]
+    #[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=50, dt=0.005, scheme="characteristic", config=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
-        lam: f64,
-        mu: f64,
-        q: f64,
-        m: Vec<f64>,
+        py: Python<'_>,
+        lam: Option<f64>,
+        mu: Option<f64>,
+        q: Option<f64>,
+        m: Option<Vec<f64>>,
         n: usize,
         dt: f64,
         scheme: &str,
+        config: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let params = PlantParams::new(lam, mu, q, four("m", m)?).py()?;
+        let overrides = PlantOverrides {
+            lambda: lam,
+            mu,
+            q,
+            m: m.map(|m| four("m", m)).transpose()?,
+        };
+        let general = overrides.apply(plant(py, config)?).py()?;
+        general.check().py()?;
         let scheme: Scheme = scheme.parse().map_err(PyValueError::new_err)?;
         let n = backstep::grid::check_n(n).py()?;
         if !(dt.is_finite() && dt > 0.0) {
@@ -58,9 +72,9 @@ impl Plant {
                 "invalid parameter dt = {dt}: must be finite and > 0"
             )));
         }
-        let sim = PlantSim::new(&params, n, dt, scheme).py()?;
+        let sim = PlantSim::for_plant(&general, n, dt, scheme).py()?;
         Ok(Self {
-            params,
+            plant: general,
             sim,
             state: PlantState {
                 psi: vec![0.0; n + 1],
@@ -139,10 +153,10 @@ impl Plant {
         self.dt
     }
 
-    /// The true couplings m.
+    /// The true couplings m (an array; a list with the expressions of a varying plant).
     #[getter]
-    fn m(&self) -> [f64; 4] {
-        self.params.m
+    fn m<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        coefficients(py, &self.plant.m)
     }
 
     /// The grid x_j = j/N.
@@ -152,10 +166,16 @@ impl Plant {
     }
 
     fn __repr__(&self) -> String {
-        let p = &self.params;
+        let p = &self.plant;
+        let m: Vec<String> = p.m.iter().map(|c| c.shown()).collect();
         format!(
-            "Plant(lam={}, mu={}, q={}, m={:?}, n={}, dt={})",
-            p.lambda, p.mu, p.q, p.m, self.n, self.dt
+            "Plant(lam={}, mu={}, q={}, m=[{}], n={}, dt={})",
+            p.lambda.shown(),
+            p.mu.shown(),
+            p.q,
+            m.join(", "),
+            self.n,
+            self.dt
         )
     }
 }

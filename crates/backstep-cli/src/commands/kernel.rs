@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use backstep::kernel::Sensor;
 use backstep_experiment::report::{observer_gains, solve_kernels, KernelReport, Solved, Source};
+use backstep_experiment::Spelling;
 use clap::{Args, ValueEnum};
 
 use crate::args::PlantArgs;
@@ -83,6 +84,7 @@ pub fn run(args: &KernelArgs) -> Result<()> {
         args.source,
         args.model.as_deref(),
         args.allow_extrapolation,
+        Spelling::Flag,
     )?;
     if solved.fallback.is_some() {
         eprintln!("warning: m lies outside the operator's training box: the numerical solver answered (\"fallback\": \"domain\")");

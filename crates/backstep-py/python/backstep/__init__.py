@@ -3,9 +3,13 @@
     psi_t + lam psi_x = m1 psi + m2 phi,   psi(0, t) = q phi(0, t)
     phi_t - mu  phi_x = m3 psi + m4 phi,   phi(1, t) = U(t)
 
-The functions call the Rust library the ``backstep`` command line is built on:
+The functions are a front end of the Rust library the ``backstep`` command line is built
+on (the same runs, checks, messages and numbers):
 
-* :func:`kernels` -- the gain kernels alpha, beta (``backstep kernel``);
+* :func:`kernels` -- the gain kernels alpha, beta (``backstep kernel``), for constant or
+  x-dependent coefficients (``config=``);
+* :func:`observer_gains` -- the output-injection gains of a boundary observer
+  (``backstep kernel --observer``);
 * :func:`simulate` -- a closed-loop run (``backstep simulate``);
 * :class:`KernelSolver` -- the marching solver, reused across calls;
 * :class:`NeuralOperator` -- a trained DeepONet (default: the bundled model);
@@ -32,6 +36,7 @@ from backstep._backstep import (
     dataset,
     kernels,
     merge_datasets,
+    observer_gains,
     simulate,
 )
 
@@ -47,5 +52,6 @@ __all__ = [
     "dataset",
     "kernels",
     "merge_datasets",
+    "observer_gains",
     "simulate",
 ]

@@ -1,7 +1,13 @@
 """Type stubs of the native module ``backstep._backstep`` (re-exported by ``backstep``)."""
 
 import os
+import sys
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+if sys.version_info >= (3, 11):
+    from typing import NotRequired, TypedDict
+else:  # pragma: no cover
+    from typing_extensions import NotRequired, TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -11,7 +17,8 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 __version__: str
 CONTROLLERS: List[str]
-"""The controller names: ``adaptive``, ``adaptive-neural``, ``exact``, ``open-loop``."""
+"""The controller names: ``adaptive``, ``adaptive-neural``, ``exact``, ``open-loop``,
+``output-feedback``."""
 DEFAULT_MODEL_DIR: str
 """The bundled operator folder (``models/deeponet``)."""
 
@@ -19,26 +26,147 @@ class DivergedError(RuntimeError):
     """The closed loop diverged. ``args[0]`` is the message, ``args[1]`` the result dict of
     :func:`simulate` up to the last good sample (with ``diverged``: ``time``, ``reason``)."""
 
+Config = Union[None, PathLike, Mapping[str, Any]]
+
+class KernelResult(TypedDict):
+    """What :func:`kernels` returns (the JSON keys of ``backstep kernel``)."""
+
+    n: int
+    xi: Array
+    alpha_row: Array
+    beta_row: Array
+    alpha_max_abs: float
+    beta_max_abs: float
+    solve_seconds: float
+    fallback: NotRequired[str]
+    alpha: NotRequired[Array]
+    beta: NotRequired[Array]
+
+class ObserverGainsResult(TypedDict):
+    """What :func:`observer_gains` returns (the JSON keys of ``backstep kernel --observer``)."""
+
+    n: int
+    sensor: str
+    x: Array
+    p1: Array
+    p2: Array
+    solve_seconds: float
+
+class GuardReport(TypedDict):
+    """The guard's summary in a guarded ``adaptive-neural`` run."""
+
+    checks: int
+    fallbacks: int
+    domain_fallbacks: int
+    max_discrepancy: float
+    median_discrepancy: float
+    n_coarse: int
+    tolerance: float
+    every: int
+
+class Diverged(TypedDict):
+    """Where a run that diverged stopped."""
+
+    time: float
+    reason: str
+
+class SimulateResult(TypedDict):
+    """What :func:`simulate` returns: the keys of ``summary.json`` and the trajectory."""
+
+    controller: str
+    gain_source: str
+    n: int
+    dt: float
+    steps: int
+    t_final: float
+    scheme: str
+    t: Array
+    norm: Array
+    u: Array
+    final_norm: float
+    kernel_seconds_total: float
+    wall_seconds: float
+    run_seconds: float
+    m_true: Union[Array, List[Union[float, str]]]
+    config: Dict[str, Any]
+    x: Array
+    psi_norm: Array
+    phi_norm: Array
+    kernel_seconds: Array
+    snapshot_t: Array
+    psi: Array
+    phi: Array
+    evaluation_seconds: NotRequired[float]
+    diagnostics: NotRequired[Dict[str, Any]]
+    m_hat_final: NotRequired[Array]
+    m_hat: NotRequired[Array]
+    sensor: NotRequired[str]
+    estimation_error: NotRequired[Array]
+    kernel_error_mean: NotRequired[float]
+    kernel_error_integral: NotRequired[float]
+    kernel_error: NotRequired[Array]
+    model: NotRequired[str]
+    guard: NotRequired[GuardReport]
+    guard_discrepancy: NotRequired[Array]
+    fallback: NotRequired[npt.NDArray[np.str_]]
+    diverged: NotRequired[Diverged]
+
+class DatasetResult(TypedDict):
+    """What :func:`dataset` and :func:`merge_datasets` return."""
+
+    m: Array
+    alpha: Array
+    beta: Array
+    x: Array
+    xi: Array
+    config: Dict[str, Any]
+    shard: Optional[str]
+    first: int
+
 def kernels(
-    lam: float = 1.0,
-    mu: float = 1.0,
-    q: float = 1.0,
-    m: Sequence[float] = (0.4, 0.6, 1.0, 0.8),
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
+    m: Optional[Sequence[float]] = None,
     n: int = 50,
     full: bool = False,
     source: str = "numerical",
     model: Optional[PathLike] = None,
-) -> Dict[str, Any]:
-    """Solve the kernels alpha, beta for the plant (lam, mu, q, m) on N intervals, as
-    ``backstep kernel`` does.
+    config: Config = None,
+    allow_extrapolation: bool = False,
+) -> KernelResult:
+    """Solve the kernels alpha, beta on N intervals, as ``backstep kernel`` does, for the
+    plant (lam, mu, q, m) -- default the paper's (1, 1, 1, (0.4, 0.6, 1, 0.8)) -- or the
+    ``[sim.plant]`` of ``config`` (an experiment TOML path, a mapping of the same shape, or a
+    mapping of the plant table; coefficients may be expressions of x), each keyword
+    overriding it.
 
     Returns the command's JSON keys: ``n``, ``xi`` (the grid, N+1), ``alpha_row``,
     ``beta_row`` (the gains alpha(1, xi_j), beta(1, xi_j)), ``alpha_max_abs``,
     ``beta_max_abs`` (over the triangle), ``solve_seconds``; with ``full=True`` also
     ``alpha``, ``beta`` as (N+1, N+1) arrays ``k[i, j] = k(x_i, xi_j)``, NaN above the
     diagonal (outside the triangle). ``source="neural"`` evaluates the trained operator in
-    ``model`` (default: the bundled one). Raises ``ValueError`` for bad input.
+    ``model`` (default: the bundled one); couplings outside its training box are refused
+    unless ``allow_extrapolation=True`` (the numerical solver answers, ``fallback`` is
+    ``"domain"``). Raises ``ValueError`` for bad input.
     """
+
+def observer_gains(
+    sensor: str = "anti-collocated",
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
+    m: Optional[Sequence[float]] = None,
+    n: int = 50,
+    config: Config = None,
+    source: str = "numerical",
+    model: Optional[PathLike] = None,
+) -> ObserverGainsResult:
+    """The output-injection gains p1(x_k), p2(x_k) of a boundary observer, as ``backstep
+    kernel --observer`` prints them. ``sensor`` is ``"anti-collocated"`` (y0 = phi(0)) or
+    ``"collocated"`` (y1 = psi(1)); the plant as for :func:`kernels`. ``source="neural"``
+    evaluates the operator of the plant's dual (default models ``deeponet-observer``
+    anti-collocated, ``deeponet`` collocated; constant coefficients)."""
 
 def simulate(
     controller: str = "adaptive",
@@ -64,7 +192,7 @@ def simulate(
     sensor: Optional[str] = None,
     sensor_noise: Optional[float] = None,
     seed: Optional[int] = None,
-) -> Dict[str, Any]:
+) -> SimulateResult:
     """Run the closed loop as ``backstep simulate`` does, without writing files.
 
     ``controller`` is one of :data:`CONTROLLERS`. ``config`` is an experiment TOML path
@@ -105,22 +233,25 @@ def dataset(
     n: int = 50,
     seed: int = 0,
     m_bar: float = 4.0,
-    lam: float = 1.0,
-    mu: float = 1.0,
-    q: float = 1.0,
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
     shard: Optional[str] = None,
     out: Optional[PathLike] = None,
-) -> Dict[str, Any]:
+    config: Config = None,
+) -> DatasetResult:
     """Kernels for seeded couplings m uniform in [-m_bar, m_bar]^4, as ``backstep dataset``
     makes them (in parallel, GIL released): all ``samples``, or ``shard="I/N"`` of them
     (samples floor(I S/N) to floor((I+1) S/N) - 1, equal to those of the whole set). Written to
-    ``out`` (safetensors) when given.
+    ``out`` (safetensors) when given. ``config`` (as for :func:`kernels`) gives a plant
+    family: its lambda(x), mu(x), q and shapes g are kept and m is replaced by the draws
+    theta (m_i(x) = theta_i g_i(x)), as ``backstep dataset --config``.
 
     Returns ``m`` (S, 4), ``alpha``, ``beta`` (S, P) packed by rows (P = (N+1)(N+2)/2), the
     coordinates ``x``, ``xi`` (P), ``config``, ``shard`` (``"I/N"`` or None) and ``first``
     (the index of the first sample)."""
 
-def merge_datasets(files: Sequence[PathLike], out: Optional[PathLike] = None) -> Dict[str, Any]:
+def merge_datasets(files: Sequence[PathLike], out: Optional[PathLike] = None) -> DatasetResult:
     """Join data-set files (every shard of one data set once, any order) into the whole set,
     as ``backstep dataset merge`` does; written to ``out`` when given. Same keys as
     :func:`dataset`."""
@@ -158,7 +289,10 @@ class NeuralOperator:
         lam: float = 1.0,
         mu: float = 1.0,
         q: float = 1.0,
-    ) -> None: ...
+        allow_extrapolation: bool = False,
+    ) -> None:
+        """Couplings outside the operator's training box raise ``ValueError`` unless
+        ``allow_extrapolation=True`` (then the operator is evaluated there, with a warning)."""
     @property
     def n(self) -> int:
         """Intervals N."""
@@ -181,14 +315,17 @@ class Plant:
 
     def __init__(
         self,
-        lam: float = 1.0,
-        mu: float = 1.0,
-        q: float = 1.0,
-        m: Sequence[float] = (0.4, 0.6, 1.0, 0.8),
+        lam: Optional[float] = None,
+        mu: Optional[float] = None,
+        q: Optional[float] = None,
+        m: Optional[Sequence[float]] = None,
         n: int = 50,
         dt: float = 0.005,
         scheme: str = "characteristic",
-    ) -> None: ...
+        config: Config = None,
+    ) -> None:
+        """The paper's plant by default, or the ``[sim.plant]`` of ``config`` (coefficients
+        that vary in x included), each keyword overriding it."""
     def reset(self, psi: Array, phi: Array) -> None:
         """Set the state on the grid (length N+1 each) and the time to 0."""
     def step(self, u: float) -> None:
@@ -215,8 +352,8 @@ class Plant:
     def dt(self) -> float:
         """Control step."""
     @property
-    def m(self) -> Tuple[float, float, float, float]:
-        """The true couplings."""
+    def m(self) -> Union[Array, List[Union[float, str]]]:
+        """The true couplings (a list with the expressions of a varying plant)."""
     @property
     def x(self) -> Array:
         """The grid x_j = j/N."""

@@ -31,7 +31,7 @@ except ImportError as e:  # pragma: no cover - exercised only without gymnasium
     ) from e
 import numpy as np
 
-from backstep._backstep import KernelSolver, Plant, backstepping_u
+from backstep._backstep import Plant, backstepping_u, kernels
 
 PAPER_M = (0.4, 0.6, 1.0, 0.8)
 
@@ -68,16 +68,19 @@ class HyperbolicEnv(gymnasium.Env):
         max_control_value: bound of the action U.
         normalize: actions in [-1, 1], scaled to the bound.
         reset_init_condition_func: ``(rng, x) -> (psi, phi)``; default :func:`random_init`.
+        config: an experiment TOML path or mapping (or a mapping of its plant table) whose
+            ``[sim.plant]`` is the plant, coefficients that vary in x included; ``lam``,
+            ``mu``, ``q``, ``m`` override it when given.
     """
 
     metadata: Dict[str, Any] = {"render_modes": []}
 
     def __init__(
         self,
-        lam: float = 1.0,
-        mu: float = 1.0,
-        q: float = 1.0,
-        m: Sequence[float] = PAPER_M,
+        lam: Optional[float] = None,
+        mu: Optional[float] = None,
+        q: Optional[float] = None,
+        m: Optional[Sequence[float]] = None,
         n: int = 50,
         dt: float = 0.005,
         T: float = 10.0,
@@ -88,12 +91,15 @@ class HyperbolicEnv(gymnasium.Env):
         reset_init_condition_func: Optional[
             Callable[[np.random.Generator, np.ndarray], Tuple[np.ndarray, np.ndarray]]
         ] = None,
+        config: Any = None,
     ) -> None:
         super().__init__()
         if not (T >= dt > 0):
             raise ValueError(f"invalid parameter T = {T}: must be at least one time step dt = {dt}")
-        self.plant = Plant(lam, mu, q, m, n, dt, scheme)
-        self.params = dict(lam=lam, mu=mu, q=q, m=tuple(m), n=n, dt=dt, scheme=scheme)
+        self.plant = Plant(lam, mu, q, None if m is None else list(m), n, dt, scheme, config=config)
+        self.params = dict(
+            lam=lam, mu=mu, q=q, m=None if m is None else tuple(m), n=n, dt=dt, scheme=scheme, config=config
+        )
         self.n, self.dt, self.T = n, dt, T
         self.steps = int(round(T / dt))
         self.x = self.plant.x
@@ -155,13 +161,17 @@ class HyperbolicEnv(gymnasium.Env):
 
 class BacksteppingPolicy:
     """The baseline: U = int alpha(1, xi) psi + int beta(1, xi) phi with the gains for the
-    true couplings of ``env`` (or for ``m``), from the numerical kernel solver."""
+    true plant of ``env`` (or for couplings ``m``), from the numerical kernel solver (the
+    varying march for a plant whose coefficients vary in x)."""
 
     def __init__(self, env: HyperbolicEnv, m: Optional[Sequence[float]] = None) -> None:
         p = env.unwrapped.params if hasattr(env, "unwrapped") else env.params
         self.env = env.unwrapped if hasattr(env, "unwrapped") else env
-        solver = KernelSolver(p["n"], p["lam"], p["mu"], p["q"])
-        self.alpha, self.beta = solver.gains(list(m if m is not None else p["m"]))
+        m = m if m is not None else p["m"]
+        g = kernels(
+            p["lam"], p["mu"], p["q"], None if m is None else list(m), p["n"], config=p["config"]
+        )
+        self.alpha, self.beta = g["alpha_row"], g["beta_row"]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """The action for an observation (scaled to [-1, 1] when the env normalizes)."""

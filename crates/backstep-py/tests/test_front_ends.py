@@ -1,0 +1,166 @@
+"""Python does what the command line does, with its numbers: varying-coefficient kernels,
+observer gains, family data sets, runs on the sloped channel, numpy arrays throughout.
+
+The references are the command line's own outputs, the golden files of
+crates/backstep-cli/tests/golden (written by `backstep kernel` and `backstep simulate`; see
+crates/backstep-cli/tests/golden.rs)."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+import backstep
+from conftest import ROOT
+
+GOLDEN = ROOT / "crates" / "backstep-cli" / "tests" / "golden"
+VARYING = ROOT / "experiments" / "varying.toml"
+VARYING_MODEL = ROOT / "models" / "deeponet-varying"
+
+
+def golden(name):
+    return json.loads((GOLDEN / f"{name}.json").read_text())
+
+
+def assert_same(got, want, path=""):
+    """Every key of the command line's output, bit for bit (timings excluded)."""
+    for key, w in want.items():
+        if "seconds" in key or key == "model":
+            continue
+        assert key in got, f"{path}{key} missing"
+        g = got[key]
+        if isinstance(w, dict):
+            assert_same(g, w, f"{path}{key}.")
+        elif isinstance(w, list) and w and isinstance(w[0], (int, float)) and not isinstance(w[0], bool):
+            np.testing.assert_array_equal(np.asarray(g, dtype=np.float64), np.asarray(w, dtype=np.float64), err_msg=path + key)
+        else:
+            assert g == w, f"{path}{key}: {g!r} != {w!r}"
+
+
+@pytest.mark.parametrize(
+    "name, args",
+    [
+        ("kernel-varying", dict(config=VARYING)),
+        ("kernel-varying-neural", dict(config=VARYING, source="neural", model=VARYING_MODEL)),
+        ("kernel-paper-full", dict(n=20, full=True)),
+    ],
+)
+def test_kernels_of_a_config_equal_the_command_lines(name, args):
+    k = backstep.kernels(**args)
+    want = golden(name)
+    for key in ("alpha", "beta"):
+        if key in want:
+            rows = want.pop(key)
+            for i, r in enumerate(rows):
+                np.testing.assert_array_equal(k[key][i, : i + 1], r)
+    assert_same(k, want)
+
+
+def test_a_plant_mapping_gives_the_files_kernels():
+    plant = {
+        "lambda": "0.4/(1 - 0.3*x) + sqrt(1 - 0.3*x)",
+        "mu": "sqrt(1 - 0.3*x) - 0.4/(1 - 0.3*x)",
+        "q": 1.0,
+        "m": np.array([0.2, 0.3, 0.5, 0.4]),
+        "g": ["1/(1 - 0.3*x)"] * 4,
+    }
+    assert_same(backstep.kernels(config=plant), golden("kernel-varying"))
+    # Keywords override the file, as the flags do.
+    k = backstep.kernels(config=VARYING, m=[0.0, 0.0, 0.0, 0.0])
+    assert np.all(k["alpha_row"] == 0.0) and np.all(k["beta_row"] == 0.0)
+
+
+@pytest.mark.parametrize("sensor", ["anti-collocated", "collocated"])
+@pytest.mark.parametrize("source", ["numerical", "neural"])
+def test_observer_gains_equal_the_command_lines(sensor, source):
+    g = backstep.observer_gains(sensor=sensor, source=source)
+    suffix = "-neural" if source == "neural" else ""
+    assert_same(g, golden(f"kernel-observer-{sensor}{suffix}"))
+    assert g["p1"].dtype == np.float64
+
+
+def test_observer_gains_of_a_varying_plant_and_bad_input():
+    assert_same(
+        backstep.observer_gains(sensor="collocated", config=VARYING), golden("kernel-observer-varying")
+    )
+    with pytest.raises(ValueError, match="anti-collocated"):
+        backstep.observer_gains(sensor="middle")
+    with pytest.raises(ValueError, match="constant coefficients"):
+        backstep.observer_gains(config=VARYING, source="neural")
+    with pytest.raises(ValueError, match='model is only read with source="neural"'):
+        backstep.observer_gains(model="x")
+
+
+def test_runs_on_the_sloped_channel_equal_the_command_lines():
+    for controller in ("adaptive", "exact", "output-feedback"):
+        r = backstep.simulate(controller, VARYING)
+        assert_same(r, golden(f"varying-{controller}"))
+    r = backstep.simulate("adaptive-neural", VARYING, model=VARYING_MODEL)
+    assert_same(r, golden("varying-adaptive-neural"))
+    assert r["fallback"].dtype.kind == "U" and set(r["fallback"]) == {"none"}
+    assert isinstance(r["m_true"], np.ndarray)
+    r = backstep.simulate("output-feedback", sensor_noise=0.01, seed=1)
+    assert_same(r, golden("paper-output-feedback-noise"))
+
+
+def test_a_config_mapping_may_hold_numpy_values():
+    plant = {"lambda": 1.0, "mu": 1.0, "q": 1.0, "m": np.array([0.1, 0.2, 0.3, 0.4])}
+    cfg = {"sim": {"n": np.int64(20), "t_final": np.float32(0.5), "plant": plant}}
+    r = backstep.simulate("exact", cfg)
+    assert r["n"] == 20 and r["steps"] == 100
+    np.testing.assert_array_equal(r["m_true"], [0.1, 0.2, 0.3, 0.4])
+    with pytest.raises(ValueError, match="config must be a path or a dict"):
+        backstep.simulate("exact", 42)
+
+
+def test_a_family_data_set_equals_the_command_lines_file(tmp_path, cli):
+    out = tmp_path / "py.safetensors"
+    d = backstep.dataset(samples=6, n=10, seed=3, m_bar=2.0, config=VARYING, out=out)
+    assert d["m"].shape == (6, 4) and np.all(np.abs(d["m"]) <= 2.0)
+    assert d["config"]["family"] is not None
+    ref = tmp_path / "cli.safetensors"
+    status, err = cli(
+        "dataset", "--samples", "6", "--n", "10", "--seed", "3", "--m-bar", "2",
+        "--config", str(VARYING), "--out", str(ref),
+    )
+    assert status == 0, err
+    assert out.read_bytes() == ref.read_bytes()
+
+
+def test_the_plant_steps_a_varying_plant_as_the_closed_loop_does():
+    x = np.linspace(0.0, 1.0, 51)
+    plant = backstep.Plant(config=VARYING)
+    plant.reset(np.ones(51), 2.0 * np.sin(10.0 * x) + 3.0)
+    r = backstep.simulate("open-loop", VARYING, t_final=0.1)
+    norms = [plant.psi_norm + plant.phi_norm]
+    for _ in range(20):
+        plant.step(0.0)
+        norms.append(plant.psi_norm + plant.phi_norm)
+    np.testing.assert_allclose(norms[1:], r["norm"][1:], rtol=1e-12)
+    assert 'Plant(lam="0.4/(1 - 0.3*x)' in repr(plant)
+
+
+def test_the_operator_refuses_couplings_outside_its_box():
+    op = backstep.NeuralOperator(n=20)
+    with pytest.raises(ValueError, match="outside the box"):
+        op.gains([100.0] * 4)
+    with pytest.raises(ValueError, match="outside the box"):
+        op.gains_batch(np.array([[0.0] * 4, [5.0] * 4]))
+    with pytest.raises(ValueError, match="allow_extrapolation"):
+        backstep.kernels(m=[6, 6, 6, 6], source="neural")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        k = backstep.kernels(m=[6, 6, 6, 6], source="neural", allow_extrapolation=True)
+        assert any("numerical solver answered" in str(x.message) for x in w)
+    assert k["fallback"] == "domain"
+    np.testing.assert_array_equal(k["alpha_row"], backstep.kernels(m=[6, 6, 6, 6])["alpha_row"])
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        backstep.NeuralOperator(n=20, allow_extrapolation=True).gains([5.0] * 4)
+        assert any("extrapolates" in str(x.message) for x in w)
+
+
+def test_docstrings_are_visible_to_help():
+    for f in (backstep.kernels, backstep.observer_gains, backstep.simulate, backstep.dataset):
+        assert f.__doc__ and len(f.__doc__) > 80, f.__name__

@@ -17,9 +17,9 @@
 use std::path::Path;
 
 use backstep::kernel::observer::{dual_known, dual_m};
-use backstep::kernel::{ObserverGains, Sensor};
+use backstep::kernel::{ObserverGainSource, ObserverGains, Sensor};
 use backstep::plant::KnownPlant;
-use backstep::Gains;
+use backstep::{GainSource, Gains};
 
 use crate::error::Result;
 use crate::gains::NeuralGains;
@@ -69,5 +69,21 @@ impl NeuralObserverGains {
             self.plant.lambda,
             self.plant.mu,
         )?)
+    }
+}
+
+/// θ = m: the operator is built for (λ, μ, q) alone.
+impl ObserverGainSource for NeuralObserverGains {
+    fn n(&self) -> usize {
+        self.neural.n()
+    }
+    fn sensor(&self) -> Sensor {
+        self.sensor
+    }
+    fn observer_gains(&mut self, theta: &[f64; 4]) -> backstep::Result<ObserverGains> {
+        self.gains(theta).map_err(Into::into)
+    }
+    fn name(&self) -> &str {
+        "neural"
     }
 }

@@ -76,3 +76,33 @@ fn a_model_of_another_dual_plant_is_refused() {
     .unwrap_err();
     assert!(matches!(e, Error::PlantMismatch { .. }), "{e}");
 }
+
+/// The observer-gain seam: the operator's observer gains injected into output feedback on the
+/// paper's plant (θ = m for an operator built for λ, μ, q) drive the loop to zero as the
+/// solver's do. Measured at T = 10, N = 50: both below 1e-6.
+#[test]
+fn output_feedback_runs_on_the_operators_observer_gains() {
+    use backstep::sim::{ClosedLoop, ObserverConfig, OutputFeedback, SimConfig};
+    use backstep::NumericalGains;
+    let plant = GeneralPlant::default();
+    let m = [0.4, 0.6, 1.0, 0.8];
+    for sensor in [Sensor::AntiCollocated, Sensor::Collocated] {
+        let sim = ClosedLoop::new(SimConfig::default()).unwrap();
+        let setup = sim.setup().clone();
+        let config = ObserverConfig {
+            sensor,
+            ..ObserverConfig::default()
+        };
+        let neural =
+            NeuralObserverGains::load(&model(sensor), &KnownPlant::paper(), sensor, setup.n)
+                .unwrap();
+        let source = NumericalGains::new(&KnownPlant::paper(), setup.n).unwrap();
+        let mut c =
+            OutputFeedback::with_observer_gains(&setup, &plant, &m, source, neural, &config)
+                .unwrap();
+        let tr = sim.run(&mut c).unwrap();
+        let last = *tr.norm.last().unwrap();
+        assert!(last < 1e-6, "{}: ‖ψ‖+‖φ‖(T) = {last:e}", sensor.name());
+        assert!(*tr.estimation_error.last().unwrap() < 1e-6);
+    }
+}

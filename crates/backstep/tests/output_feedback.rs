@@ -1,10 +1,11 @@
 //! Output feedback: backstepping on the observer's estimate reaches zero, later than state
 //! feedback by about the observer's t_F, and stays bounded with sensor noise.
 
-use backstep::kernel::Sensor;
-use backstep::plant::GeneralPlant;
+use backstep::kernel::{ObserverGainSource, ObserverSolver, Sensor};
+use backstep::plant::{Coefficient, GeneralPlant};
 use backstep::sim::{
-    ClosedLoop, ExactBackstepping, ObserverConfig, OutputFeedback, SimConfig, Trajectory,
+    ClosedLoop, ExactBackstepping, Measured, NoisySensor, ObserverConfig, OutputController,
+    OutputFeedback, PlantState, Setup, SimConfig, Trajectory,
 };
 use backstep::GeneralGains;
 
@@ -206,4 +207,124 @@ fn output_feedback_converges_with_the_upwind_scheme() {
             tr.norm.last()
         );
     }
+}
+
+/// The measurement channel hands an output controller y and U only: what it is given equals
+/// the sensor reading of the state the loop holds, φ(0) or ψ(1), at every step.
+#[test]
+fn an_output_controller_is_given_the_boundary_measurement() {
+    /// Applies U = 0.1 sin t and records what it is given.
+    struct Recorder {
+        setup: Setup,
+        seen: Vec<(f64, f64)>,
+    }
+    impl OutputController for Recorder {
+        fn name(&self) -> &str {
+            "recorder"
+        }
+        fn setup(&self) -> Option<&Setup> {
+            Some(&self.setup)
+        }
+        fn control(&mut self, t: f64) -> backstep::Result<f64> {
+            Ok(0.1 * t.sin())
+        }
+        fn observe(&mut self, _t: f64, y_old: f64, y_new: f64, _u: f64) -> backstep::Result<()> {
+            self.seen.push((y_old, y_new));
+            Ok(())
+        }
+    }
+    let plant = GeneralPlant::default();
+    for sensor in SENSORS {
+        let sim = ClosedLoop::new(SimConfig {
+            t_final: 0.5,
+            ..config(&plant)
+        })
+        .unwrap();
+        let recorder = Recorder {
+            setup: sim.setup().clone(),
+            seen: Vec::new(),
+        };
+        let mut c = Measured::new(recorder, NoisySensor::new(sensor, 0.0, 0));
+        let mut truth = Vec::new();
+        let (_, outcome) = sim.run_partial(&mut c, |_, _, state: &PlantState| {
+            truth.push(sensor.measure(&state.psi, &state.phi));
+        });
+        outcome.unwrap();
+        let seen = &c.controller().seen;
+        assert_eq!(seen.len() + 1, truth.len());
+        for (k, (y_old, y_new)) in seen.iter().enumerate() {
+            assert_eq!(*y_old, truth[k], "{}: y_old at step {k}", sensor.name());
+            assert_eq!(*y_new, truth[k + 1], "{}: y_new at step {k}", sensor.name());
+        }
+    }
+}
+
+/// The observer-gain seam: θ scales the couplings of the solver's plant. θ = 1 is the plant's
+/// own solve, bit for bit; other θ equal a solver built for the plant with couplings θ_i m_i.
+#[test]
+fn observer_gains_for_scaled_couplings_equal_those_of_the_scaled_plant() {
+    let theta = [0.5, -1.5, 2.0, 0.25];
+    for (name, plant) in plants() {
+        for sensor in SENSORS {
+            let mut solver = ObserverSolver::new(&plant, sensor, 40).unwrap();
+            assert_eq!(solver.name(), "numerical");
+            assert_eq!(ObserverGainSource::n(&solver), 40);
+            let own = solver.gains().unwrap();
+            let unit = solver.observer_gains(&[1.0; 4]).unwrap();
+            assert_eq!((&own.p1, &own.p2), (&unit.p1, &unit.p2), "{name}");
+            let scaled_plant = GeneralPlant {
+                m: std::array::from_fn(|i| match &plant.m[i] {
+                    Coefficient::Constant(v) => Coefficient::Constant(v * theta[i]),
+                    Coefficient::Expression(e) => {
+                        Coefficient::Expression(format!("({e})*({})", theta[i]))
+                    }
+                }),
+                ..plant.clone()
+            };
+            let want = ObserverSolver::new(&scaled_plant, sensor, 40)
+                .unwrap()
+                .gains()
+                .unwrap();
+            let got = solver.observer_gains(&theta).unwrap();
+            let scale = want
+                .p1
+                .iter()
+                .chain(&want.p2)
+                .fold(1.0_f64, |a, v| a.max(v.abs()));
+            for (g, w) in got
+                .p1
+                .iter()
+                .chain(&got.p2)
+                .zip(want.p1.iter().chain(&want.p2))
+            {
+                assert!(
+                    (g - w).abs() <= 1e-12 * scale,
+                    "{name}/{}: {g} vs {w}",
+                    sensor.name()
+                );
+            }
+            // And θ = 1 again after another θ: the prepared solve is kept.
+            let again = solver.observer_gains(&[1.0; 4]).unwrap();
+            assert_eq!(again.p1, own.p1);
+        }
+    }
+}
+
+/// Observer gains from a source for another sensor than the run's are refused.
+#[test]
+fn observer_gains_for_another_sensor_are_refused() {
+    let plant = GeneralPlant::default();
+    let sim = ClosedLoop::new(config(&plant)).unwrap();
+    let source = GeneralGains::actual(&plant, 100).unwrap();
+    let observer = ObserverSolver::new(&plant, Sensor::Collocated, 100).unwrap();
+    let e = OutputFeedback::with_observer_gains(
+        sim.setup(),
+        &plant,
+        &[1.0; 4],
+        source,
+        observer,
+        &ObserverConfig::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("sensor"), "{e}");
 }

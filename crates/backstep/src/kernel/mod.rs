@@ -17,7 +17,7 @@ pub mod observer;
 pub mod varying;
 
 pub use march::KernelSolver;
-pub use observer::{ObserverGains, ObserverSolver, Sensor};
+pub use observer::{ObserverGainSource, ObserverGains, ObserverSolver, Sensor};
 pub use varying::VaryingSolver;
 
 use serde::{Deserialize, Serialize};

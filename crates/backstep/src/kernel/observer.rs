@@ -195,6 +195,22 @@ pub fn dual_grid(g: &PlantGrid, sensor: Sensor) -> PlantGrid {
     }
 }
 
+/// A source of observer gains p1, p2: the observer solver or an operator of the dual plant.
+///
+/// `theta` scales the couplings of the plant the source was built for: m_i(x) θ_i, so that
+/// θ = (1, 1, 1, 1) gives the plant itself (the convention of
+/// [`crate::GeneralGains::actual`]); an operator built for (λ, μ, q) alone takes θ = m.
+pub trait ObserverGainSource {
+    /// Intervals N of the grid.
+    fn n(&self) -> usize;
+    /// The sensor the gains are for.
+    fn sensor(&self) -> Sensor;
+    /// p1(x_k), p2(x_k) for the couplings `theta`.
+    fn observer_gains(&mut self, theta: &[f64; 4]) -> Result<ObserverGains>;
+    /// Name for reports (`numerical`, `neural`).
+    fn name(&self) -> &str;
+}
+
 /// Reusable solver of the observer gains of one known plant, sensor and grid.
 #[derive(Debug, Clone)]
 pub struct ObserverSolver {
@@ -209,7 +225,8 @@ pub struct ObserverSolver {
 #[derive(Debug, Clone)]
 enum Dual {
     Constant(PlantParams, KernelSolver),
-    Varying(Box<VaryingSolver>),
+    /// The dual's solver and the sampled plant itself (for couplings scaled by θ ≠ 1).
+    Varying(Box<VaryingSolver>, Box<PlantGrid>),
 }
 
 impl ObserverSolver {
@@ -238,7 +255,7 @@ impl ObserverSolver {
             sensor,
             lambda1: grid.lambda[n],
             mu0: grid.mu[0],
-            dual: Dual::Varying(Box::new(VaryingSolver::new(dual)?)),
+            dual: Dual::Varying(Box::new(VaryingSolver::new(dual)?), Box::new(grid.clone())),
             out: Gains::zeros(n),
         })
     }
@@ -257,7 +274,7 @@ impl ObserverSolver {
     pub fn gains(&mut self) -> Result<ObserverGains> {
         match &mut self.dual {
             Dual::Constant(p, s) => s.gains(p, &mut self.out)?,
-            Dual::Varying(s) => s.gains(&[1.0; 4], &mut self.out)?,
+            Dual::Varying(s, _) => s.gains(&[1.0; 4], &mut self.out)?,
         }
         let g = ObserverGains::from_dual(self.sensor, &self.out, self.lambda1, self.mu0)?;
         if g.p1.iter().chain(&g.p2).all(|v| v.is_finite()) {
@@ -265,6 +282,54 @@ impl ObserverSolver {
         } else {
             Err(Error::KernelOverflow { n: self.n() })
         }
+    }
+}
+
+impl ObserverSolver {
+    /// The gains of the plant with couplings θ_i m_i(x): the prepared solve for θ = 1, a dual
+    /// plant made for this θ otherwise.
+    fn gains_scaled(&mut self, theta: &[f64; 4]) -> Result<ObserverGains> {
+        if *theta == [1.0; 4] {
+            return self.gains();
+        }
+        let n = self.n();
+        match &mut self.dual {
+            Dual::Constant(p, s) => {
+                // The dual's couplings are a permutation of the plant's: scale them alike.
+                let scale = dual_m(theta, self.sensor);
+                let m = std::array::from_fn(|i| p.m[i] * scale[i]);
+                s.gains(&p.known().with_m(m)?, &mut self.out)?;
+            }
+            Dual::Varying(_, grid) => {
+                let mut grid = (**grid).clone();
+                for (shape, t) in grid.shape.iter_mut().zip(theta) {
+                    shape.iter_mut().for_each(|v| *v *= t);
+                }
+                let mut solver = VaryingSolver::new(dual_grid(&grid, self.sensor))?;
+                solver.gains(&[1.0; 4], &mut self.out)?;
+            }
+        }
+        let g = ObserverGains::from_dual(self.sensor, &self.out, self.lambda1, self.mu0)?;
+        if g.p1.iter().chain(&g.p2).all(|v| v.is_finite()) {
+            Ok(g)
+        } else {
+            Err(Error::KernelOverflow { n })
+        }
+    }
+}
+
+impl ObserverGainSource for ObserverSolver {
+    fn n(&self) -> usize {
+        ObserverSolver::n(self)
+    }
+    fn sensor(&self) -> Sensor {
+        self.sensor
+    }
+    fn observer_gains(&mut self, theta: &[f64; 4]) -> Result<ObserverGains> {
+        self.gains_scaled(theta)
+    }
+    fn name(&self) -> &str {
+        "numerical"
     }
 }
 

@@ -5,6 +5,8 @@
 //! * [`setup`] — [`Setup`]: the known plant, grid, step and scheme a controller is built for.
 //! * [`observer`] — [`Observer`]: the plant copy with output injection from one boundary
 //!   measurement; [`output_feedback`] — [`OutputFeedback`], backstepping on its estimate.
+//! * [`sensor`] — the measurement channel: [`OutputController`] (given y and U only) behind
+//!   [`Measured`], which owns the [`NoisySensor`].
 //! * [`run`] — [`SimConfig`] (defaults: the paper's case), [`ClosedLoop`], [`Trajectory`].
 
 pub mod controller;
@@ -13,6 +15,7 @@ pub mod output_feedback;
 pub mod plant;
 pub mod profile;
 pub mod run;
+pub mod sensor;
 pub mod setup;
 
 pub use controller::{Controller, ExactBackstepping, OpenLoop};
@@ -21,4 +24,5 @@ pub use output_feedback::{ObserverConfig, OutputFeedback};
 pub use plant::{PlantSim, PlantState};
 pub use profile::Profile;
 pub use run::{ClosedLoop, SimConfig, Trajectory};
+pub use sensor::{Measured, NoisySensor, OutputController};
 pub use setup::Setup;

@@ -8,18 +8,17 @@
 //! which seeded Gaussian noise of standard deviation σ may be added. With exact parameters and
 //! no noise the loop reaches zero in the observer's t_F plus the controller's t_F.
 
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::controller::{check_source_grid, Controller};
+use super::controller::check_source_grid;
 use super::observer::Observer;
 use super::plant::PlantState;
 use super::profile::Profile;
+use super::sensor::{Measured, NoisySensor, OutputController};
 use super::setup::Setup;
 use crate::control::{backstepping_u, GainSource};
 use crate::error::{finite, Error, Result};
-use crate::kernel::{Gains, ObserverSolver, Sensor};
+use crate::kernel::{Gains, ObserverGainSource, ObserverSolver, Sensor};
 use crate::plant::GeneralPlant;
 
 /// The observer of an output-feedback run (`[observer]` in an experiment file).
@@ -75,67 +74,61 @@ impl ObserverConfig {
     }
 }
 
-/// A sensor: the measurement y of the plant state plus seeded Gaussian noise.
-#[derive(Debug, Clone)]
-struct NoisySensor {
-    sensor: Sensor,
-    sigma: f64,
-    rng: ChaCha8Rng,
-}
-
-impl NoisySensor {
-    /// y + σ w, w standard normal (Box–Muller).
-    fn read(&mut self, state: &PlantState) -> f64 {
-        let y = self.sensor.measure(&state.psi, &state.phi);
-        if self.sigma == 0.0 {
-            return y;
-        }
-        let u1: f64 = 1.0 - self.rng.gen::<f64>();
-        let u2: f64 = self.rng.gen::<f64>();
-        y + self.sigma * (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-}
-
-/// Backstepping on the observer's estimate, for a plant whose parameters are known.
+/// Backstepping on the observer's estimate, for a plant whose parameters are known. It is
+/// an [`OutputController`]: it is given the measurement y and its own U, never the state.
 #[derive(Debug, Clone)]
 pub struct OutputFeedback {
     setup: Setup,
     gains: Gains,
     observer: Observer,
-    sensor: NoisySensor,
-    /// The measurement at the current time, once read.
-    y: Option<f64>,
 }
 
 impl OutputFeedback {
     /// Controller gains for the couplings `m` from `source` (on the setup's grid; for
     /// [`crate::GeneralGains::actual`] pass m = (1, 1, 1, 1)), observer gains for the true
-    /// `plant` and `config.sensor` from [`ObserverSolver`].
+    /// `plant` and `config.sensor` from [`ObserverSolver`]; behind the sensor of `config`.
     pub fn new(
         setup: &Setup,
         plant: &GeneralPlant,
         m: &[f64; 4],
-        mut source: impl GainSource,
+        source: impl GainSource,
         config: &ObserverConfig,
-    ) -> Result<Self> {
+    ) -> Result<Measured<Self>> {
+        let observer_gains = ObserverSolver::new(plant, config.sensor, setup.n)?;
+        Self::with_observer_gains(setup, plant, m, source, observer_gains, config)
+    }
+
+    /// As [`OutputFeedback::new`], with the observer gains for the same couplings `m` from
+    /// `observer_gains` (the solver or an operator of the dual plant, for `config.sensor`).
+    pub fn with_observer_gains(
+        setup: &Setup,
+        plant: &GeneralPlant,
+        m: &[f64; 4],
+        mut source: impl GainSource,
+        mut observer_gains: impl ObserverGainSource,
+        config: &ObserverConfig,
+    ) -> Result<Measured<Self>> {
         let setup = setup.check()?;
         config.check()?;
         check_source_grid(&setup, &source)?;
+        if observer_gains.sensor() != config.sensor {
+            return Err(Error::SetupMismatch {
+                what: "sensor",
+                controller: observer_gains.sensor().name().into(),
+                closed_loop: config.sensor.name().into(),
+            });
+        }
         let mut gains = Gains::zeros(setup.n);
         source.gains(m, &mut gains)?;
-        let p = ObserverSolver::new(plant, config.sensor, setup.n)?.gains()?;
+        let p = observer_gains.observer_gains(m)?;
         let observer = Observer::new(plant, &setup, p, config.initial_state(setup.n))?;
-        Ok(Self {
+        let controller = Self {
             setup,
             gains,
             observer,
-            sensor: NoisySensor {
-                sensor: config.sensor,
-                sigma: config.noise,
-                rng: ChaCha8Rng::seed_from_u64(config.seed),
-            },
-            y: None,
-        })
+        };
+        let sensor = NoisySensor::new(config.sensor, config.noise, config.seed);
+        Ok(Measured::new(controller, sensor))
     }
 
     /// The observer.
@@ -149,26 +142,20 @@ impl OutputFeedback {
     }
 }
 
-impl Controller for OutputFeedback {
+impl OutputController for OutputFeedback {
     fn name(&self) -> &str {
         "output-feedback"
     }
     fn setup(&self) -> Option<&Setup> {
         Some(&self.setup)
     }
-    fn control(&mut self, _t: f64, _state: &PlantState) -> Result<f64> {
+    fn control(&mut self, _t: f64) -> Result<f64> {
         let est = self.observer.estimate();
         let u = backstepping_u(&self.gains, &est.psi, &est.phi, 0.0)?;
         self.observer.apply_input(u);
         Ok(u)
     }
-    fn observe(&mut self, t: f64, old: &PlantState, new: &PlantState, u: f64) -> Result<()> {
-        let y_old = match self.y.take() {
-            Some(y) => y,
-            None => self.sensor.read(old),
-        };
-        let y_new = self.sensor.read(new);
-        self.y = Some(y_new);
+    fn observe(&mut self, t: f64, y_old: f64, y_new: f64, u: f64) -> Result<()> {
         self.observer.step(u, y_old, y_new);
         if self.observer.estimate().is_finite() {
             Ok(())

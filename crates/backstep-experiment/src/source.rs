@@ -7,7 +7,8 @@ use anyhow::{bail, Context, Result};
 use backstep::kernel::Sensor;
 use backstep::plant::PlantFamily;
 use backstep::{GainSource, Gains};
-use backstep_neural::{default_model_dir, GuardConfig, GuardReport, GuardedGains, NeuralGains};
+use backstep_neural::operator::load_operator;
+use backstep_neural::{default_model_dir, GuardConfig, GuardReport, GuardedGains, KernelOperator};
 
 /// The model folder: `--model` if given, else the bundled one.
 pub fn model_dir(model: Option<&Path>) -> PathBuf {
@@ -28,10 +29,14 @@ pub fn observer_model_dir(model: Option<&Path>, sensor: Sensor) -> PathBuf {
 }
 
 /// Load the trained operator in `model` (default: the bundled one) for this plant family
-/// (constant coefficients included) and grid.
-pub fn load_neural(model: Option<&Path>, family: &PlantFamily, n: usize) -> Result<NeuralGains> {
+/// (constant coefficients included) and grid; its architecture is the one its folder records.
+pub fn load_neural(
+    model: Option<&Path>,
+    family: &PlantFamily,
+    n: usize,
+) -> Result<Box<dyn KernelOperator>> {
     let dir = model_dir(model);
-    NeuralGains::load_family(&dir, family, n)
+    load_operator(&dir, family, n)
         .with_context(|| format!("cannot use the model in {}", dir.display()))
 }
 
@@ -44,7 +49,7 @@ pub fn outside_box(theta: &[f64; 4], m_bar: &[f64; 4]) -> bool {
 #[derive(Debug)]
 pub enum NeuralSource {
     /// `[guard] enabled = false`: the operator's gains at every step.
-    Bare(Box<NeuralGains>),
+    Bare(Box<dyn KernelOperator>),
     /// Checked on line, with the numerical solver as fallback.
     Guarded(Box<GuardedGains>),
 }
@@ -73,7 +78,7 @@ impl NeuralSource {
             );
         }
         if !guard.enabled {
-            return Ok(Self::Bare(Box::new(neural)));
+            return Ok(Self::Bare(neural));
         }
         let tolerance = guard.tolerance_for(&dir).with_context(|| {
             format!(
@@ -94,9 +99,9 @@ impl NeuralSource {
     }
 
     /// The operator itself (for kernel-error evaluations and maps).
-    pub fn neural_mut(&mut self) -> &mut NeuralGains {
+    pub fn neural_mut(&mut self) -> &mut dyn KernelOperator {
         match self {
-            Self::Bare(nn) => nn,
+            Self::Bare(nn) => nn.as_mut(),
             Self::Guarded(g) => g.neural_mut(),
         }
     }
@@ -117,7 +122,7 @@ impl NeuralSource {
     /// The gains that control step `k` applied for the estimate `m_hat`.
     pub fn applied(&mut self, k: usize, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
         match self {
-            Self::Bare(nn) => nn.gains_into(m_hat, out)?,
+            Self::Bare(nn) => nn.gains(m_hat, out)?,
             Self::Guarded(g) => g.applied(k, m_hat, out)?,
         }
         Ok(())

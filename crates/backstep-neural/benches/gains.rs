@@ -54,7 +54,8 @@ fn gains_guarded(bencher: Bencher, n: usize) {
     let neural = NeuralGains::load(&default_model_dir(), &plant, n).unwrap();
     let config = GuardConfig::default();
     let tolerance = config.tolerance_for(&default_model_dir()).unwrap();
-    let mut guarded = GuardedGains::new(neural, &plant.into(), config, tolerance).unwrap();
+    let mut guarded =
+        GuardedGains::new(Box::new(neural), &plant.into(), config, tolerance).unwrap();
     let mut out = Gains::zeros(n);
     bencher.bench_local(|| {
         guarded.gains(black_box(&M_HAT), &mut out).unwrap();
@@ -107,7 +108,7 @@ fn family_guarded(bencher: Bencher, n: usize) {
     let neural = NeuralGains::load_family(&family_model(), &family, n).unwrap();
     let config = GuardConfig::default();
     let tolerance = config.tolerance_for(&family_model()).unwrap();
-    let mut guarded = GuardedGains::new(neural, &family, config, tolerance).unwrap();
+    let mut guarded = GuardedGains::new(Box::new(neural), &family, config, tolerance).unwrap();
     let mut out = Gains::zeros(n);
     bencher.bench_local(|| {
         guarded.gains(black_box(&THETA), &mut out).unwrap();

@@ -84,6 +84,8 @@ pub struct NeuralGains {
     triangle: Option<Features>,
     /// The coefficients (c^α, c^β) of the last branch pass.
     coeff: Vec<f64>,
+    /// Features on the row x = 1 of a coarse grid ([`NeuralGains::set_coarse`]).
+    coarse: Option<Features>,
     scratch: Scratch,
 }
 
@@ -132,6 +134,7 @@ impl NeuralGains {
             n,
             row,
             triangle: None,
+            coarse: None,
             scratch,
         })
     }
@@ -172,6 +175,21 @@ impl NeuralGains {
     pub fn row_features(&mut self, n_c: usize) -> Result<Features> {
         let n_c = check_n(n_c)?;
         Ok(Features::row(&self.net, &mut self.scratch, n_c))
+    }
+
+    /// Keep the features of the row x = 1 of the grid of `n_c` intervals, for
+    /// [`NeuralGains::last_coarse_gains`].
+    pub fn set_coarse(&mut self, n_c: usize) -> Result<()> {
+        self.coarse = Some(self.row_features(n_c)?);
+        Ok(())
+    }
+
+    /// [`NeuralGains::last_gains_at`] the coarse row of [`NeuralGains::set_coarse`] (nothing
+    /// before it is set).
+    pub fn last_coarse_gains(&self, alpha: &mut [f64], beta: &mut [f64]) {
+        if let Some(f) = &self.coarse {
+            self.last_gains_at(f, alpha, beta);
+        }
     }
 
     /// The gains of the last [`NeuralGains::gains_into`] (or [`GainSource::gains`]) call at

@@ -24,8 +24,8 @@ use backstep::{GainSource, Gains, GeneralGains};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::gains::{Features, NeuralGains};
 use crate::metrics::Accuracy;
+use crate::operator::KernelOperator;
 
 /// Default coarse grid N_c of the on-line check.
 pub const DEFAULT_N_COARSE: usize = 32;
@@ -146,14 +146,12 @@ pub struct GuardReport {
 /// Operator gains checked on line, with the numerical solver as fallback.
 #[derive(Debug, Clone)]
 pub struct GuardedGains {
-    neural: NeuralGains,
+    neural: Box<dyn KernelOperator>,
     fine: GeneralGains,
     coarse: GeneralGains,
     half: GeneralGains,
     config: GuardConfig,
     tolerance: f64,
-    /// The operator's features at the coarse points.
-    features: Features,
     /// Operator gains at the coarse points, and the two coarse solves.
     g_hat: Gains,
     g_coarse: Gains,
@@ -168,7 +166,7 @@ impl GuardedGains {
     /// [`GuardConfig::tolerance_for`]); `config.enabled` is not read here. The numerical gains
     /// come from [`GeneralGains::family`]: the constant solver for constant coefficients.
     pub fn new(
-        mut neural: NeuralGains,
+        mut neural: Box<dyn KernelOperator>,
         family: &PlantFamily,
         config: GuardConfig,
         tolerance: f64,
@@ -181,8 +179,8 @@ impl GuardedGains {
         .check()?;
         let n = check_n(neural.n())?;
         let n_c = config.n_coarse;
+        neural.prepare_coarse(n_c)?;
         Ok(Self {
-            features: neural.row_features(n_c)?,
             fine: GeneralGains::family(family, n)?,
             coarse: GeneralGains::family(family, n_c)?,
             half: GeneralGains::family(family, n_c / 2)?,
@@ -198,13 +196,13 @@ impl GuardedGains {
     }
 
     /// The guarded operator.
-    pub fn neural(&self) -> &NeuralGains {
-        &self.neural
+    pub fn neural(&self) -> &dyn KernelOperator {
+        self.neural.as_ref()
     }
 
     /// The guarded operator, mutably (calls through it are not checked or logged).
-    pub fn neural_mut(&mut self) -> &mut NeuralGains {
-        &mut self.neural
+    pub fn neural_mut(&mut self) -> &mut dyn KernelOperator {
+        self.neural.as_mut()
     }
 
     /// What the guard did at each call of [`GainSource::gains`] so far.
@@ -244,7 +242,7 @@ impl GuardedGains {
     pub fn applied(&mut self, k: usize, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
         match self.steps.get(k).and_then(|s| s.fallback) {
             Some(_) => self.fine.gains(m_hat, out)?,
-            None => self.neural.gains_into(m_hat, out)?,
+            None => self.neural.gains(m_hat, out)?,
         }
         Ok(())
     }
@@ -255,13 +253,12 @@ impl GuardedGains {
             neural,
             coarse,
             half,
-            features,
             g_hat,
             g_coarse,
             g_half,
             ..
         } = self;
-        neural.last_gains_at(features, &mut g_hat.alpha, &mut g_hat.beta);
+        neural.coarse_gains(g_hat);
         coarse.gains(m_hat, g_coarse)?;
         half.gains(m_hat, g_half)?;
         let (mut diff, mut own, mut size) = (0.0, 0.0, 0.0);
@@ -302,7 +299,7 @@ impl GainSource for GuardedGains {
         if !inside {
             step.fallback = Some(Fallback::Domain);
         } else {
-            self.neural.gains_into(m_hat, out)?;
+            self.neural.gains(m_hat, out)?;
             if k.is_multiple_of(self.config.every) {
                 let d = self.discrepancy(m_hat)?;
                 step.discrepancy = Some(d);

@@ -50,6 +50,7 @@ pub mod metrics;
 #[cfg(feature = "train")]
 pub mod model;
 pub mod observer;
+pub mod operator;
 pub mod store;
 #[cfg(feature = "train")]
 pub mod train;
@@ -65,6 +66,7 @@ pub use inference::PlainDeepOnet;
 #[cfg(feature = "train")]
 pub use model::DeepOnet;
 pub use observer::NeuralObserverGains;
+pub use operator::KernelOperator;
 #[cfg(feature = "train")]
 pub use train::TrainedModel;
 

@@ -15,6 +15,7 @@ use std::path::Path;
 use crate::config::DatasetConfig;
 use crate::error::{Error, Result};
 use crate::gains::NeuralGains;
+use crate::operator::KernelOperator;
 
 /// Median, 95th percentile and maximum of a sample of errors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -278,7 +279,7 @@ impl KernelErrors {
 /// after each entry.
 pub fn kernel_errors_observed(
     family: &PlantFamily,
-    neural: &NeuralGains,
+    neural: &dyn KernelOperator,
     m_hat: &[[f64; 4]],
     sampling: Sampling,
     mut progress: impl FnMut(usize, usize),
@@ -325,7 +326,7 @@ pub fn kernel_errors_observed(
 /// [`kernel_errors_observed`] without progress reports.
 pub fn kernel_errors(
     family: &PlantFamily,
-    neural: &NeuralGains,
+    neural: &dyn KernelOperator,
     m_hat: &[[f64; 4]],
     sampling: Sampling,
 ) -> Result<KernelErrors> {

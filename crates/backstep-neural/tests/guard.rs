@@ -65,7 +65,7 @@ fn scaled_tensor(bytes: &[u8], name: &str, scale: f64) -> Vec<u8> {
 fn guarded(net: PlainDeepOnet, plant: &KnownPlant, n: usize, config: GuardConfig) -> GuardedGains {
     let tolerance = config.tolerance_for(&default_model_dir()).unwrap();
     let neural = NeuralGains::from_network(net, plant, n).unwrap();
-    GuardedGains::new(neural, &(*plant).into(), config, tolerance).unwrap()
+    GuardedGains::new(Box::new(neural), &(*plant).into(), config, tolerance).unwrap()
 }
 
 fn bundled() -> PlainDeepOnet {
@@ -276,7 +276,7 @@ fn the_guard_works_for_unequal_speeds() {
         ..GuardConfig::default()
     };
     let neural = NeuralGains::from_network(net.clone(), &plant, n).unwrap();
-    let mut g = GuardedGains::new(neural, &plant.into(), guard, tolerance).unwrap();
+    let mut g = GuardedGains::new(Box::new(neural), &plant.into(), guard, tolerance).unwrap();
     let sim = ClosedLoop::new(SimConfig {
         plant: PlantParams {
             lambda,

@@ -4,9 +4,10 @@ use std::path::PathBuf;
 
 use backstep::grid::check_triangle;
 use backstep::plant::PlantFamily;
+use backstep::GainSource;
 use backstep::{Gains, Kernels, KnownPlant};
 use backstep_experiment::source::{load_neural, model_dir, outside_box};
-use backstep_neural::NeuralGains;
+use backstep_neural::KernelOperator;
 use numpy::PyReadonlyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -18,7 +19,7 @@ use crate::kernels::m_rows;
 /// A trained operator loaded from a model folder, evaluated on N intervals.
 #[pyclass(module = "backstep")]
 pub struct NeuralOperator {
-    neural: NeuralGains,
+    neural: Box<dyn KernelOperator>,
     dir: PathBuf,
     n: usize,
     allow_extrapolation: bool,
@@ -95,7 +96,7 @@ impl NeuralOperator {
         let m = four("m", m)?;
         self.inside(py, &m)?;
         let mut g = Gains::zeros(self.n);
-        self.neural.gains_into(&m, &mut g).py()?;
+        self.neural.gains(&m, &mut g).py()?;
         Ok((vec1(py, g.alpha), vec1(py, g.beta)))
     }
 
@@ -126,12 +127,12 @@ impl NeuralOperator {
         let n = self.n;
         let neural = &mut self.neural;
         let (a, b) = py
-            .detach(|| -> backstep_neural::Result<(Vec<f64>, Vec<f64>)> {
+            .detach(|| -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
                 let mut a = Vec::with_capacity(ms.len() * (n + 1));
                 let mut b = Vec::with_capacity(ms.len() * (n + 1));
                 let mut g = Gains::zeros(n);
                 for mi in &ms {
-                    neural.gains_into(mi, &mut g)?;
+                    neural.gains(mi, &mut g)?;
                     a.extend_from_slice(&g.alpha);
                     b.extend_from_slice(&g.beta);
                 }

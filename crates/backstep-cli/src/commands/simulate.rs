@@ -269,7 +269,7 @@ fn figures_of(args: &SimulateArgs, r: &mut RunResult, snaps: &Snapshots) -> Resu
                 eprintln!(
                     "guard_norm figure: running the same closed loop with the operator alone"
                 );
-                let bare = nn.neural_mut().clone();
+                let bare = nn.neural_mut().clone_box();
                 let sim = ClosedLoop::new(exp.sim.clone())?;
                 let mut c = AdaptiveController::new(sim.setup(), exp.adaptive, bare)?;
                 let (tr_bare, _) = sim.run_partial(&mut c, |_, _, _| {});

@@ -19,7 +19,7 @@ use backstep::plant::PlantFamily;
 use backstep::sim::Trajectory;
 use backstep::{GainSource, Gains, GeneralGains, Kernels};
 use backstep_neural::metrics::KernelErrors;
-use backstep_neural::{GuardedGains, NeuralGains};
+use backstep_neural::{GuardedGains, KernelOperator};
 
 use super::{
     heat_map, line_plot, surface, tick_label, ColourMap, Dash, HeatMap, LinePlot, Scale, Series,
@@ -452,7 +452,7 @@ pub fn write_guard_plots(
 pub fn write_neural_plots(
     dir: &Path,
     family: &PlantFamily,
-    neural: &mut NeuralGains,
+    neural: &mut dyn KernelOperator,
     tr: &Trajectory,
     err: &KernelErrors,
     done: &mut dyn FnMut(&str),

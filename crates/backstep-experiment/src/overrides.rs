@@ -10,6 +10,7 @@ use backstep::transport::Scheme;
 use backstep::{GeneralPlant, KnownPlant};
 
 use crate::{ControllerKind, Experiment};
+use backstep::Theta;
 
 /// How a front end names its settings in error messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,7 +48,7 @@ pub struct PlantOverrides {
     /// Boundary reflection q.
     pub q: Option<f64>,
     /// Constant couplings m1..m4.
-    pub m: Option<[f64; 4]>,
+    pub m: Option<Theta>,
 }
 
 impl PlantOverrides {
@@ -77,7 +78,7 @@ impl PlantOverrides {
 }
 
 /// Four couplings from a list of values, or the error that names the setting.
-pub fn four(name: &str, v: &[f64]) -> Result<[f64; 4]> {
+pub fn four(name: &str, v: &[f64]) -> Result<Theta> {
     match v {
         [a, b, c, d] => Ok([*a, *b, *c, *d]),
         _ => bail!(

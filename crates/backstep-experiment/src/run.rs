@@ -20,6 +20,7 @@ use serde::Serialize;
 use crate::limits::check_kernel_work;
 use crate::source::{model_dir, NeuralSource};
 use crate::{ControllerKind, Experiment, Overrides, Spelling};
+use backstep::Theta;
 
 /// A run that can start: the controller, its validated experiment and the settings that are
 /// not part of the file.
@@ -232,7 +233,7 @@ pub struct Summary<'a> {
     diagnostics: Option<Diagnostics>,
     m_true: &'a [Coefficient; 4],
     #[serde(skip_serializing_if = "Option::is_none")]
-    m_hat_final: Option<[f64; 4]>,
+    m_hat_final: Option<Theta>,
     #[serde(skip_serializing_if = "Option::is_none")]
     sensor: Option<&'static str>,
     #[serde(skip_serializing_if = "Option::is_none")]

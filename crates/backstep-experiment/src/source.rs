@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use backstep::kernel::Sensor;
 use backstep::plant::PlantFamily;
+use backstep::Theta;
 use backstep::{GainSource, Gains};
 use backstep_neural::operator::load_operator;
 use backstep_neural::{default_model_dir, GuardConfig, GuardReport, GuardedGains, KernelOperator};
@@ -41,7 +42,7 @@ pub fn load_neural(
 }
 
 /// Whether θ lies outside the box |θ_i| ≤ m̄_i an operator was trained on.
-pub fn outside_box(theta: &[f64; 4], m_bar: &[f64; 4]) -> bool {
+pub fn outside_box(theta: &Theta, m_bar: &Theta) -> bool {
     theta.iter().zip(m_bar).any(|(t, b)| t.abs() > *b)
 }
 
@@ -65,7 +66,7 @@ impl NeuralSource {
         family: &PlantFamily,
         n: usize,
         guard: &GuardConfig,
-        m_bar: &[f64; 4],
+        m_bar: &Theta,
     ) -> Result<Self> {
         guard.check()?;
         let neural = load_neural(model, family, n)?;
@@ -120,7 +121,7 @@ impl NeuralSource {
     }
 
     /// The gains that control step `k` applied for the estimate `m_hat`.
-    pub fn applied(&mut self, k: usize, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+    pub fn applied(&mut self, k: usize, m_hat: &Theta, out: &mut Gains) -> Result<()> {
         match self {
             Self::Bare(nn) => nn.gains(m_hat, out)?,
             Self::Guarded(g) => g.applied(k, m_hat, out)?,

@@ -13,6 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
+use backstep::Theta;
 
 /// Format tag of `config.json`.
 pub const MODEL_FORMAT: &str = "backstep-deeponet/2";
@@ -44,7 +45,7 @@ pub struct DatasetConfig {
     /// Seed of the ChaCha8 generator drawing m. Default 0.
     pub seed: u64,
     /// Half-widths m̄ of the parameter box. Default (4, 4, 4, 4), each > 0.
-    pub m_bar: [f64; 4],
+    pub m_bar: Theta,
     /// Transport speed λ > 0. Default 1.
     pub lambda: f64,
     /// Transport speed μ > 0. Default 1.
@@ -107,14 +108,14 @@ impl DatasetConfig {
     }
 
     /// The S parameter vectors, drawn in order from the seeded generator.
-    pub fn draw_m(&self) -> Vec<[f64; 4]> {
+    pub fn draw_m(&self) -> Vec<Theta> {
         (0..self.samples).map(|s| self.draw_m_at(s)).collect()
     }
 
     /// Parameter vector `s`: four uniform draws from the seeded ChaCha8 stream at word
     /// [`WORDS_PER_SAMPLE`] · s, the same values as drawing samples 0..s first, so that any
     /// part of the data set can be generated alone.
-    pub fn draw_m_at(&self, s: usize) -> [f64; 4] {
+    pub fn draw_m_at(&self, s: usize) -> Theta {
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_word_pos(WORDS_PER_SAMPLE * s as u128);
         std::array::from_fn(|i| rng.gen_range(-self.m_bar[i]..=self.m_bar[i]))
@@ -125,7 +126,7 @@ impl DatasetConfig {
 /// range takes one 64-bit draw, and m has four.
 pub const WORDS_PER_SAMPLE: u128 = 8;
 
-fn check_m_bar(m_bar: &[f64; 4]) -> Result<()> {
+fn check_m_bar(m_bar: &Theta) -> Result<()> {
     for &b in m_bar {
         if !(b.is_finite() && b > 0.0) {
             return Err(invalid("m_bar", b, "must be finite and > 0"));
@@ -442,13 +443,13 @@ pub struct TrainSummary {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InputScaling {
     /// Half-widths m̄ of the training box.
-    pub m_bar: [f64; 4],
+    pub m_bar: Theta,
 }
 
 impl InputScaling {
     /// The branch input m / m̄.
     #[inline]
-    pub fn branch_input(&self, m: &[f64; 4]) -> [f64; 4] {
+    pub fn branch_input(&self, m: &Theta) -> Theta {
         std::array::from_fn(|i| m[i] / self.m_bar[i])
     }
 
@@ -460,7 +461,7 @@ impl InputScaling {
 
     /// The output factor m̃3 = m3 / m̄3 (both kernels vanish with m3).
     #[inline]
-    pub fn m3_factor(&self, m: &[f64; 4]) -> f64 {
+    pub fn m3_factor(&self, m: &Theta) -> f64 {
         m[2] / self.m_bar[2]
     }
 }
@@ -480,7 +481,7 @@ pub struct ModelInfo {
     /// q the kernels were computed for.
     pub q: f64,
     /// Half-widths m̄ of the training box; the branch sees m / m̄.
-    pub m_bar: [f64; 4],
+    pub m_bar: Theta,
     /// Scale s_α of α/m̃3 (RMS over the training set): α̂ = m̃3 s_α × network output.
     pub alpha_scale: f64,
     /// Scale s_β of β, likewise.
@@ -606,7 +607,7 @@ impl ModelInfo {
     }
 
     /// The branch input m / m̄ ([`InputScaling::branch_input`]).
-    pub fn branch_input(&self, m: &[f64; 4]) -> [f64; 4] {
+    pub fn branch_input(&self, m: &Theta) -> Theta {
         self.scaling().branch_input(m)
     }
 
@@ -616,7 +617,7 @@ impl ModelInfo {
     }
 
     /// The output factor m̃3 = m3 / m̄3 ([`InputScaling::m3_factor`]).
-    pub fn m3_factor(&self, m: &[f64; 4]) -> f64 {
+    pub fn m3_factor(&self, m: &Theta) -> f64 {
         self.scaling().m3_factor(m)
     }
 }
@@ -658,7 +659,7 @@ mod tests {
             };
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             for s in 0..c.samples {
-                let sequential: [f64; 4] =
+                let sequential: Theta =
                     std::array::from_fn(|i| rng.gen_range(-m_bar[i]..=m_bar[i]));
                 assert_eq!(c.draw_m_at(s), sequential, "seed {seed}, sample {s}");
             }

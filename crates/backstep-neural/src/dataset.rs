@@ -33,6 +33,7 @@ use safetensors::{Dtype, SafeTensors};
 pub use crate::config::DatasetConfig;
 use crate::error::{Error, Result};
 use crate::io;
+use backstep::Theta;
 
 /// Format tag stored in the safetensors metadata.
 pub const DATASET_FORMAT: &str = "backstep-kernels/1";
@@ -111,7 +112,7 @@ pub struct KernelDataset {
     /// Which part of the data set this is; `None` for the whole set.
     pub shard: Option<Shard>,
     /// Parameter vectors m, one per sample.
-    pub m: Vec<[f64; 4]>,
+    pub m: Vec<Theta>,
     /// α packed by rows, sample after sample: `alpha[s * P + k]`.
     pub alpha: Vec<f64>,
     /// β packed like `alpha`.
@@ -146,7 +147,7 @@ impl KernelDataset {
         let plant = config.plant()?;
         let range = shard.map_or(0..config.samples, |sh| sh.range(config.samples));
         let first = range.start;
-        let m: Vec<[f64; 4]> = range.map(|s| config.draw_m_at(s)).collect();
+        let m: Vec<Theta> = range.map(|s| config.draw_m_at(s)).collect();
         let p_len = Triangle { n: config.n }.len();
         progress.set_length(m.len() as u64);
         let kernels: Vec<backstep::Result<backstep::Kernels>> = match config.varying_family() {

@@ -3,6 +3,7 @@
 //! Variants that carry a cause return it from [`std::error::Error::source`] and leave it out
 //! of their own message, so that `{:#}` (anyhow) prints each cause once.
 
+use backstep::Theta;
 use std::path::PathBuf;
 
 /// A boxed cause from a dependency (burn).
@@ -84,7 +85,7 @@ pub enum Error {
         /// Index of the sample in the data set.
         index: usize,
         /// Its parameter vector.
-        m: [f64; 4],
+        m: Theta,
         /// The solver's error.
         source: Box<backstep::Error>,
     },

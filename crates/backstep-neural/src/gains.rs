@@ -19,6 +19,7 @@ use crate::config::ModelInfo;
 use crate::error::{Error, Result};
 use crate::inference::{PlainDeepOnet, Scratch};
 use crate::linalg::matvec;
+use backstep::Theta;
 
 /// Largest feature cache of [`NeuralGains::kernels`] (P × K values per kernel): 1 GiB.
 pub const TRUNK_CACHE_BYTES: usize = 1 << 30;
@@ -150,7 +151,7 @@ impl NeuralGains {
     }
 
     /// Branch pass: the coefficients for m̂ into `coeff`.
-    fn branch(&mut self, m_hat: &[f64; 4]) -> Result<()> {
+    fn branch(&mut self, m_hat: &Theta) -> Result<()> {
         if let Some((index, &value)) = m_hat.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(Error::NonFinite { index, value });
         }
@@ -160,7 +161,7 @@ impl NeuralGains {
     }
 
     /// α̂(1, ξ_j), β̂(1, ξ_j) into `out` (length N+1 each).
-    pub fn gains_into(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+    pub fn gains_into(&mut self, m_hat: &Theta, out: &mut Gains) -> Result<()> {
         out.check_len(self.n)?;
         self.branch(m_hat)?;
         let k = self.net.coefficients();
@@ -203,7 +204,7 @@ impl NeuralGains {
     ///
     /// The first call caches the features of all (N+1)(N+2)/2 points (K f64 each, per kernel
     /// unless shared) if they fit in [`TRUNK_CACHE_BYTES`]; the result is the same either way.
-    pub fn kernels(&mut self, m: &[f64; 4], out: &mut Kernels) -> Result<()> {
+    pub fn kernels(&mut self, m: &Theta, out: &mut Kernels) -> Result<()> {
         let len = Triangle { n: self.n }.len();
         if out.n != self.n || out.alpha.len() != len || out.beta.len() != len {
             return Err(Error::GridMismatch {
@@ -247,7 +248,7 @@ impl GainSource for NeuralGains {
         self.n
     }
 
-    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> backstep::Result<()> {
+    fn gains(&mut self, m_hat: &Theta, out: &mut Gains) -> backstep::Result<()> {
         self.gains_into(m_hat, out).map_err(Into::into)
     }
 

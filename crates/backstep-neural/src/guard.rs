@@ -26,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::metrics::Accuracy;
 use crate::operator::KernelOperator;
+use backstep::Theta;
 
 /// Default coarse grid N_c of the on-line check.
 pub const DEFAULT_N_COARSE: usize = 32;
@@ -239,7 +240,7 @@ impl GuardedGains {
 
     /// The gains a past step applied: the numerical gains for m̂ if step `k` fell back, else
     /// the operator's. Not logged (for figures after a run).
-    pub fn applied(&mut self, k: usize, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+    pub fn applied(&mut self, k: usize, m_hat: &Theta, out: &mut Gains) -> Result<()> {
         match self.steps.get(k).and_then(|s| s.fallback) {
             Some(_) => self.fine.gains(m_hat, out)?,
             None => self.neural.gains(m_hat, out)?,
@@ -248,7 +249,7 @@ impl GuardedGains {
     }
 
     /// The discrepancy of the operator's last gains at m̂ (module docs).
-    fn discrepancy(&mut self, m_hat: &[f64; 4]) -> Result<f64> {
+    fn discrepancy(&mut self, m_hat: &Theta) -> Result<f64> {
         let Self {
             neural,
             coarse,
@@ -288,7 +289,7 @@ impl GainSource for GuardedGains {
         self.neural.n()
     }
 
-    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> backstep::Result<()> {
+    fn gains(&mut self, m_hat: &Theta, out: &mut Gains) -> backstep::Result<()> {
         let k = self.steps.len();
         let trained = self.neural.info().m_bar;
         let inside = m_hat.iter().zip(&trained).all(|(m, b)| m.abs() <= *b);

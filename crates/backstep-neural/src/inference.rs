@@ -15,6 +15,7 @@ use crate::error::{Error, Result};
 use crate::io;
 use crate::linalg::{dot, matvec};
 use crate::store::weights_path;
+use backstep::Theta;
 
 /// The weights of a dense layer, row-major `[n_out][n_in]`: f32 when every entry is an f32
 /// (as trained; half the memory traffic, widened exactly on use), else f64.
@@ -392,7 +393,7 @@ impl PlainDeepOnet {
 
     /// The coefficients c^α (`out[..K]`) and c^β (`out[K..2K]`) for the raw parameters m,
     /// output factors m̃3 s e^{ℓ} included; `out` has length 2K.
-    pub fn coefficients_into(&self, m: &[f64; 4], scratch: &mut Scratch, out: &mut [f64]) {
+    pub fn coefficients_into(&self, m: &Theta, scratch: &mut Scratch, out: &mut [f64]) {
         let k = self.coefficients();
         let mut raw = std::mem::take(&mut scratch.raw);
         let (sa, sb) = match &self.head {
@@ -423,7 +424,7 @@ impl PlainDeepOnet {
     }
 
     /// The head's input (h1, h2, m/m̄) into `scratch.feat`.
-    fn head_features(&self, m: &[f64; 4], scratch: &mut Scratch) {
+    fn head_features(&self, m: &Theta, scratch: &mut Scratch) {
         let mut feat = std::mem::take(&mut scratch.feat);
         self.head_features_into(m, scratch, &mut feat);
         scratch.feat = feat;
@@ -431,7 +432,7 @@ impl PlainDeepOnet {
 
     /// The activations h1, h2 of an MLP branch's two hidden layers and the branch input m/m̄,
     /// into `out` (2 bw + 4 entries; nothing for other branches).
-    pub(crate) fn head_features_into(&self, m: &[f64; 4], scratch: &mut Scratch, out: &mut [f64]) {
+    pub(crate) fn head_features_into(&self, m: &Theta, scratch: &mut Scratch, out: &mut [f64]) {
         let BranchNet::Mlp(layers) = &self.branch else {
             return;
         };
@@ -471,7 +472,7 @@ impl PlainDeepOnet {
 
     /// Branch outputs (b ∈ R^{2p}, then ℓ ∈ R² with the scale head) for the raw parameters m;
     /// `out` has length [`DeepOnetConfig::branch_outputs`](crate::config::DeepOnetConfig::branch_outputs).
-    pub fn branch(&self, m: &[f64; 4], scratch: &mut Scratch, out: &mut [f64]) {
+    pub fn branch(&self, m: &Theta, scratch: &mut Scratch, out: &mut [f64]) {
         let act = self.info.model.activation;
         let Scratch { a, b, .. } = scratch;
         let m_scaled = self.info.branch_input(m);
@@ -534,7 +535,7 @@ impl PlainDeepOnet {
 
     /// The output factors (m̃3 s_α e^{ℓ_α}, m̃3 s_β e^{ℓ_β}) for parameters `m` and their branch
     /// outputs `b`.
-    pub fn output_scales(&self, m: &[f64; 4], b: &[f64]) -> (f64, f64) {
+    pub fn output_scales(&self, m: &Theta, b: &[f64]) -> (f64, f64) {
         let m3 = self.info.m3_factor(m);
         let (sa, sb) = (m3 * self.info.alpha_scale, m3 * self.info.beta_scale);
         if self.info.model.scale_head {
@@ -546,7 +547,7 @@ impl PlainDeepOnet {
     }
 
     /// α̂, β̂ at arbitrary points (allocates; for tests and one-off evaluations).
-    pub fn eval_points(&self, m: &[f64; 4], x: &[f64], xi: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    pub fn eval_points(&self, m: &Theta, x: &[f64], xi: &[f64]) -> (Vec<f64>, Vec<f64>) {
         let k = self.coefficients();
         let mut scratch = self.scratch();
         let mut c = vec![0.0; 2 * k];

@@ -16,6 +16,7 @@ use crate::config::DatasetConfig;
 use crate::error::{Error, Result};
 use crate::gains::NeuralGains;
 use crate::operator::KernelOperator;
+use backstep::Theta;
 
 /// Median, 95th percentile and maximum of a sample of errors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -109,7 +110,7 @@ pub fn relative_l2(approx: &[f64], exact: &[f64]) -> f64 {
 pub fn evaluate(
     neural: &mut NeuralGains,
     plant: &KnownPlant,
-    m_bar: [f64; 4],
+    m_bar: Theta,
     samples: usize,
     seed: u64,
 ) -> Result<Accuracy> {
@@ -134,7 +135,7 @@ pub fn evaluate(
 pub fn evaluate_family(
     neural: &mut NeuralGains,
     family: &PlantFamily,
-    m_bar: [f64; 4],
+    m_bar: Theta,
     samples: usize,
     seed: u64,
 ) -> Result<Accuracy> {
@@ -161,7 +162,7 @@ pub fn evaluate_family(
 fn evaluate_against(
     neural: &mut NeuralGains,
     draw: &DatasetConfig,
-    mut exact_of: impl FnMut(&[f64; 4]) -> backstep::Result<Kernels>,
+    mut exact_of: impl FnMut(&Theta) -> backstep::Result<Kernels>,
 ) -> Result<Accuracy> {
     let (n, samples) = (draw.n, draw.samples);
     draw.check()?;
@@ -280,7 +281,7 @@ impl KernelErrors {
 pub fn kernel_errors_observed(
     family: &PlantFamily,
     neural: &dyn KernelOperator,
-    m_hat: &[[f64; 4]],
+    m_hat: &[Theta],
     sampling: Sampling,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<KernelErrors> {
@@ -327,7 +328,7 @@ pub fn kernel_errors_observed(
 pub fn kernel_errors(
     family: &PlantFamily,
     neural: &dyn KernelOperator,
-    m_hat: &[[f64; 4]],
+    m_hat: &[Theta],
     sampling: Sampling,
 ) -> Result<KernelErrors> {
     kernel_errors_observed(family, neural, m_hat, sampling, |_, _| {})

@@ -23,6 +23,7 @@ use backstep::{GainSource, Gains};
 
 use crate::error::Result;
 use crate::gains::NeuralGains;
+use backstep::Theta;
 
 /// The operator of a dual plant, read as observer gains for one sensor.
 #[derive(Debug, Clone)]
@@ -60,7 +61,7 @@ impl NeuralObserverGains {
     }
 
     /// p1, p2 for the couplings m (allocates the two output rows).
-    pub fn gains(&mut self, m: &[f64; 4]) -> Result<ObserverGains> {
+    pub fn gains(&mut self, m: &Theta) -> Result<ObserverGains> {
         self.neural
             .gains_into(&dual_m(m, self.sensor), &mut self.dual)?;
         Ok(ObserverGains::from_dual(
@@ -80,7 +81,7 @@ impl ObserverGainSource for NeuralObserverGains {
     fn sensor(&self) -> Sensor {
         self.sensor
     }
-    fn observer_gains(&mut self, theta: &[f64; 4]) -> backstep::Result<ObserverGains> {
+    fn observer_gains(&mut self, theta: &Theta) -> backstep::Result<ObserverGains> {
         self.gains(theta).map_err(Into::into)
     }
     fn name(&self) -> &str {

@@ -13,6 +13,7 @@ use backstep::{GainSource, Gains, Kernels};
 use crate::config::ModelInfo;
 use crate::error::Result;
 use crate::gains::NeuralGains;
+use backstep::Theta;
 
 /// The operator in the model folder `dir`, of the architecture its `config.json` records, for
 /// the plants of `family` on `n` intervals. (`backstep-deeponet/*` is the one architecture
@@ -31,7 +32,7 @@ pub trait KernelOperator: GainSource + std::fmt::Debug + Send + Sync {
     /// The model's saved description: its architecture, plant (family) and training box.
     fn info(&self) -> &ModelInfo;
     /// α̂, β̂ on the whole triangle for θ (`out.n` = N).
-    fn kernels(&mut self, theta: &[f64; 4], out: &mut Kernels) -> Result<()>;
+    fn kernels(&mut self, theta: &Theta, out: &mut Kernels) -> Result<()>;
     /// The same operator on `n` intervals.
     fn resized(&self, n: usize) -> Result<Box<dyn KernelOperator>>;
     /// Make [`KernelOperator::coarse_gains`] evaluate on the grid of `n_c` intervals.
@@ -47,7 +48,7 @@ impl KernelOperator for NeuralGains {
     fn info(&self) -> &ModelInfo {
         NeuralGains::info(self)
     }
-    fn kernels(&mut self, theta: &[f64; 4], out: &mut Kernels) -> Result<()> {
+    fn kernels(&mut self, theta: &Theta, out: &mut Kernels) -> Result<()> {
         NeuralGains::kernels(self, theta, out)
     }
     fn resized(&self, n: usize) -> Result<Box<dyn KernelOperator>> {

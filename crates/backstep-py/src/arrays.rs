@@ -6,6 +6,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use backstep::grid::Triangle;
+use backstep::Theta;
 
 /// Two 1-D arrays, e.g. the gains (α(1,·), β(1,·)).
 pub type Pair1<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
@@ -64,7 +65,7 @@ pub fn numpy_array<'py, T: IntoPyObject<'py>>(
 }
 
 /// Four couplings (m1, m2, m3, m4) from any sequence of four numbers.
-pub fn four(name: &str, v: Vec<f64>) -> PyResult<[f64; 4]> {
+pub fn four(name: &str, v: Vec<f64>) -> PyResult<Theta> {
     match v[..] {
         [a, b, c, d] => Ok([a, b, c, d]),
         _ => Err(PyValueError::new_err(format!(

@@ -16,6 +16,7 @@ use pyo3::types::PyDict;
 use crate::arrays::{four, rows, triangle, vec1, Pair1, Pair2};
 use crate::config::plant;
 use crate::errors::{warn, IntoPy};
+use backstep::Theta;
 
 /// Solve the backstepping kernels on N intervals, as ``backstep kernel`` does, for the plant
 /// (``lam``, ``mu``, ``q``, ``m``) or the ``[sim.plant]`` of ``config`` (an experiment file, a
@@ -246,7 +247,7 @@ impl KernelSolver {
 }
 
 /// The rows of an S × 4 array as couplings.
-pub fn m_rows(m: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<[f64; 4]>> {
+pub fn m_rows(m: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Theta>> {
     let a = m.as_array();
     if a.ncols() != 4 {
         return Err(PyValueError::new_err(format!(

@@ -15,6 +15,7 @@ use pyo3::prelude::*;
 use crate::arrays::{four, rows, triangle, vec1, Pair1, Pair2};
 use crate::errors::{warn, IntoPy};
 use crate::kernels::m_rows;
+use backstep::Theta;
 
 /// A trained operator loaded from a model folder, evaluated on N intervals.
 #[pyclass(module = "backstep")]
@@ -27,7 +28,7 @@ pub struct NeuralOperator {
 
 impl NeuralOperator {
     /// Refuse couplings outside the training box unless extrapolation was allowed (then warn).
-    fn inside(&self, py: Python<'_>, m: &[f64; 4]) -> PyResult<()> {
+    fn inside(&self, py: Python<'_>, m: &Theta) -> PyResult<()> {
         let bound = self.neural.info().m_bar;
         if !outside_box(m, &bound) {
             return Ok(());

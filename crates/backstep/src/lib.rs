@@ -54,5 +54,7 @@ pub use error::{Error, Result};
 pub use kernel::{
     solve_gains, solve_kernels, Gains, KernelSolver, Kernels, ObserverSolver, Sensor, VaryingSolver,
 };
-pub use plant::{Coefficient, GeneralPlant, KnownPlant, ParamBounds, PlantGrid, PlantParams};
+pub use plant::{
+    Coefficient, GeneralPlant, KnownPlant, ParamBounds, PlantGrid, PlantParams, Theta,
+};
 pub use sim::{ClosedLoop, Setup, SimConfig};

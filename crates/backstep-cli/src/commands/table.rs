@@ -16,6 +16,7 @@ use serde::Serialize;
 
 use crate::output::{print, write_atomic, write_json};
 use crate::progress::Bar;
+use backstep::Theta;
 use backstep_experiment::limits::check_kernel_work;
 use backstep_experiment::source::NeuralSource;
 use backstep_experiment::Experiment;
@@ -62,8 +63,8 @@ struct Row {
     guard_max_discrepancy: Option<f64>,
     numerical_final_norm: f64,
     neural_final_norm: f64,
-    numerical_m_hat_final: [f64; 4],
-    neural_m_hat_final: [f64; 4],
+    numerical_m_hat_final: Theta,
+    neural_m_hat_final: Theta,
     numerical_wall_seconds: f64,
     neural_wall_seconds: f64,
 }

@@ -13,6 +13,7 @@ use crate::control::{backstepping_u, GainSource};
 use crate::error::{positive, Error, Result};
 use crate::kernel::Gains;
 use crate::plant::ParamBounds;
+use crate::plant::Theta;
 use crate::sim::controller::check_source_grid;
 use crate::sim::{Controller, PlantState, Setup};
 
@@ -21,11 +22,11 @@ use crate::sim::{Controller, PlantState, Setup};
 #[serde(default, deny_unknown_fields)]
 pub struct AdaptiveConfig {
     /// Adaptation gains ρ_i > 0. Default 40 each.
-    pub rho: [f64; 4],
+    pub rho: Theta,
     /// Projection bounds m̄_i > 0. Default 4 each.
-    pub m_bar: [f64; 4],
+    pub m_bar: Theta,
     /// Initial estimate m̂(0), inside the bounds. Default 0.4 each.
-    pub m_hat0: [f64; 4],
+    pub m_hat0: Theta,
     /// Initial value of all six filters. Default 2.
     pub filter0: f64,
 }
@@ -70,7 +71,7 @@ pub struct AdaptiveController<S> {
     cfg: AdaptiveConfig,
     setup: Setup,
     filters: Filters,
-    m_hat: [f64; 4],
+    m_hat: Theta,
     source: S,
     gains: Gains,
     psi_hat: Vec<f64>,
@@ -143,7 +144,7 @@ impl<S: GainSource> AdaptiveController<S> {
     }
 
     /// Freeze or set the estimate (tests of the filter identity use m̂ = m).
-    pub fn set_m_hat(&mut self, m: [f64; 4]) {
+    pub fn set_m_hat(&mut self, m: Theta) {
         self.m_hat = m;
     }
 }
@@ -202,7 +203,7 @@ impl<S: GainSource> Controller for AdaptiveController<S> {
         Ok(())
     }
 
-    fn m_hat(&self) -> Option<[f64; 4]> {
+    fn m_hat(&self) -> Option<Theta> {
         Some(self.m_hat)
     }
 }

@@ -12,6 +12,7 @@
 //! z2 g4 φ (docs/model.md#spatially-varying-coefficients).
 
 use crate::error::Result;
+use crate::plant::Theta;
 use crate::sim::{PlantState, Setup};
 use crate::transport::{substeps, Advection};
 
@@ -176,7 +177,7 @@ impl Filters {
     }
 
     /// ψ̂ = m̂1 n1 + m̂2 n2 + q n3 and φ̂ = m̂3 z1 + m̂4 z2 + z3 into the given buffers.
-    pub fn estimates(&self, m_hat: &[f64; 4], q: f64, psi_hat: &mut [f64], phi_hat: &mut [f64]) {
+    pub fn estimates(&self, m_hat: &Theta, q: f64, psi_hat: &mut [f64], phi_hat: &mut [f64]) {
         for j in 0..psi_hat.len() {
             psi_hat[j] = m_hat[0] * self.n1[j] + m_hat[1] * self.n2[j] + q * self.n3[j];
             phi_hat[j] = m_hat[2] * self.z1[j] + m_hat[3] * self.z2[j] + self.z3[j];

@@ -11,6 +11,7 @@
 
 use super::filters::Filters;
 use crate::grid::inner_unchecked as inner;
+use crate::plant::Theta;
 
 /// Projection P of one update θ_i at m̂_i with bound m̄_i.
 pub fn project(theta: f64, m_hat: f64, m_bar: f64) -> f64 {
@@ -26,10 +27,10 @@ pub fn update_rates(
     f: &Filters,
     e_hat: &[f64],
     tau_hat: &[f64],
-    m_hat: &[f64; 4],
-    rho: &[f64; 4],
-    m_bar: &[f64; 4],
-) -> [f64; 4] {
+    m_hat: &Theta,
+    rho: &Theta,
+    m_bar: &Theta,
+) -> Theta {
     let norm_n = 1.0 + inner(&f.n1, &f.n1) + inner(&f.n2, &f.n2) + inner(&f.n3, &f.n3);
     let norm_z = 1.0 + inner(&f.z1, &f.z1) + inner(&f.z2, &f.z2);
     let norm_z0 = 1.0 + f.z1[0] * f.z1[0] + f.z2[0] * f.z2[0];

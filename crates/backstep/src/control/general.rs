@@ -4,6 +4,7 @@
 use super::GainSource;
 use crate::error::Result;
 use crate::kernel::{Gains, KernelSolver, VaryingSolver};
+use crate::plant::Theta;
 use crate::plant::{GeneralPlant, KnownPlant, PlantFamily, PlantGrid};
 
 /// A [`GainSource`] for a general plant: θ̂ ↦ gains of m_i = θ̂_i g_i.
@@ -19,7 +20,7 @@ pub struct GeneralGains {
 enum Solver {
     Constant {
         plant: KnownPlant,
-        g: [f64; 4],
+        g: Theta,
         solver: KernelSolver,
     },
     Varying(Box<VaryingSolver>),
@@ -78,7 +79,7 @@ impl GeneralGains {
     }
 
     /// The gains and max |α|, max |β| over the triangle, in O(N) memory.
-    pub fn gains_and_max_abs(&mut self, theta: &[f64; 4], out: &mut Gains) -> Result<(f64, f64)> {
+    pub fn gains_and_max_abs(&mut self, theta: &Theta, out: &mut Gains) -> Result<(f64, f64)> {
         match &mut self.solver {
             Solver::Constant { plant, g, solver } => {
                 let p = plant.with_m(std::array::from_fn(|i| theta[i] * g[i]))?;
@@ -89,7 +90,7 @@ impl GeneralGains {
     }
 
     /// Both kernels on the whole triangle (`out.n` must be N).
-    pub fn kernels(&mut self, theta: &[f64; 4], out: &mut crate::Kernels) -> Result<()> {
+    pub fn kernels(&mut self, theta: &Theta, out: &mut crate::Kernels) -> Result<()> {
         match &mut self.solver {
             Solver::Constant { plant, g, solver } => {
                 let p = plant.with_m(std::array::from_fn(|i| theta[i] * g[i]))?;
@@ -108,7 +109,7 @@ impl GainSource for GeneralGains {
         }
     }
 
-    fn gains(&mut self, theta: &[f64; 4], out: &mut Gains) -> Result<()> {
+    fn gains(&mut self, theta: &Theta, out: &mut Gains) -> Result<()> {
         match &mut self.solver {
             Solver::Constant { plant, g, solver } => {
                 let p = plant.with_m(std::array::from_fn(|i| theta[i] * g[i]))?;

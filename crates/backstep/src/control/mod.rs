@@ -15,13 +15,14 @@ use crate::error::{Error, Result};
 use crate::grid::check_grid_len;
 use crate::kernel::{Gains, KernelSolver};
 use crate::plant::KnownPlant;
+use crate::plant::Theta;
 
 /// Anything that maps a coupling estimate m̂ to the gains α(1,·), β(1,·) on an N-interval grid.
 pub trait GainSource {
     /// Intervals N of the grid the gains are produced on.
     fn n(&self) -> usize;
     /// Write the gains for m̂ into `out` (length N+1 each). Must not allocate in steady state.
-    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()>;
+    fn gains(&mut self, m_hat: &Theta, out: &mut Gains) -> Result<()>;
     /// Short name for reports (`numerical`, `neural`, …).
     fn name(&self) -> &str;
 }
@@ -30,7 +31,7 @@ impl<S: GainSource + ?Sized> GainSource for Box<S> {
     fn n(&self) -> usize {
         (**self).n()
     }
-    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+    fn gains(&mut self, m_hat: &Theta, out: &mut Gains) -> Result<()> {
         (**self).gains(m_hat, out)
     }
     fn name(&self) -> &str {
@@ -42,7 +43,7 @@ impl<S: GainSource + ?Sized> GainSource for &mut S {
     fn n(&self) -> usize {
         (**self).n()
     }
-    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+    fn gains(&mut self, m_hat: &Theta, out: &mut Gains) -> Result<()> {
         (**self).gains(m_hat, out)
     }
     fn name(&self) -> &str {
@@ -72,7 +73,7 @@ impl GainSource for NumericalGains {
         self.solver.n()
     }
 
-    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+    fn gains(&mut self, m_hat: &Theta, out: &mut Gains) -> Result<()> {
         let p = self.plant.with_m(*m_hat)?;
         self.solver.gains(&p, out)
     }

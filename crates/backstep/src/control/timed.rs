@@ -7,6 +7,7 @@ use std::time::Instant;
 use super::GainSource;
 use crate::error::Result;
 use crate::kernel::Gains;
+use crate::plant::Theta;
 
 /// Total time spent in a [`Timed`] gain source; a cheap handle that can be cloned out before
 /// the source moves into a controller.
@@ -62,7 +63,7 @@ impl<S: GainSource> GainSource for Timed<S> {
         self.inner.n()
     }
 
-    fn gains(&mut self, m_hat: &[f64; 4], out: &mut Gains) -> Result<()> {
+    fn gains(&mut self, m_hat: &Theta, out: &mut Gains) -> Result<()> {
         let t0 = Instant::now();
         let result = self.inner.gains(m_hat, out);
         self.clock.add(t0.elapsed().as_nanos() as u64);

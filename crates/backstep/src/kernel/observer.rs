@@ -34,6 +34,7 @@ use serde::{Deserialize, Serialize};
 use super::{Gains, KernelSolver, VaryingSolver};
 use crate::error::{Error, Result};
 use crate::grid::check_grid_len;
+use crate::plant::Theta;
 use crate::plant::{GeneralPlant, KnownPlant, PlantGrid, PlantParams};
 
 /// Where the observer's single boundary measurement is taken.
@@ -138,7 +139,7 @@ pub fn dual_known(k: &KnownPlant, sensor: Sensor) -> Result<KnownPlant> {
 
 /// m* of the dual of a constant plant: (m1, m3, m2, m4) for the anti-collocated sensor,
 /// (m4, m2, m3, m1) for the collocated one.
-pub fn dual_m(m: &[f64; 4], sensor: Sensor) -> [f64; 4] {
+pub fn dual_m(m: &Theta, sensor: Sensor) -> Theta {
     let [m1, m2, m3, m4] = *m;
     match sensor {
         Sensor::AntiCollocated => [m1, m3, m2, m4],
@@ -206,7 +207,7 @@ pub trait ObserverGainSource {
     /// The sensor the gains are for.
     fn sensor(&self) -> Sensor;
     /// p1(x_k), p2(x_k) for the couplings `theta`.
-    fn observer_gains(&mut self, theta: &[f64; 4]) -> Result<ObserverGains>;
+    fn observer_gains(&mut self, theta: &Theta) -> Result<ObserverGains>;
     /// Name for reports (`numerical`, `neural`).
     fn name(&self) -> &str;
 }
@@ -288,7 +289,7 @@ impl ObserverSolver {
 impl ObserverSolver {
     /// The gains of the plant with couplings θ_i m_i(x): the prepared solve for θ = 1, a dual
     /// plant made for this θ otherwise.
-    fn gains_scaled(&mut self, theta: &[f64; 4]) -> Result<ObserverGains> {
+    fn gains_scaled(&mut self, theta: &Theta) -> Result<ObserverGains> {
         if *theta == [1.0; 4] {
             return self.gains();
         }
@@ -325,7 +326,7 @@ impl ObserverGainSource for ObserverSolver {
     fn sensor(&self) -> Sensor {
         self.sensor
     }
-    fn observer_gains(&mut self, theta: &[f64; 4]) -> Result<ObserverGains> {
+    fn observer_gains(&mut self, theta: &Theta) -> Result<ObserverGains> {
         self.gains_scaled(theta)
     }
     fn name(&self) -> &str {

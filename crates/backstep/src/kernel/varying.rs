@@ -36,6 +36,7 @@ use super::{Gains, Kernels};
 use crate::error::{Error, Result};
 use crate::grid::{check_n, Triangle};
 use crate::plant::PlantGrid;
+use crate::plant::Theta;
 
 /// Smallest pivot of a local trapezoid system that the march accepts (as in [`super::march`]).
 const MIN_PIVOT: f64 = 1e-3;
@@ -238,7 +239,7 @@ impl VaryingSolver {
     }
 
     /// The gains α(1, ·), β(1, ·) for m_i = θ_i g_i into `out`, O(N) memory, no allocation.
-    pub fn gains(&mut self, theta: &[f64; 4], out: &mut Gains) -> Result<()> {
+    pub fn gains(&mut self, theta: &Theta, out: &mut Gains) -> Result<()> {
         out.check_len(self.grid.n)?;
         self.march(theta, |_, _, _| {})?;
         out.alpha.copy_from_slice(&self.cur_alpha);
@@ -247,7 +248,7 @@ impl VaryingSolver {
     }
 
     /// The gains as [`VaryingSolver::gains`], and max |α|, max |β| over the triangle.
-    pub fn gains_and_max_abs(&mut self, theta: &[f64; 4], out: &mut Gains) -> Result<(f64, f64)> {
+    pub fn gains_and_max_abs(&mut self, theta: &Theta, out: &mut Gains) -> Result<(f64, f64)> {
         out.check_len(self.grid.n)?;
         let (mut a_max, mut b_max) = (0.0_f64, 0.0_f64);
         self.march(theta, |_, a, b| {
@@ -260,7 +261,7 @@ impl VaryingSolver {
     }
 
     /// Both kernels on the whole triangle into `out` (which must have `out.n == N`).
-    pub fn kernels(&mut self, theta: &[f64; 4], out: &mut Kernels) -> Result<()> {
+    pub fn kernels(&mut self, theta: &Theta, out: &mut Kernels) -> Result<()> {
         let n = self.grid.n;
         let len = Triangle { n }.len();
         if out.n != n || out.alpha.len() != len || out.beta.len() != len {
@@ -278,7 +279,7 @@ impl VaryingSolver {
     }
 
     /// Fill the coefficient tables for θ.
-    fn fill_tables(&mut self, theta: &[f64; 4]) {
+    fn fill_tables(&mut self, theta: &Theta) {
         let g = &self.grid;
         let t = &mut self.tables;
         for k in 0..=g.n {
@@ -303,7 +304,7 @@ impl VaryingSolver {
     /// March rows 0..=N, calling `on_row(i, α_i, β_i)` on each; row N stays in `cur_*`.
     fn march(
         &mut self,
-        theta: &[f64; 4],
+        theta: &Theta,
         mut on_row: impl FnMut(usize, &[f64], &[f64]),
     ) -> Result<()> {
         if let Some((i, v)) = theta.iter().enumerate().find(|(_, v)| !v.is_finite()) {

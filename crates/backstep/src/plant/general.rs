@@ -15,6 +15,7 @@ use super::coefficient::{Coefficient, CoefficientFn};
 use super::on_grid::PlantGrid;
 use super::{KnownPlant, PlantParams};
 use crate::error::{finite, Error, Result};
+use crate::plant::Theta;
 
 /// Points x = k/4096 at which a plant's coefficients are checked (λ, μ > 0, everything finite).
 pub const CHECK_POINTS: usize = 4096;
@@ -150,7 +151,7 @@ impl GeneralPlant {
     }
 
     /// θ = (m1, …, m4) when all four are numbers: what the adaptive controller estimates.
-    pub fn theta(&self) -> Option<[f64; 4]> {
+    pub fn theta(&self) -> Option<Theta> {
         let m = [0, 1, 2, 3].map(|i| self.m[i].as_number());
         Some([m[0]?, m[1]?, m[2]?, m[3]?])
     }
@@ -217,7 +218,7 @@ impl From<KnownPlant> for PlantFamily {
 
 impl PlantFamily {
     /// The member with couplings θ_i g_i(x).
-    pub fn with_theta(&self, theta: [f64; 4]) -> GeneralPlant {
+    pub fn with_theta(&self, theta: Theta) -> GeneralPlant {
         GeneralPlant {
             lambda: self.lambda.clone(),
             mu: self.mu.clone(),

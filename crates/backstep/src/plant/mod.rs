@@ -16,6 +16,11 @@ pub use coefficient::{Coefficient, CoefficientFn};
 pub use general::{GeneralPlant, PlantFamily, PlantFns};
 pub use on_grid::PlantGrid;
 
+/// The parameter vector θ = (θ1, θ2, θ3, θ4) of the couplings m_i(x) = θ_i g_i(x) (m itself
+/// for unit shapes): what the adaptive law estimates (m̂), what every gain source and operator
+/// takes, and the shape of its bounds m̄. The one place the system's arity is spelled out.
+pub type Theta = [f64; 4];
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::{finite, positive, Result};
@@ -61,7 +66,7 @@ impl KnownPlant {
     }
 
     /// The whole plant with couplings `m` (true values or an estimate m̂), validated.
-    pub fn with_m(self, m: [f64; 4]) -> Result<PlantParams> {
+    pub fn with_m(self, m: Theta) -> Result<PlantParams> {
         PlantParams {
             lambda: self.lambda,
             mu: self.mu,
@@ -86,7 +91,7 @@ pub struct PlantParams {
     /// Reflection at x = 0, finite. Default 1.
     pub q: f64,
     /// In-domain couplings (m1, m2, m3, m4), finite. Default (0.4, 0.6, 1.0, 0.8).
-    pub m: [f64; 4],
+    pub m: Theta,
 }
 
 impl Default for PlantParams {
@@ -107,7 +112,7 @@ impl PlantParams {
     }
 
     /// Validated constructor: λ > 0, μ > 0, q and m finite.
-    pub fn new(lambda: f64, mu: f64, q: f64, m: [f64; 4]) -> Result<Self> {
+    pub fn new(lambda: f64, mu: f64, q: f64, m: Theta) -> Result<Self> {
         Self { lambda, mu, q, m }.check()
     }
 
@@ -121,7 +126,7 @@ impl PlantParams {
     }
 
     /// The same known plant data (λ, μ, q) with other couplings, e.g. an estimate m̂.
-    pub fn with_m(self, m: [f64; 4]) -> Result<Self> {
+    pub fn with_m(self, m: Theta) -> Result<Self> {
         Self { m, ..self }.check()
     }
 
@@ -139,7 +144,7 @@ impl PlantParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ParamBounds {
     /// m̄ = (m̄1, m̄2, m̄3, m̄4). Default 4 each (docs/model.md#paper-experiment-defaults).
-    pub m_bar: [f64; 4],
+    pub m_bar: Theta,
 }
 
 impl Default for ParamBounds {
@@ -150,7 +155,7 @@ impl Default for ParamBounds {
 
 impl ParamBounds {
     /// Validated constructor: every m̄_i finite and > 0.
-    pub fn new(m_bar: [f64; 4]) -> Result<Self> {
+    pub fn new(m_bar: Theta) -> Result<Self> {
         Self { m_bar }.check()
     }
 
@@ -163,7 +168,7 @@ impl ParamBounds {
     }
 
     /// Whether every |m_i| ≤ m̄_i.
-    pub fn contains(&self, m: &[f64; 4]) -> bool {
+    pub fn contains(&self, m: &Theta) -> bool {
         m.iter().zip(&self.m_bar).all(|(v, b)| v.abs() <= *b)
     }
 }

@@ -10,6 +10,7 @@
 
 use super::general::PlantFns;
 use super::KnownPlant;
+use super::Theta;
 use crate::error::{Error, Result};
 use crate::grid::check_n;
 
@@ -55,7 +56,7 @@ impl PlantGrid {
     }
 
     /// A constant plant λ, μ, q with constant shapes `g`.
-    pub fn constant(p: &KnownPlant, g: [f64; 4], n: usize) -> Result<Self> {
+    pub fn constant(p: &KnownPlant, g: Theta, n: usize) -> Result<Self> {
         let p = p.check()?;
         check_n(n)?;
         let v = |c: f64| vec![c; n + 1];

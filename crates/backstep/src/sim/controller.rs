@@ -5,6 +5,7 @@ use super::setup::Setup;
 use crate::control::{backstepping_u, GainSource};
 use crate::error::{Error, Result};
 use crate::kernel::Gains;
+use crate::plant::Theta;
 
 /// A sampled boundary controller. At each step the loop calls [`Controller::control`] at t_k,
 /// holds U over [t_k, t_{k+1}), advances the plant, then calls [`Controller::observe`].
@@ -21,7 +22,7 @@ pub trait Controller {
         Ok(())
     }
     /// Current parameter estimate m̂, if the controller has one.
-    fn m_hat(&self) -> Option<[f64; 4]> {
+    fn m_hat(&self) -> Option<Theta> {
         None
     }
     /// Current state estimate (ψ̂, φ̂), if the controller runs an observer.
@@ -43,7 +44,7 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     fn observe(&mut self, t: f64, old: &PlantState, new: &PlantState, u: f64) -> Result<()> {
         (**self).observe(t, old, new, u)
     }
-    fn m_hat(&self) -> Option<[f64; 4]> {
+    fn m_hat(&self) -> Option<Theta> {
         (**self).m_hat()
     }
     fn estimate(&self) -> Option<&PlantState> {
@@ -76,7 +77,7 @@ pub struct ExactBackstepping {
 
 impl ExactBackstepping {
     /// Gains for the true couplings `m` from `source`, which must live on the setup's grid.
-    pub fn new(setup: &Setup, m: &[f64; 4], mut source: impl GainSource) -> Result<Self> {
+    pub fn new(setup: &Setup, m: &Theta, mut source: impl GainSource) -> Result<Self> {
         let setup = setup.check()?;
         check_source_grid(&setup, &source)?;
         let mut gains = Gains::zeros(setup.n);

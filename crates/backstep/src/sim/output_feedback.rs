@@ -20,6 +20,7 @@ use crate::control::{backstepping_u, GainSource};
 use crate::error::{finite, Error, Result};
 use crate::kernel::{Gains, ObserverGainSource, ObserverSolver, Sensor};
 use crate::plant::GeneralPlant;
+use crate::plant::Theta;
 
 /// The observer of an output-feedback run (`[observer]` in an experiment file).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -90,7 +91,7 @@ impl OutputFeedback {
     pub fn new(
         setup: &Setup,
         plant: &GeneralPlant,
-        m: &[f64; 4],
+        m: &Theta,
         source: impl GainSource,
         config: &ObserverConfig,
     ) -> Result<Measured<Self>> {
@@ -103,7 +104,7 @@ impl OutputFeedback {
     pub fn with_observer_gains(
         setup: &Setup,
         plant: &GeneralPlant,
-        m: &[f64; 4],
+        m: &Theta,
         mut source: impl GainSource,
         mut observer_gains: impl ObserverGainSource,
         config: &ObserverConfig,

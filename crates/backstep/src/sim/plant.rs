@@ -17,6 +17,7 @@ use super::observer::Injection;
 use crate::error::{Error, Result};
 use crate::grid::{check_grid_len, l2_norm};
 use crate::kernel::Sensor;
+use crate::plant::Theta;
 use crate::plant::{PlantGrid, PlantParams};
 use crate::transport::{substeps, Advection, Scheme};
 
@@ -71,7 +72,7 @@ pub struct PlantSim {
 }
 
 /// Reject a time step that makes the explicit coupling unstable: dt · max_i Σ_k |M_ik| < 1.
-pub fn check_coupling_step(m: &[f64; 4], dt: f64) -> Result<()> {
+pub fn check_coupling_step(m: &Theta, dt: f64) -> Result<()> {
     let rate = (m[0].abs() + m[1].abs()).max(m[2].abs() + m[3].abs());
     if dt * rate >= 1.0 {
         return Err(Error::InvalidParameter {

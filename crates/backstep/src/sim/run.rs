@@ -11,6 +11,7 @@ use crate::control::KernelClock;
 use crate::error::{positive, Error, Result};
 use crate::grid::l2_norm;
 use crate::plant::general::is_unit_shapes;
+use crate::plant::Theta;
 use crate::plant::{GeneralPlant, PlantGrid};
 use crate::transport::Scheme;
 
@@ -148,7 +149,7 @@ pub struct Trajectory {
     /// ‖ψ‖ + ‖φ‖.
     pub norm: Vec<f64>,
     /// m̂(t_k), when the controller estimates.
-    pub m_hat: Vec<[f64; 4]>,
+    pub m_hat: Vec<Theta>,
     /// ‖ψ − ψ̂‖ + ‖φ − φ̂‖ at t_k, when the controller runs an observer.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub estimation_error: Vec<f64>,

@@ -13,6 +13,7 @@ use super::plant::PlantState;
 use super::setup::Setup;
 use crate::error::Result;
 use crate::kernel::Sensor;
+use crate::plant::Theta;
 
 /// A boundary sensor: y = `sensor.measure(state)` + σ w, w standard normal, seeded.
 #[derive(Debug, Clone)]
@@ -62,7 +63,7 @@ pub trait OutputController {
     /// the step, with U held at `u`.
     fn observe(&mut self, t: f64, y_old: f64, y_new: f64, u: f64) -> Result<()>;
     /// Current parameter estimate, if the controller has one.
-    fn m_hat(&self) -> Option<[f64; 4]> {
+    fn m_hat(&self) -> Option<Theta> {
         None
     }
     /// Current state estimate (ψ̂, φ̂), if the controller runs an observer.
@@ -121,7 +122,7 @@ impl<C: OutputController> Controller for Measured<C> {
         self.y = Some(y_new);
         self.controller.observe(t, y_old, y_new, u)
     }
-    fn m_hat(&self) -> Option<[f64; 4]> {
+    fn m_hat(&self) -> Option<Theta> {
         self.controller.m_hat()
     }
     fn estimate(&self) -> Option<&PlantState> {

@@ -69,6 +69,11 @@ impl Experiment {
     /// Validate every section.
     pub fn check(&self) -> Result<()> {
         self.sim.check()?;
+        self.check_controllers()
+    }
+
+    /// Validate the sections other than `[sim]` (the closed loop checks that one).
+    pub fn check_controllers(&self) -> Result<()> {
         self.adaptive.check()?;
         self.guard.check()?;
         self.observer.check()?;

@@ -181,7 +181,15 @@ impl Overrides {
     }
 
     /// `exp` with these settings applied, validated.
-    pub fn apply(&self, mut exp: Experiment) -> Result<Experiment> {
+    pub fn apply(&self, exp: Experiment) -> Result<Experiment> {
+        let exp = self.applied(exp)?;
+        exp.check()?;
+        Ok(exp)
+    }
+
+    /// `exp` with these settings applied; only λ, μ, q given here are checked (the caller
+    /// validates the rest, see [`Experiment::check`]).
+    pub fn applied(&self, mut exp: Experiment) -> Result<Experiment> {
         exp.sim.plant = self.plant.apply(exp.sim.plant)?;
         let sim = &mut exp.sim;
         sim.n = self.n.unwrap_or(sim.n);
@@ -199,7 +207,6 @@ impl Overrides {
         observer.sensor = self.sensor.unwrap_or(observer.sensor);
         observer.noise = self.sensor_noise.unwrap_or(observer.noise);
         observer.seed = self.seed.unwrap_or(observer.seed);
-        exp.check()?;
         Ok(exp)
     }
 }

@@ -7,6 +7,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Result};
 use backstep::adaptive::AdaptiveController;
+use backstep::kernel::ObserverSolver;
 use backstep::plant::{Coefficient, PlantFamily};
 use backstep::sim::{
     ClosedLoop, Controller, ExactBackstepping, OpenLoop, OutputFeedback, PlantState, Trajectory,
@@ -30,6 +31,8 @@ pub struct RunSpec {
     pub controller: ControllerKind,
     /// The experiment with the overrides applied, validated.
     pub experiment: Experiment,
+    /// Its closed loop: the setup and the true plant, compiled once.
+    pub sim: ClosedLoop,
     /// `adaptive-neural`: the operator's folder (`None`: the bundled one).
     pub model: Option<PathBuf>,
     /// `adaptive-neural`: the kernel error at every step on the whole triangle.
@@ -49,7 +52,10 @@ impl RunSpec {
         spelling: Spelling,
     ) -> Result<Self> {
         overrides.check_for(controller, spelling)?;
-        let experiment = overrides.apply(base)?;
+        let experiment = overrides.applied(base)?;
+        // The loop checks [sim] and compiles the plant, once for the whole run.
+        let sim = ClosedLoop::new(experiment.sim.clone())?;
+        experiment.check_controllers()?;
         let mut warnings = Vec::new();
         if controller.is_adaptive() {
             check_kernel_work(experiment.sim.steps(), experiment.sim.n)?;
@@ -66,6 +72,7 @@ impl RunSpec {
         Ok(Self {
             controller,
             experiment,
+            sim,
             model: overrides.model.clone(),
             full_diagnostics: overrides.full_diagnostics,
             warnings,
@@ -117,7 +124,7 @@ pub fn run(
     on_evaluation: &mut dyn FnMut(usize, usize),
 ) -> Result<RunResult> {
     let exp = &spec.experiment;
-    let sim = ClosedLoop::new(exp.sim.clone())?;
+    let sim = &spec.sim;
     let setup = sim.setup().clone();
     let plant = &exp.sim.plant;
     let family = plant.family();
@@ -137,9 +144,9 @@ pub fn run(
         let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
             Some(nn) => nn.source(),
             None if spec.controller.uses_true_plant() => {
-                Box::new(GeneralGains::actual(plant, setup.n)?)
+                Box::new(GeneralGains::actual_checked(sim.plant(), setup.n)?)
             }
-            None => Box::new(GeneralGains::known(plant, setup.n)?),
+            None => Box::new(GeneralGains::known_checked(sim.plant(), setup.n)?),
         });
         let gain_source = match spec.controller {
             ControllerKind::OpenLoop => "none".to_string(),
@@ -153,15 +160,17 @@ pub fn run(
             ControllerKind::Adaptive | ControllerKind::AdaptiveNeural => {
                 Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?)
             }
-            ControllerKind::OutputFeedback => Box::new(OutputFeedback::new(
+            ControllerKind::OutputFeedback => Box::new(OutputFeedback::with_observer_gains(
                 &setup,
-                plant,
+                sim.plant(),
                 &[1.0; 4],
                 source,
+                ObserverSolver::for_checked(sim.plant(), exp.observer.sensor, setup.n)?,
                 &exp.observer,
             )?),
         };
         let (tr, outcome) = sim
+            .clone()
             .with_kernel_clock(clock)
             .run_partial(controller.as_mut(), |k, t, state| on_step(k, t, state));
         (tr, outcome, gain_source)

@@ -181,10 +181,12 @@ impl GuardedGains {
         let n = check_n(neural.n())?;
         let n_c = config.n_coarse;
         neural.prepare_coarse(n_c)?;
+        // The family's known part, compiled once for the three solvers.
+        let known = family.with_theta([0.0; 4]).checked()?;
         Ok(Self {
-            fine: GeneralGains::family(family, n)?,
-            coarse: GeneralGains::family(family, n_c)?,
-            half: GeneralGains::family(family, n_c / 2)?,
+            fine: GeneralGains::known_checked(&known, n)?,
+            coarse: GeneralGains::known_checked(&known, n_c)?,
+            half: GeneralGains::known_checked(&known, n_c / 2)?,
             g_hat: Gains::zeros(n_c),
             g_coarse: Gains::zeros(n_c),
             g_half: Gains::zeros(n_c / 2),

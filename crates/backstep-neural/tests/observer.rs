@@ -84,7 +84,6 @@ fn a_model_of_another_dual_plant_is_refused() {
 fn output_feedback_runs_on_the_operators_observer_gains() {
     use backstep::sim::{ClosedLoop, ObserverConfig, OutputFeedback, SimConfig};
     use backstep::NumericalGains;
-    let plant = GeneralPlant::default();
     let m = [0.4, 0.6, 1.0, 0.8];
     for sensor in [Sensor::AntiCollocated, Sensor::Collocated] {
         let sim = ClosedLoop::new(SimConfig::default()).unwrap();
@@ -98,7 +97,7 @@ fn output_feedback_runs_on_the_operators_observer_gains() {
                 .unwrap();
         let source = NumericalGains::new(&KnownPlant::paper(), setup.n).unwrap();
         let mut c =
-            OutputFeedback::with_observer_gains(&setup, &plant, &m, source, neural, &config)
+            OutputFeedback::with_observer_gains(&setup, sim.plant(), &m, source, neural, &config)
                 .unwrap();
         let tr = sim.run(&mut c).unwrap();
         let last = *tr.norm.last().unwrap();

@@ -1,7 +1,7 @@
 //! Rust vectors as numpy arrays, numpy arrays as Rust vectors.
 
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -80,4 +80,19 @@ pub fn to_vec(name: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
     Ok(a.as_slice()
         .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?
         .to_vec())
+}
+
+/// The rows of an S × 4 array as couplings.
+pub fn m_rows(m: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Theta>> {
+    let a = m.as_array();
+    if a.ncols() != 4 {
+        return Err(PyValueError::new_err(format!(
+            "m needs 4 columns m1,m2,m3,m4, got shape {:?}",
+            a.shape()
+        )));
+    }
+    Ok(a.rows()
+        .into_iter()
+        .map(|r| [r[0], r[1], r[2], r[3]])
+        .collect())
 }

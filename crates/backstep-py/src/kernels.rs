@@ -13,10 +13,9 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{four, rows, triangle, vec1, Pair1, Pair2};
+use crate::arrays::{four, m_rows, rows, triangle, vec1, Pair1, Pair2};
 use crate::config::plant;
 use crate::errors::{warn, IntoPy};
-use backstep::Theta;
 
 /// Solve the backstepping kernels on N intervals, as ``backstep kernel`` does, for the plant
 /// (``lam``, ``mu``, ``q``, ``m``) or the ``[sim.plant]`` of ``config`` (an experiment file, a
@@ -244,19 +243,4 @@ impl KernelSolver {
             self.plant.q
         )
     }
-}
-
-/// The rows of an S × 4 array as couplings.
-pub fn m_rows(m: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Theta>> {
-    let a = m.as_array();
-    if a.ncols() != 4 {
-        return Err(PyValueError::new_err(format!(
-            "m needs 4 columns m1,m2,m3,m4, got shape {:?}",
-            a.shape()
-        )));
-    }
-    Ok(a.rows()
-        .into_iter()
-        .map(|r| [r[0], r[1], r[2], r[3]])
-        .collect())
 }

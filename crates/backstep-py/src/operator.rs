@@ -12,9 +12,9 @@ use numpy::PyReadonlyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+use crate::arrays::m_rows;
 use crate::arrays::{four, rows, triangle, vec1, Pair1, Pair2};
 use crate::errors::{warn, IntoPy};
-use crate::kernels::m_rows;
 use backstep::Theta;
 
 /// A trained operator loaded from a model folder, evaluated on N intervals.

@@ -319,7 +319,7 @@ fn observer_gains_for_another_sensor_are_refused() {
     let observer = ObserverSolver::new(&plant, Sensor::Collocated, 100).unwrap();
     let e = OutputFeedback::with_observer_gains(
         sim.setup(),
-        &plant,
+        sim.plant(),
         &[1.0; 4],
         source,
         observer,

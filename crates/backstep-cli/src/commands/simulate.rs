@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use backstep::adaptive::AdaptiveController;
 use backstep::kernel::Sensor;
-use backstep::sim::{ClosedLoop, Trajectory};
+use backstep::sim::Trajectory;
 use backstep::transport::Scheme;
 use backstep::{GainSource, GeneralGains};
 use backstep_experiment::{
@@ -270,7 +270,7 @@ fn figures_of(args: &SimulateArgs, r: &mut RunResult, snaps: &Snapshots) -> Resu
                     "guard_norm figure: running the same closed loop with the operator alone"
                 );
                 let bare = nn.neural_mut().clone_box();
-                let sim = ClosedLoop::new(exp.sim.clone())?;
+                let sim = &r.spec.sim;
                 let mut c = AdaptiveController::new(sim.setup(), exp.adaptive, bare)?;
                 let (tr_bare, _) = sim.run_partial(&mut c, |_, _, _| {});
                 if let Some(g) = nn.guard() {
@@ -279,7 +279,7 @@ fn figures_of(args: &SimulateArgs, r: &mut RunResult, snaps: &Snapshots) -> Resu
             }
         }
         None => {
-            let mut numerical = GeneralGains::known(&exp.sim.plant, exp.sim.n)?;
+            let mut numerical = GeneralGains::known_checked(r.spec.sim.plant(), exp.sim.n)?;
             let mut applied = |k: usize, g: &mut backstep::Gains| {
                 numerical.gains(&tr.m_hat[k], g).map_err(Into::into)
             };

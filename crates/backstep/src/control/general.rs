@@ -5,7 +5,7 @@ use super::GainSource;
 use crate::error::Result;
 use crate::kernel::{Gains, KernelSolver, VaryingSolver};
 use crate::plant::Theta;
-use crate::plant::{GeneralPlant, KnownPlant, PlantFamily, PlantGrid};
+use crate::plant::{CheckedPlant, GeneralPlant, KnownPlant, PlantFamily, PlantGrid};
 
 /// A [`GainSource`] for a general plant: θ̂ ↦ gains of m_i = θ̂_i g_i.
 ///
@@ -29,7 +29,12 @@ enum Solver {
 impl GeneralGains {
     /// Gains from θ̂ for the known part of `plant` (λ, μ, q, g; its m is not read).
     pub fn known(plant: &GeneralPlant, n: usize) -> Result<Self> {
-        let f = plant.compile()?;
+        Self::known_checked(&plant.checked()?, n)
+    }
+
+    /// [`GeneralGains::known`] of a plant compiled once.
+    pub fn known_checked(plant: &CheckedPlant, n: usize) -> Result<Self> {
+        let f = plant.fns();
         let g = [0, 1, 2, 3].map(|i| f.g[i].constant());
         if let (Some(lambda), Some(mu), [Some(g1), Some(g2), Some(g3), Some(g4)]) =
             (f.lambda.constant(), f.mu.constant(), g)
@@ -43,7 +48,7 @@ impl GeneralGains {
                 },
             });
         }
-        Self::varying(PlantGrid::known(&f, n)?)
+        Self::varying(PlantGrid::known(f, n)?)
     }
 
     /// Gains from θ̂ for a plant family (λ, μ, q, g).
@@ -53,8 +58,13 @@ impl GeneralGains {
 
     /// Gains of the true plant at θ = (1, 1, 1, 1): its couplings m_i(x) g_i(x) are the shapes.
     pub fn actual(plant: &GeneralPlant, n: usize) -> Result<Self> {
-        let f = plant.compile()?;
-        if let Some(p) = plant.as_constant() {
+        Self::actual_checked(&plant.checked()?, n)
+    }
+
+    /// [`GeneralGains::actual`] of a plant compiled once.
+    pub fn actual_checked(plant: &CheckedPlant, n: usize) -> Result<Self> {
+        let f = plant.fns();
+        if let Some(p) = plant.plant().as_constant() {
             return Ok(Self {
                 solver: Solver::Constant {
                     plant: p.known(),
@@ -63,7 +73,7 @@ impl GeneralGains {
                 },
             });
         }
-        Self::varying(PlantGrid::actual(&f, n)?)
+        Self::varying(PlantGrid::actual(f, n)?)
     }
 
     /// The varying-coefficient solver on a sampled plant, whatever its coefficients.

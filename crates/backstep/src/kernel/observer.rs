@@ -35,7 +35,7 @@ use super::{Gains, KernelSolver, VaryingSolver};
 use crate::error::{Error, Result};
 use crate::grid::check_grid_len;
 use crate::plant::Theta;
-use crate::plant::{GeneralPlant, KnownPlant, PlantGrid, PlantParams};
+use crate::plant::{CheckedPlant, GeneralPlant, KnownPlant, PlantGrid, PlantParams};
 
 /// Where the observer's single boundary measurement is taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -234,8 +234,12 @@ impl ObserverSolver {
     /// Solver for the true `plant` (all of its coefficients are known to the observer) on
     /// N intervals.
     pub fn new(plant: &GeneralPlant, sensor: Sensor, n: usize) -> Result<Self> {
-        let f = plant.compile()?;
-        if let Some(p) = plant.as_constant() {
+        Self::for_checked(&plant.checked()?, sensor, n)
+    }
+
+    /// [`ObserverSolver::new`] of a plant compiled once.
+    pub fn for_checked(plant: &CheckedPlant, sensor: Sensor, n: usize) -> Result<Self> {
+        if let Some(p) = plant.plant().as_constant() {
             let p = p.check()?;
             return Ok(Self {
                 sensor,
@@ -245,7 +249,7 @@ impl ObserverSolver {
                 out: Gains::zeros(n),
             });
         }
-        Self::on_grid(&PlantGrid::actual(&f, n)?, sensor)
+        Self::on_grid(&PlantGrid::actual(plant.fns(), n)?, sensor)
     }
 
     /// Solver for a sampled plant whose shapes are its couplings ([`PlantGrid::actual`]).

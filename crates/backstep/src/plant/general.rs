@@ -12,7 +12,6 @@
 use serde::{Deserialize, Serialize};
 
 use super::coefficient::{Coefficient, CoefficientFn};
-use super::on_grid::PlantGrid;
 use super::{KnownPlant, PlantParams};
 use crate::error::{finite, Error, Result};
 use crate::plant::Theta;
@@ -83,11 +82,51 @@ pub struct PlantFns {
     pub g: [CoefficientFn; 4],
 }
 
+thread_local! {
+    static COMPILATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// How many times [`GeneralPlant::compile`] has run on this thread (for tests that count the
+/// work a run repeats).
+pub fn compilations() -> usize {
+    COMPILATIONS.with(|c| c.get())
+}
+
+/// A plant whose expressions were parsed and checked once ([`GeneralPlant::checked`]): the
+/// text and its compiled coefficients travel together, so that the loop, its stepper and the
+/// gain sources built from it compile nothing again.
+#[derive(Debug, Clone)]
+pub struct CheckedPlant {
+    plant: GeneralPlant,
+    fns: std::sync::Arc<PlantFns>,
+}
+
+impl CheckedPlant {
+    /// The plant as written.
+    pub fn plant(&self) -> &GeneralPlant {
+        &self.plant
+    }
+
+    /// Its compiled coefficients.
+    pub fn fns(&self) -> &PlantFns {
+        &self.fns
+    }
+}
+
 impl GeneralPlant {
+    /// Compile and check once ([`GeneralPlant::compile`]), keeping the result.
+    pub fn checked(&self) -> Result<CheckedPlant> {
+        Ok(CheckedPlant {
+            fns: std::sync::Arc::new(self.compile()?),
+            plant: self.clone(),
+        })
+    }
+
     /// Parse every expression and check it on x = k/[`CHECK_POINTS`]: λ, μ > 0 and
     /// finite with finite derivatives, m_i and g_i finite. Errors name the coefficient and
     /// the point.
     pub fn compile(&self) -> Result<PlantFns> {
+        COMPILATIONS.with(|c| c.set(c.get() + 1));
         finite("q", self.q)?;
         let fns = PlantFns {
             lambda: self.lambda.compile("lambda")?,
@@ -164,16 +203,6 @@ impl GeneralPlant {
             q: self.q,
         })
     }
-
-    /// t_F = ∫₀¹ dx/μ(x) + ∫₀¹ dx/λ(x): the finite time of the exact closed loop.
-    pub fn finite_time(&self) -> Result<f64> {
-        if let Some(k) = self.known_constant() {
-            let k = k.check()?;
-            return Ok(1.0 / k.lambda + 1.0 / k.mu);
-        }
-        let grid = PlantGrid::known(&self.compile()?, 64)?;
-        Ok(grid.t_lambda[64] + grid.t_mu[64])
-    }
 }
 
 /// A family of general plants: the known λ(x), μ(x), q and shapes g_i(x), with the couplings
@@ -231,11 +260,6 @@ impl PlantFamily {
     /// The constant plant λ, μ, q when every coefficient is a number and every shape is 1.
     pub fn as_constant(&self) -> Option<KnownPlant> {
         self.with_theta([0.0; 4]).as_constant().map(|p| p.known())
-    }
-
-    /// The family's known part on N intervals, validated (see [`GeneralPlant::compile`]).
-    pub fn grid(&self, n: usize) -> Result<PlantGrid> {
-        PlantGrid::known(&self.with_theta([0.0; 4]).compile()?, n)
     }
 }
 

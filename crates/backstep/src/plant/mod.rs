@@ -13,7 +13,7 @@ pub mod general;
 pub mod on_grid;
 
 pub use coefficient::{Coefficient, CoefficientFn};
-pub use general::{GeneralPlant, PlantFamily, PlantFns};
+pub use general::{compilations, CheckedPlant, GeneralPlant, PlantFamily, PlantFns};
 pub use on_grid::PlantGrid;
 
 /// The parameter vector θ = (θ1, θ2, θ3, θ4) of the couplings m_i(x) = θ_i g_i(x) (m itself

@@ -8,7 +8,7 @@
 //! the kernel march and the transport schemes read characteristic positions off exact-to-
 //! rounding tables instead of integrating them again.
 
-use super::general::PlantFns;
+use super::general::{GeneralPlant, PlantFamily, PlantFns};
 use super::KnownPlant;
 use super::Theta;
 use crate::error::{Error, Result};
@@ -159,5 +159,24 @@ impl PlantGrid {
     /// The finite time T_λ(1) + T_μ(1).
     pub fn finite_time(&self) -> f64 {
         self.t_lambda[self.n] + self.t_mu[self.n]
+    }
+}
+
+impl GeneralPlant {
+    /// t_F = ∫₀¹ dx/μ(x) + ∫₀¹ dx/λ(x): the finite time of the exact closed loop.
+    pub fn finite_time(&self) -> Result<f64> {
+        if let Some(k) = self.known_constant() {
+            let k = k.check()?;
+            return Ok(1.0 / k.lambda + 1.0 / k.mu);
+        }
+        let grid = PlantGrid::known(&self.compile()?, 64)?;
+        Ok(grid.t_lambda[64] + grid.t_mu[64])
+    }
+}
+
+impl PlantFamily {
+    /// The family's known part on N intervals, validated (see [`GeneralPlant::compile`]).
+    pub fn grid(&self, n: usize) -> Result<PlantGrid> {
+        PlantGrid::known(&self.with_theta([0.0; 4]).compile()?, n)
     }
 }

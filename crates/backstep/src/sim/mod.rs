@@ -19,9 +19,9 @@ pub mod sensor;
 pub mod setup;
 
 pub use controller::{Controller, ExactBackstepping, OpenLoop};
-pub use observer::{estimation_error, Observer};
+pub use observer::Observer;
 pub use output_feedback::{ObserverConfig, OutputFeedback};
-pub use plant::{PlantSim, PlantState};
+pub use plant::{estimation_error, PlantSim, PlantState};
 pub use profile::Profile;
 pub use run::{ClosedLoop, SimConfig, Trajectory};
 pub use sensor::{Measured, NoisySensor, OutputController};

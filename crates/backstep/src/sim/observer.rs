@@ -11,19 +11,11 @@
 //! t_F = ∫₀¹ dx/λ + ∫₀¹ dx/μ. The observer is stepped by the plant's own scheme
 //! ([`PlantSim`]), with the measurement linear in time over a control step.
 
-use super::plant::{PlantSim, PlantState};
+use super::plant::{estimation_error, Injection, PlantSim, PlantState};
 use super::setup::Setup;
 use crate::error::{Error, Result};
 use crate::kernel::{ObserverGains, Sensor};
-use crate::plant::GeneralPlant;
-
-/// The injection p1(x)(y − ŷ), p2(x)(y − ŷ) inside the observer's stepper.
-#[derive(Debug, Clone)]
-pub(crate) struct Injection {
-    pub(crate) sensor: Sensor,
-    pub(crate) p1: Vec<f64>,
-    pub(crate) p2: Vec<f64>,
-}
+use crate::plant::{CheckedPlant, GeneralPlant};
 
 /// A boundary observer of a known plant: its estimate (ψ̂, φ̂) and its stepper.
 #[derive(Debug, Clone)]
@@ -43,16 +35,19 @@ impl Observer {
         gains: ObserverGains,
         initial: PlantState,
     ) -> Result<Self> {
+        Self::for_checked(&plant.checked()?, setup, gains, initial)
+    }
+
+    /// [`Observer::new`] of a plant compiled once.
+    pub fn for_checked(
+        plant: &CheckedPlant,
+        setup: &Setup,
+        gains: ObserverGains,
+        initial: PlantState,
+    ) -> Result<Self> {
         let setup = setup.check()?;
         // One source of truth: the setup must be the one this plant gives on its grid.
-        let own = super::SimConfig {
-            plant: plant.clone(),
-            n: setup.n,
-            dt: setup.dt,
-            scheme: setup.scheme,
-            ..super::SimConfig::default()
-        }
-        .setup()?;
+        let own = Setup::for_plant(plant, setup.n, setup.dt, setup.scheme)?;
         own.ensure_same(&setup)?;
         let n = gains.n()?;
         if n != setup.n {
@@ -72,7 +67,7 @@ impl Observer {
         }
         let sensor = gains.sensor;
         let sim =
-            PlantSim::for_plant(plant, n, setup.dt, setup.scheme)?.with_injection(Injection {
+            PlantSim::for_checked(plant, n, setup.dt, setup.scheme)?.with_injection(Injection {
                 sensor,
                 p1: gains.p1,
                 p2: gains.p2,
@@ -112,16 +107,4 @@ impl Observer {
     pub fn error_norm(&self, state: &PlantState) -> f64 {
         estimation_error(state, &self.estimate)
     }
-}
-
-/// ‖ψ − ψ̂‖ + ‖φ − φ̂‖ (L² norms, trapezoidal rule); the states must share a grid. No
-/// allocation.
-pub fn estimation_error(state: &PlantState, estimate: &PlantState) -> f64 {
-    let norm = |a: &[f64], b: &[f64]| -> f64 {
-        let n = a.len() - 1;
-        let d = |j: usize| (a[j] - b[j]).powi(2);
-        let inner: f64 = (1..n).map(d).sum();
-        (1.0 / n as f64 * (inner + 0.5 * (d(0) + d(n)))).sqrt()
-    };
-    norm(&state.psi, &estimate.psi) + norm(&state.phi, &estimate.phi)
 }

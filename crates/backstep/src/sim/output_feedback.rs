@@ -19,8 +19,8 @@ use super::setup::Setup;
 use crate::control::{backstepping_u, GainSource};
 use crate::error::{finite, Error, Result};
 use crate::kernel::{Gains, ObserverGainSource, ObserverSolver, Sensor};
-use crate::plant::GeneralPlant;
 use crate::plant::Theta;
+use crate::plant::{CheckedPlant, GeneralPlant};
 
 /// The observer of an output-feedback run (`[observer]` in an experiment file).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -95,15 +95,17 @@ impl OutputFeedback {
         source: impl GainSource,
         config: &ObserverConfig,
     ) -> Result<Measured<Self>> {
-        let observer_gains = ObserverSolver::new(plant, config.sensor, setup.n)?;
-        Self::with_observer_gains(setup, plant, m, source, observer_gains, config)
+        let plant = plant.checked()?;
+        let observer_gains = ObserverSolver::for_checked(&plant, config.sensor, setup.n)?;
+        Self::with_observer_gains(setup, &plant, m, source, observer_gains, config)
     }
 
-    /// As [`OutputFeedback::new`], with the observer gains for the same couplings `m` from
-    /// `observer_gains` (the solver or an operator of the dual plant, for `config.sensor`).
+    /// As [`OutputFeedback::new`] for a plant compiled once, with the observer gains for the
+    /// same couplings `m` from `observer_gains` (the solver or an operator of the dual plant,
+    /// for `config.sensor`).
     pub fn with_observer_gains(
         setup: &Setup,
-        plant: &GeneralPlant,
+        plant: &CheckedPlant,
         m: &Theta,
         mut source: impl GainSource,
         mut observer_gains: impl ObserverGainSource,
@@ -122,7 +124,7 @@ impl OutputFeedback {
         let mut gains = Gains::zeros(setup.n);
         source.gains(m, &mut gains)?;
         let p = observer_gains.observer_gains(m)?;
-        let observer = Observer::new(plant, &setup, p, config.initial_state(setup.n))?;
+        let observer = Observer::for_checked(plant, &setup, p, config.initial_state(setup.n))?;
         let controller = Self {
             setup,
             gains,

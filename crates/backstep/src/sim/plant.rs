@@ -13,7 +13,6 @@
 //! speed. An observer's stepper ([`super::observer`]) is the same with the output injection
 //! p·(y − ŷ) added to the sources.
 
-use super::observer::Injection;
 use crate::error::{Error, Result};
 use crate::grid::{check_grid_len, l2_norm};
 use crate::kernel::Sensor;
@@ -160,9 +159,19 @@ impl PlantSim {
         dt: f64,
         scheme: Scheme,
     ) -> Result<Self> {
-        match plant.as_constant() {
+        Self::for_checked(&plant.checked()?, n, dt, scheme)
+    }
+
+    /// [`PlantSim::for_plant`] of a plant compiled once.
+    pub fn for_checked(
+        plant: &crate::plant::CheckedPlant,
+        n: usize,
+        dt: f64,
+        scheme: Scheme,
+    ) -> Result<Self> {
+        match plant.plant().as_constant() {
             Some(p) => Self::new(&p, n, dt, scheme),
-            None => Self::general(&PlantGrid::actual(&plant.compile()?, n)?, dt, scheme),
+            None => Self::general(&PlantGrid::actual(plant.fns(), n)?, dt, scheme),
         }
     }
 
@@ -296,4 +305,24 @@ impl PlantSim {
             }
         }
     }
+}
+
+/// The injection p1(x)(y − ŷ), p2(x)(y − ŷ) inside the observer's stepper.
+#[derive(Debug, Clone)]
+pub(crate) struct Injection {
+    pub(crate) sensor: Sensor,
+    pub(crate) p1: Vec<f64>,
+    pub(crate) p2: Vec<f64>,
+}
+
+/// ‖ψ − ψ̂‖ + ‖φ − φ̂‖ (L² norms, trapezoidal rule); the states must share a grid. No
+/// allocation.
+pub fn estimation_error(state: &PlantState, estimate: &PlantState) -> f64 {
+    let norm = |a: &[f64], b: &[f64]| -> f64 {
+        let n = a.len() - 1;
+        let d = |j: usize| (a[j] - b[j]).powi(2);
+        let inner: f64 = (1..n).map(d).sum();
+        (1.0 / n as f64 * (inner + 0.5 * (d(0) + d(n)))).sqrt()
+    };
+    norm(&state.psi, &estimate.psi) + norm(&state.phi, &estimate.phi)
 }

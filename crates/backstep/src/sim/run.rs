@@ -3,16 +3,14 @@
 use serde::{Deserialize, Serialize};
 
 use super::controller::Controller;
-use super::observer::estimation_error;
-use super::plant::{PlantSim, PlantState};
+use super::plant::{estimation_error, PlantSim, PlantState};
 use super::profile::Profile;
 use super::setup::Setup;
 use crate::control::KernelClock;
 use crate::error::{positive, Error, Result};
 use crate::grid::l2_norm;
-use crate::plant::general::is_unit_shapes;
 use crate::plant::Theta;
-use crate::plant::{GeneralPlant, PlantGrid};
+use crate::plant::{CheckedPlant, GeneralPlant};
 use crate::transport::Scheme;
 
 /// Default largest number of control steps of one run ([`SimConfig::max_steps`]).
@@ -67,7 +65,12 @@ impl Default for SimConfig {
 impl SimConfig {
     /// Validate every field, and that the run stays within [`SimConfig::max_steps`].
     pub fn check(&self) -> Result<()> {
-        self.setup()?;
+        self.check_with(&self.plant.checked()?)
+    }
+
+    /// [`SimConfig::check`] with the plant compiled once (`plant` must be `self.plant`'s).
+    pub fn check_with(&self, plant: &CheckedPlant) -> Result<()> {
+        self.setup_with(plant)?;
         positive("t_final", self.t_final)?;
         positive("divergence_bound", self.divergence_bound)?;
         self.psi0.check("psi0")?;
@@ -104,26 +107,22 @@ impl SimConfig {
     /// What a controller for this run is built from: λ, μ, q (and the shapes g when the
     /// known plant varies in x), N, dt and the scheme. Validates the plant and the grid.
     pub fn setup(&self) -> Result<Setup> {
-        let f = self.plant.compile()?;
-        match (
-            f.lambda.constant(),
-            f.mu.constant(),
-            is_unit_shapes(&self.plant.g),
-        ) {
-            (Some(lambda), Some(mu), true) => Setup::constant(
-                crate::KnownPlant::new(lambda, mu, self.plant.q)?,
-                self.n,
-                self.dt,
-                self.scheme,
-            )
-            .check(),
-            _ => Setup::general(PlantGrid::known(&f, self.n)?, self.dt, self.scheme),
-        }
+        self.setup_with(&self.plant.checked()?)
+    }
+
+    /// [`SimConfig::setup`] with the plant compiled once (`plant` must be `self.plant`'s).
+    pub fn setup_with(&self, plant: &CheckedPlant) -> Result<Setup> {
+        Setup::for_plant(plant, self.n, self.dt, self.scheme)
     }
 
     /// The plant stepper of this run: the constant one when every coefficient is a number.
     pub fn plant_sim(&self) -> Result<PlantSim> {
         PlantSim::for_plant(&self.plant, self.n, self.dt, self.scheme)
+    }
+
+    /// [`SimConfig::plant_sim`] with the plant compiled once.
+    pub fn plant_sim_with(&self, plant: &CheckedPlant) -> Result<PlantSim> {
+        PlantSim::for_checked(plant, self.n, self.dt, self.scheme)
     }
 
     /// The initial state.
@@ -183,6 +182,7 @@ impl Trajectory {
 #[derive(Debug, Clone)]
 pub struct ClosedLoop {
     cfg: SimConfig,
+    plant: CheckedPlant,
     setup: Setup,
     clock: Option<KernelClock>,
 }
@@ -190,12 +190,20 @@ pub struct ClosedLoop {
 impl ClosedLoop {
     /// Validate `cfg` (see [`SimConfig::check`]).
     pub fn new(cfg: SimConfig) -> Result<Self> {
-        cfg.check()?;
+        let plant = cfg.plant.checked()?;
+        cfg.check_with(&plant)?;
         Ok(Self {
-            setup: cfg.setup()?,
+            setup: cfg.setup_with(&plant)?,
+            plant,
             cfg,
             clock: None,
         })
+    }
+
+    /// The true plant, compiled once for the loop: build its stepper, gain sources and
+    /// observers from it.
+    pub fn plant(&self) -> &CheckedPlant {
+        &self.plant
     }
 
     /// What controllers for this loop are built from.
@@ -254,7 +262,7 @@ impl ClosedLoop {
         }
         let cfg = &self.cfg;
         let n = cfg.n;
-        let mut plant = cfg.plant_sim()?;
+        let mut plant = cfg.plant_sim_with(&self.plant)?;
         let mut state = cfg.initial_state();
         let steps = cfg.steps();
         let mut clock_seen = 0.0;

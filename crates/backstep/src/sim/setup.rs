@@ -4,7 +4,8 @@ use crate::error::{positive, Error, Result};
 use crate::grid::check_n;
 use std::sync::Arc;
 
-use crate::plant::{KnownPlant, PlantGrid};
+use crate::plant::general::is_unit_shapes;
+use crate::plant::{CheckedPlant, KnownPlant, PlantGrid};
 use crate::transport::Scheme;
 
 /// The known plant (λ, μ, q), grid, control step and transport scheme of a closed loop.
@@ -38,6 +39,23 @@ impl Setup {
             n,
             dt,
             scheme,
+        }
+    }
+
+    /// The setup of a loop on `plant` (the one place that picks the constant-coefficient
+    /// path): constant when λ, μ are numbers and every shape is 1, else the known plant
+    /// sampled on N intervals. Validates the grid.
+    pub fn for_plant(plant: &CheckedPlant, n: usize, dt: f64, scheme: Scheme) -> Result<Self> {
+        let f = plant.fns();
+        match (
+            f.lambda.constant(),
+            f.mu.constant(),
+            is_unit_shapes(&plant.plant().g),
+        ) {
+            (Some(lambda), Some(mu), true) => {
+                Setup::constant(KnownPlant::new(lambda, mu, f.q)?, n, dt, scheme).check()
+            }
+            _ => Setup::general(PlantGrid::known(f, n)?, dt, scheme),
         }
     }
 

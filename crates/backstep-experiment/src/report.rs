@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use backstep::grid::check_triangle;
-use backstep::kernel::observer::dual_known;
+use backstep::kernel::observer_gains::dual_known;
 use backstep::kernel::{ObserverSolver, Sensor};
 use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, KernelSolver, Kernels};
 use backstep_neural::NeuralObserverGains;

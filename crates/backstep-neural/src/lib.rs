@@ -16,7 +16,7 @@
 //! * [`gains`] — [`NeuralGains`], the operator behind the [`backstep::GainSource`] seam.
 //! * [`guard`] — [`GuardedGains`]: the operator checked against a coarse numerical solve and
 //!   its training box, with the numerical solver as fallback.
-//! * [`observer`] — [`NeuralObserverGains`]: observer gains p1, p2 from the operator of the
+//! * [`observer_gains`] — [`NeuralObserverGains`]: observer gains p1, p2 from the operator of the
 //!   plant's dual.
 //! * [`metrics`] — relative L² errors and kernel errors against the numerical solver.
 //! * `train` (feature `train`) — MSE, Adam, step learning rate, two phases.
@@ -49,7 +49,7 @@ mod linalg;
 pub mod metrics;
 #[cfg(feature = "train")]
 pub mod model;
-pub mod observer;
+pub mod observer_gains;
 pub mod operator;
 pub mod store;
 #[cfg(feature = "train")]
@@ -65,7 +65,7 @@ pub use guard::{GuardConfig, GuardReport, GuardedGains};
 pub use inference::PlainDeepOnet;
 #[cfg(feature = "train")]
 pub use model::DeepOnet;
-pub use observer::NeuralObserverGains;
+pub use observer_gains::NeuralObserverGains;
 pub use operator::KernelOperator;
 #[cfg(feature = "train")]
 pub use train::TrainedModel;

@@ -1,6 +1,6 @@
 //! Observer gains from the operator of the dual plant, against the numerical observer gains.
 
-use backstep::kernel::observer::solve_observer_gains;
+use backstep::kernel::observer_gains::solve_observer_gains;
 use backstep::kernel::Sensor;
 use backstep::plant::KnownPlant;
 use backstep::{GeneralPlant, PlantParams};

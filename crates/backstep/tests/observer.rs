@@ -2,7 +2,7 @@
 //! t_F = ∫dx/λ + ∫dx/μ, so at t_F + 0.5 what is left is discretisation error, which must fall
 //! as the grid is refined. A wrong kernel equation leaves an error that does not.
 
-use backstep::kernel::observer::{dual_grid, ObserverGains};
+use backstep::kernel::observer_gains::{dual_grid, ObserverGains};
 use backstep::kernel::{ObserverSolver, Sensor, VaryingSolver};
 use backstep::plant::{Coefficient, GeneralPlant, PlantGrid};
 use backstep::sim::{Observer, PlantSim, PlantState, SimConfig};

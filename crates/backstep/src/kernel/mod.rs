@@ -7,17 +7,17 @@
 //!
 //! [`march`] solves the Goursat problem by marching in x; [`inverse`] gives α_I, β_I;
 //! [`closed_form`] holds the exact solution for m2 = 0 used by the tests; [`varying`] solves
-//! the equations of the general plant, whose coefficients vary in x; [`observer`] gives the
+//! the equations of the general plant, whose coefficients vary in x; [`observer_gains`] gives the
 //! observer gains p1, p2 from the same marches on a dual plant.
 
 pub mod closed_form;
 pub mod inverse;
 pub mod march;
-pub mod observer;
+pub mod observer_gains;
 pub mod varying;
 
 pub use march::KernelSolver;
-pub use observer::{ObserverGainSource, ObserverGains, ObserverSolver, Sensor};
+pub use observer_gains::{ObserverGainSource, ObserverGains, ObserverSolver, Sensor};
 pub use varying::VaryingSolver;
 
 use serde::{Deserialize, Serialize};

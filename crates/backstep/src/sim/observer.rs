@@ -7,7 +7,7 @@
 //! collocated:      y = ψ(1), ŷ = ψ̂(1), ψ̂(0) = q φ̂(0)
 //! ```
 //!
-//! With the gains of [`crate::kernel::observer`] the error ψ − ψ̂, φ − φ̂ vanishes after
+//! With the gains of [`crate::kernel::observer_gains`] the error ψ − ψ̂, φ − φ̂ vanishes after
 //! t_F = ∫₀¹ dx/λ + ∫₀¹ dx/μ. The observer is stepped by the plant's own scheme
 //! ([`PlantSim`]), with the measurement linear in time over a control step.
 

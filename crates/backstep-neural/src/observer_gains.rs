@@ -2,7 +2,7 @@
 //! the operator").
 //!
 //! The observer kernels of a constant plant (λ, μ, q, m) are the controller kernels of its dual
-//! plant (λ*, μ*, q*, m*) ([`backstep::kernel::observer`]): the anti-collocated sensor's dual is
+//! plant (λ*, μ*, q*, m*) ([`backstep::kernel::observer_gains`]): the anti-collocated sensor's dual is
 //! (λ, μ, 0, (m1, m3, m2, m4)), the collocated one's (μ, λ, qλ/μ, (m4, m2, m3, m1)). So an
 //! operator trained for the dual's λ*, μ*, q* gives the observer gains of every m in its box:
 //!
@@ -16,7 +16,7 @@
 
 use std::path::Path;
 
-use backstep::kernel::observer::{dual_known, dual_m};
+use backstep::kernel::observer_gains::{dual_known, dual_m};
 use backstep::kernel::{ObserverGainSource, ObserverGains, Sensor};
 use backstep::plant::KnownPlant;
 use backstep::{GainSource, Gains};

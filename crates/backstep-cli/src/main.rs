@@ -64,8 +64,21 @@ fn one_line(e: &clap::Error) -> String {
         line.push_str("; ");
         line.push_str(tip);
     }
-    line.push_str(" (see `backstep --help`)");
+    line.push_str(&format!(" (see `{}`)", help_command()));
     line
+}
+
+/// `backstep SUBCOMMAND --help` for the subcommand on the command line, else `backstep --help`.
+fn help_command() -> String {
+    const SUBCOMMANDS: [&str; 5] = ["kernel", "simulate", "dataset", "train", "table"];
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().filter(|a| SUBCOMMANDS.contains(&a.as_str())) {
+        Some(sub) if sub == "dataset" && args.get(1).is_some_and(|a| a == "merge") => {
+            "backstep dataset merge --help".into()
+        }
+        Some(sub) => format!("backstep {sub} --help"),
+        None => "backstep --help".into(),
+    }
 }
 
 fn main() -> ExitCode {

@@ -130,7 +130,109 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
         "--features train"
     };
 
+    let config_json = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../models/deeponet/config.json")
+        .display()
+        .to_string();
+    let a_file = write(&dir, "a-file", b"not a folder");
     let cases = [
+        // the operator outside its box, anywhere
+        case(
+            &["kernel", "--source", "neural", "--m", "6,6,6,6"],
+            1,
+            "outside the box",
+        ),
+        case(
+            &[
+                "kernel",
+                "--observer",
+                "collocated",
+                "--source",
+                "neural",
+                "--m",
+                "6,6,6,6",
+            ],
+            1,
+            "outside the box",
+        ),
+        case(
+            &["kernel", "--allow-extrapolation"],
+            1,
+            "only read with --source neural",
+        ),
+        // silent rounding, impossible settings
+        case(
+            &["table", "--dx", "0.021", "--out", o],
+            1,
+            "1/dx = 47.6190 is not a whole number of intervals",
+        ),
+        case(
+            &["simulate", "--max-steps", "0", "--out", o],
+            1,
+            "max_steps = 0",
+        ),
+        case(
+            &[
+                "simulate",
+                "--controller",
+                "output-feedback",
+                "--seed",
+                "-1",
+                "--out",
+                o,
+            ],
+            2,
+            "invalid value '-1'",
+        ),
+        case(
+            &["simulate", "--bogus"],
+            2,
+            "see `backstep simulate --help`",
+        ),
+        case(
+            &["dataset", "merge", "--bogus"],
+            2,
+            "see `backstep dataset merge --help`",
+        ),
+        case(
+            &["simulate", "--n", "2", "--out", o],
+            1,
+            "at least 4 intervals",
+        ),
+        // files and folders
+        case(
+            &[
+                "simulate",
+                "--controller",
+                "adaptive-neural",
+                "--model",
+                &config_json,
+                "--out",
+                o,
+            ],
+            1,
+            "is a file: use",
+        ),
+        case(
+            &["simulate", "--out", &a_file],
+            1,
+            "is a file, not a folder",
+        ),
+        case(&["table", "--out", &a_file], 1, "is a file, not a folder"),
+        // memory
+        case(
+            &[
+                "dataset",
+                "--samples",
+                "1000000000",
+                "--n",
+                "50",
+                "--out",
+                o,
+            ],
+            1,
+            "need 21.2 TB of memory",
+        ),
         // kernel
         case(&["kernel", "--mu", "0"], 1, "mu = 0"),
         case(&["kernel", "--lambda", "-1"], 1, "lambda = -1"),

@@ -300,6 +300,19 @@ fn a_perturbed_model_is_caught_by_the_guard() {
         stderr.contains("warning: the guard used the numerical solver"),
         "{stderr}"
     );
+    // The same model claiming a worst gains error of 4.757 in its accuracy.json (what a model
+    // trained for 2 + 10 epochs wrote): the guard holds it to its own cap and says so.
+    let mut acc = read_json(model.join("accuracy.json"));
+    acc["alpha_gains"]["max"] = serde_json::json!(4.757);
+    std::fs::write(model.join("accuracy.json"), acc.to_string()).unwrap();
+    let (claimed, stderr) = run(&[], "claimed");
+    assert!(
+        stderr.contains("claims a largest gains error of 4.757"),
+        "{stderr}"
+    );
+    assert_eq!(claimed["guard"]["tolerance"], serde_json::json!(0.1));
+    assert!(claimed["guard"]["fallbacks"].as_u64().unwrap() > 1000);
+    assert!(claimed["final_norm"].as_f64().unwrap() < 1e-6);
     let (bare, _) = run(&["--no-guard"], "bare");
     assert!(bare.get("guard").is_none());
     let (g, b) = (
@@ -922,4 +935,90 @@ fn output_feedback_rejects_bad_observer_settings() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("sensr"), "{err}");
+}
+
+/// An output folder holds one run: a reused `--out` loses the figures of the earlier run (the
+/// files its manifest lists) and keeps files the tool did not write; a setup error writes
+/// nothing at all.
+#[test]
+fn an_output_folder_holds_one_run_and_a_setup_error_writes_nothing() {
+    let dir = scratch("one-run");
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    assert_ok(&backstep(&[
+        "simulate",
+        "--t-final",
+        "0.5",
+        "--plots",
+        "--out",
+        o,
+    ]));
+    assert!(out.join("m_hat.png").exists() && out.join("manifest.json").exists());
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    assert_ok(&backstep(&[
+        "simulate",
+        "--controller",
+        "exact",
+        "--t-final",
+        "0.5",
+        "--out",
+        o,
+    ]));
+    assert!(
+        !out.join("m_hat.png").exists(),
+        "a figure of the earlier run was left"
+    );
+    assert!(!out.join("psi.png").exists());
+    assert!(out.join("notes.txt").exists());
+    let manifest = read_json(out.join("manifest.json"));
+    assert_eq!(
+        manifest["files"],
+        serde_json::json!(["summary.json", "trajectory.csv"])
+    );
+    assert_eq!(read_json(out.join("summary.json"))["controller"], "exact");
+    // A first step that cannot be taken is a setup error: no summary, no trajectory.
+    let fresh = dir.join("fresh");
+    let f = fresh.to_str().unwrap();
+    for args in [
+        vec!["simulate", "--n", "2", "--plots", "--out", f],
+        vec![
+            "simulate",
+            "--m",
+            "100,100,100,100",
+            "--n",
+            "51",
+            "--plots",
+            "--out",
+            f,
+        ],
+    ] {
+        let r = backstep(&args);
+        assert_eq!(r.status.code(), Some(1), "{args:?}");
+        assert!(
+            !fresh.exists(),
+            "{args:?} wrote {:?}",
+            std::fs::read_dir(&fresh).ok()
+        );
+    }
+}
+
+/// T/dt is rounded to whole steps: the summary's `horizon` is the time actually run, and a
+/// rounding that changes it is warned about.
+#[test]
+fn the_horizon_actually_run_is_reported_and_rounding_is_warned_about() {
+    let dir = scratch("horizon");
+    let o = dir.to_str().unwrap();
+    let r = backstep(&["simulate", "--t-final", "0.012", "--out", o]);
+    assert_ok(&r);
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        stderr.contains("t_final = 0.012 is not a whole number of steps dt = 0.005: the run stops at t = 0.01 (2 steps)"),
+        "{stderr}"
+    );
+    let s = read_json(dir.join("summary.json"));
+    assert_eq!(s["t_final"], serde_json::json!(0.012));
+    assert_eq!(s["horizon"], serde_json::json!(0.01));
+    assert!(String::from_utf8_lossy(&r.stdout).contains("2 steps to T = 0.01"));
+    let r = backstep(&["simulate", "--t-final", "0.01", "--out", o]);
+    assert!(!String::from_utf8_lossy(&r.stderr).contains("warning"));
 }

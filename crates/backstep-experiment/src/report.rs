@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use backstep::grid::check_triangle;
-use backstep::kernel::observer_gains::dual_known;
+use backstep::kernel::observer_gains::{dual_known, dual_m};
 use backstep::kernel::{ObserverSolver, Sensor};
 use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, KernelSolver, Kernels};
 use backstep_neural::NeuralObserverGains;
@@ -290,6 +290,14 @@ pub fn observer_gains(
                         d.map_or(f64::NAN, |d| d.q),
                     )
                 })?;
+            let bound = neural.neural().info().m_bar;
+            if outside_box(&dual_m(&p.m, sensor), &bound) {
+                bail!(
+                    "m = {:?} lies outside the box [−m̄, m̄] with m̄ = {bound:?} that the dual plant's operator was trained on (its m* = {:?}); use couplings inside it, or the numerical solver",
+                    p.m,
+                    dual_m(&p.m, sensor)
+                );
+            }
             let t0 = Instant::now();
             let g = neural.gains(&p.m)?;
             (g, t0.elapsed().as_secs_f64())

@@ -14,7 +14,7 @@ use backstep::sim::{
 };
 use backstep::transport::Scheme;
 use backstep::{GainSource, GeneralGains, ParamBounds, Timed};
-use backstep_neural::guard::{GuardReport, GuardStep};
+use backstep_neural::guard::{model_claim, GuardReport, GuardStep, TOLERANCE_CAP};
 use backstep_neural::metrics::{kernel_errors_observed, KernelErrors, Sampling};
 use serde::Serialize;
 
@@ -57,11 +57,32 @@ impl RunSpec {
         let sim = ClosedLoop::new(experiment.sim.clone())?;
         experiment.check_controllers()?;
         let mut warnings = Vec::new();
+        let (t_final, horizon) = (experiment.sim.t_final, horizon(&experiment));
+        if (horizon - t_final).abs() > HORIZON_ROUNDING * t_final {
+            warnings.push(format!(
+                "t_final = {t_final} is not a whole number of steps dt = {}: the run stops at t = {horizon} ({} steps)",
+                experiment.sim.dt,
+                experiment.sim.steps()
+            ));
+        }
         if controller.is_adaptive() {
             check_kernel_work(experiment.sim.steps(), experiment.sim.n)?;
             let Some(theta) = experiment.sim.plant.theta() else {
                 bail!("the adaptive controller estimates constants θ_i in m_i(x) = θ_i g_i(x): write [sim.plant] m as four numbers and put the x-dependence in the shapes g");
             };
+            let guard = &experiment.guard;
+            if controller == ControllerKind::AdaptiveNeural
+                && guard.enabled
+                && guard.tolerance.is_none()
+            {
+                let dir = model_dir(overrides.model.as_deref());
+                if let Some(claim) = model_claim(&dir).ok().filter(|c| *c > TOLERANCE_CAP) {
+                    warnings.push(format!(
+                        "the model in {} claims a largest gains error of {claim:.3} in its accuracy.json, above the guard's default tolerance {TOLERANCE_CAP}: the guard holds it to {TOLERANCE_CAP} (expect fallbacks to the numerical solver); retrain it, or set the tolerance explicitly",
+                        dir.display()
+                    ));
+                }
+            }
             if !ParamBounds::new(experiment.adaptive.m_bar)?.contains(&theta) {
                 warnings.push(format!(
                     "the true m = {:?} lies outside the adaptive bound m̄ = {:?}; the estimates cannot reach it",
@@ -78,6 +99,15 @@ impl RunSpec {
             warnings,
         })
     }
+}
+
+/// Largest relative change of the horizon T by rounding T/dt to whole steps that passes
+/// without a warning.
+pub const HORIZON_ROUNDING: f64 = 1e-9;
+
+/// The horizon actually run: steps × dt.
+fn horizon(exp: &Experiment) -> f64 {
+    exp.sim.steps() as f64 * exp.sim.dt
 }
 
 /// Where a run that diverged stopped.
@@ -116,8 +146,9 @@ pub struct RunResult {
 
 /// Run `spec`. `on_step(k, t_k, state)` sees every sample (progress bars, snapshots),
 /// `on_evaluation(k, total)` the kernel-error evaluation of neural runs. Setup errors (a
-/// model that does not fit, a grid the solver refuses) are errors; a run that fails part way
-/// returns its records up to the failure, with [`RunResult::failure`] set.
+/// model that does not fit, a grid the solver refuses, a first step that fails) are errors;
+/// a run that fails part way returns its records up to the failure, with
+/// [`RunResult::failure`] set.
 pub fn run(
     spec: &RunSpec,
     on_step: &mut dyn FnMut(usize, f64, &PlantState),
@@ -177,6 +208,11 @@ pub fn run(
     };
     let run_seconds = start.elapsed().as_secs_f64();
     let failure = outcome.err();
+    if let Some(e) = failure.as_ref().filter(|_| trajectory.t.is_empty()) {
+        // Nothing was recorded: the controller could not take its first step (a grid too
+        // coarse for its gains, say). A setup error, not a run that failed part way.
+        return Err(anyhow::Error::from(e.clone()));
+    }
     let evaluation = Instant::now();
     let sampling = if spec.full_diagnostics {
         Sampling::full()
@@ -228,6 +264,7 @@ pub struct Summary<'a> {
     dt: f64,
     steps: usize,
     t_final: f64,
+    horizon: f64,
     scheme: Scheme,
     t: &'a [f64],
     norm: &'a [f64],
@@ -330,6 +367,7 @@ impl RunResult {
             dt: exp.sim.dt,
             steps: exp.sim.steps(),
             t_final: exp.sim.t_final,
+            horizon: horizon(exp),
             scheme: exp.sim.scheme,
             t: &tr.t,
             norm: &tr.norm,

@@ -37,6 +37,14 @@ pub fn load_neural(
     n: usize,
 ) -> Result<Box<dyn KernelOperator>> {
     let dir = model_dir(model);
+    if dir.is_file() {
+        let folder = dir.parent().unwrap_or(Path::new("."));
+        bail!(
+            "the model is a folder (config.json beside the weights), and {} is a file: use {}",
+            dir.display(),
+            folder.display()
+        );
+    }
     load_operator(&dir, family, n)
         .with_context(|| format!("cannot use the model in {}", dir.display()))
 }

@@ -91,17 +91,28 @@ impl GuardConfig {
         Ok(())
     }
 
-    /// The tolerance: the configured one, else the default from the model folder's
-    /// `accuracy.json`.
+    /// The tolerance: the configured one, else the model's own largest gains error (its
+    /// `accuracy.json`) held to at most [`TOLERANCE_CAP`], whatever the model claims.
     pub fn tolerance_for(&self, model_dir: &Path) -> Result<f64> {
         match self.tolerance {
             Some(t) => Ok(t),
-            None => {
-                let acc = Accuracy::load(model_dir)?;
-                Ok(acc.alpha_gains.max.max(acc.beta_gains.max))
-            }
+            None => Ok(model_claim(model_dir)?.min(TOLERANCE_CAP)),
         }
     }
+}
+
+/// The largest default tolerance of the guard: a relative discrepancy of 10 % between the
+/// operator's gains and the coarse solve. The paper's adaptive run with every gain 10 % off
+/// still converges by four decades (`tests/operator.rs`: final norm 3.6e-4 from 4.7, exact
+/// gains 1.7e-9, 30 % off 2.6e-2); a model that claims more in its `accuracy.json` is held to
+/// this bound instead of being trusted.
+pub const TOLERANCE_CAP: f64 = 0.1;
+
+/// What the model in `model_dir` claims of itself: the largest relative L² error of its gains
+/// α̂(1, ·), β̂(1, ·) in its `accuracy.json`.
+pub fn model_claim(model_dir: &Path) -> Result<f64> {
+    let acc = Accuracy::load(model_dir)?;
+    Ok(acc.alpha_gains.max.max(acc.beta_gains.max))
 }
 
 /// Why a step used the numerical gains.

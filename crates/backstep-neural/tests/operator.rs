@@ -145,3 +145,30 @@ fn kernel_errors_are_measured_for_any_operator() {
     let e = kernel_errors(&family, &off, &m_hat, Sampling::full()).unwrap();
     assert!(e.value.iter().all(|v| *v > 0.0));
 }
+
+/// What the guard's default tolerance cap rests on: the paper's adaptive run with every gain
+/// 10 % off (a discrepancy at the cap) still converges, by four decades (measured: final norm
+/// 3.6e-4 from 4.7, 10 % low 1.5e-3; exact gains 1.7e-9; 2 % off 1.1e-6, 5 % off 1.0e-5,
+/// 30 % off 2.6e-2).
+#[test]
+fn the_paper_run_tolerates_gains_ten_percent_off() {
+    use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
+    use backstep::{ClosedLoop, SimConfig};
+    let run = |factor: f64| {
+        let sim = ClosedLoop::new(SimConfig::default()).unwrap();
+        let source = Solver::new(sim.setup().n, factor);
+        let mut c =
+            AdaptiveController::new(sim.setup(), AdaptiveConfig::default(), source).unwrap();
+        let tr = sim.run(&mut c).unwrap();
+        (tr.norm[0], *tr.norm.last().unwrap())
+    };
+    let (start, exact) = run(1.0);
+    assert!(exact < 1e-8, "{exact:e}");
+    for factor in [0.9, 1.1] {
+        let (_, off) = run(factor);
+        assert!(off < 1e-3 * start, "gains × {factor}: {off:e} from {start}");
+    }
+    // Far beyond the cap the loop no longer gets anywhere near: what the guard is for.
+    let (_, far) = run(1.3);
+    assert!(far > 1e-3 * start, "gains × 1.3: {far:e}");
+}

@@ -1,7 +1,7 @@
 //! Rust vectors as numpy arrays, numpy arrays as Rust vectors.
 
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -65,7 +65,7 @@ pub fn numpy_array<'py, T: IntoPyObject<'py>>(
 }
 
 /// Four couplings (m1, m2, m3, m4) from any sequence of four numbers.
-pub fn four(name: &str, v: Vec<f64>) -> PyResult<Theta> {
+pub fn four(name: &str, Floats(v): Floats) -> PyResult<Theta> {
     match v[..] {
         [a, b, c, d] => Ok([a, b, c, d]),
         _ => Err(PyValueError::new_err(format!(
@@ -82,17 +82,82 @@ pub fn to_vec(name: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
         .to_vec())
 }
 
-/// The rows of an S × 4 array as couplings.
-pub fn m_rows(m: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<Theta>> {
-    let a = m.as_array();
-    if a.ncols() != 4 {
+/// The couplings `m` from what numpy users pass: a list or tuple of numbers, a 1-D array of
+/// any real dtype (float32 included), numpy scalars inside. A string, a nested sequence or a
+/// 2-D array is refused with a message that names `m` and says what it must be.
+pub struct Floats(pub Vec<f64>);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Floats {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let a = real_array(&obj)?;
+        let shape: Vec<usize> = a.getattr("shape")?.extract()?;
+        if shape.len() != 1 {
+            return Err(PyValueError::new_err(format!(
+                "m must be four numbers m1,m2,m3,m4 (a list or a 1-D array), got an array of shape {shape:?}"
+            )));
+        }
+        Ok(Self(a.call_method0("tolist")?.extract()?))
+    }
+}
+
+/// Couplings `m` by rows, as an (S, 4) array, a list of lists or any array-like of a real
+/// dtype.
+pub struct Rows4(pub Vec<Theta>);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Rows4 {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let a = real_array(&obj)?;
+        let shape: Vec<usize> = a.getattr("shape")?.extract()?;
+        if shape.len() != 2 || shape[1] != 4 {
+            return Err(PyValueError::new_err(format!(
+                "m needs 4 columns m1,m2,m3,m4 (an (S, 4) array), got shape {shape:?}"
+            )));
+        }
+        let rows: Vec<Vec<f64>> = a.call_method0("tolist")?.extract()?;
+        Ok(Self(
+            rows.iter().map(|r| [r[0], r[1], r[2], r[3]]).collect(),
+        ))
+    }
+}
+
+/// `obj` as a float64 numpy array, if it holds real numbers only.
+fn real_array<'py>(obj: &Borrowed<'_, 'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    let py = obj.py();
+    if obj.is_instance_of::<pyo3::types::PyString>() {
         return Err(PyValueError::new_err(format!(
-            "m needs 4 columns m1,m2,m3,m4, got shape {:?}",
-            a.shape()
+            "m must be numbers (a list or a numpy array), not the string {}",
+            obj.repr()?
         )));
     }
-    Ok(a.rows()
-        .into_iter()
-        .map(|r| [r[0], r[1], r[2], r[3]])
-        .collect())
+    let np = py.import("numpy")?;
+    let a = np
+        .call_method1("asarray", (obj,))
+        .map_err(|_| PyValueError::new_err("m must be numbers (a list or a numpy array)"))?;
+    let kind: String = a.getattr("dtype")?.getattr("kind")?.extract()?;
+    if !"biuf".contains(kind.as_str()) || kind.is_empty() {
+        return Err(PyValueError::new_err(format!(
+            "m must be real numbers, got {}",
+            obj.repr()?
+        )));
+    }
+    a.call_method1("astype", ("float64",))
+}
+
+/// A count or size given as a Python int: refused with its name when negative.
+pub fn count(name: &str, v: i64) -> PyResult<usize> {
+    usize::try_from(v)
+        .map_err(|_| PyValueError::new_err(format!("{name} must be an integer ≥ 0, got {v}")))
+}
+
+/// A seed given as a Python int: 0 ≤ seed < 2⁶⁴.
+pub fn seed(name: &str, v: i128) -> PyResult<u64> {
+    u64::try_from(v).map_err(|_| {
+        PyValueError::new_err(format!(
+            "{name} must be an integer with 0 ≤ {name} < 2**64, got {v}"
+        ))
+    })
 }

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use backstep_experiment::dataset::{family_dataset, merge_files};
+use backstep_experiment::dataset::{available_memory, check_memory, family_dataset, merge_files};
 use backstep_experiment::PlantOverrides;
 use backstep_neural::dataset::triangle_coordinates;
 use backstep_neural::{KernelDataset, Shard};
@@ -12,7 +12,7 @@ use indicatif::ProgressBar;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{rows, vec1};
+use crate::arrays::{count, rows, seed as seed_of, vec1};
 use crate::errors::IntoPy;
 
 fn to_dict<'py>(py: Python<'py>, data: KernelDataset) -> PyResult<Bound<'py, PyDict>> {
@@ -49,9 +49,9 @@ fn to_dict<'py>(py: Python<'py>, data: KernelDataset) -> PyResult<Bound<'py, PyD
 #[allow(clippy::too_many_arguments)]
 pub fn dataset<'py>(
     py: Python<'py>,
-    samples: usize,
-    n: usize,
-    seed: u64,
+    samples: i64,
+    n: i64,
+    seed: i128,
     m_bar: f64,
     lam: Option<f64>,
     mu: Option<f64>,
@@ -60,6 +60,8 @@ pub fn dataset<'py>(
     out: Option<PathBuf>,
     config: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let (samples, n) = (count("samples", samples)?, count("n", n)?);
+    let seed = seed_of("seed", seed)?;
     let overrides = PlantOverrides {
         lambda: lam,
         mu,
@@ -69,6 +71,9 @@ pub fn dataset<'py>(
     let plant = overrides.apply(crate::config::plant(py, config)?).py()?;
     let shard: Option<Shard> = shard.map(str::parse).transpose().py()?;
     let config = family_dataset(&plant, samples, n, seed, m_bar).py()?;
+    if let Some(available) = available_memory() {
+        check_memory(&config, shard, available).py()?;
+    }
     let data = py
         .detach(|| -> anyhow::Result<KernelDataset> {
             let data = KernelDataset::generate_part(&config, shard, &ProgressBar::hidden())?;

@@ -8,12 +8,12 @@ use backstep::kernel::Sensor;
 use backstep::{Gains, GeneralPlant, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
 use backstep_experiment::report::{observer_gains as observer_gains_of, solve_kernels, Source};
 use backstep_experiment::{PlantOverrides, Spelling};
-use numpy::{PyArray1, PyReadonlyArray2};
+use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{four, m_rows, rows, triangle, vec1, Pair1, Pair2};
+use crate::arrays::{count, four, rows, triangle, vec1, Floats, Pair1, Pair2, Rows4};
 use crate::config::plant;
 use crate::errors::{warn, IntoPy};
 
@@ -36,14 +36,15 @@ pub fn kernels<'py>(
     lam: Option<f64>,
     mu: Option<f64>,
     q: Option<f64>,
-    m: Option<Vec<f64>>,
-    n: usize,
+    m: Option<Floats>,
+    n: i64,
     full: bool,
     source: &str,
     model: Option<PathBuf>,
     config: Option<&Bound<'py, PyAny>>,
     allow_extrapolation: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let n = count("n", n)?;
     let plant = overridden_plant(py, config, lam, mu, q, m)?;
     let source: Source = source.parse().map_err(PyValueError::new_err)?;
     if model.is_some() && source != Source::Neural {
@@ -100,13 +101,14 @@ pub fn observer_gains<'py>(
     lam: Option<f64>,
     mu: Option<f64>,
     q: Option<f64>,
-    m: Option<Vec<f64>>,
-    n: usize,
+    m: Option<Floats>,
+    n: i64,
     config: Option<&Bound<'py, PyAny>>,
     source: &str,
     model: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sensor: Sensor = sensor.parse().map_err(PyValueError::new_err)?;
+    let n = count("n", n)?;
     let plant = overridden_plant(py, config, lam, mu, q, m)?;
     let source: Source = source.parse().map_err(PyValueError::new_err)?;
     if model.is_some() && source != Source::Neural {
@@ -134,7 +136,7 @@ fn overridden_plant(
     lam: Option<f64>,
     mu: Option<f64>,
     q: Option<f64>,
-    m: Option<Vec<f64>>,
+    m: Option<Floats>,
 ) -> PyResult<GeneralPlant> {
     let overrides = PlantOverrides {
         lambda: lam,
@@ -153,7 +155,7 @@ pub struct KernelSolver {
 }
 
 impl KernelSolver {
-    fn params(&self, m: Vec<f64>) -> PyResult<PlantParams> {
+    fn params(&self, m: Floats) -> PyResult<PlantParams> {
         self.plant.with_m(four("m", m)?).py()
     }
 }
@@ -163,10 +165,10 @@ impl KernelSolver {
     /// Solver for λ, μ, q on N intervals.
     #[new]
     #[pyo3(signature = (n=50, lam=1.0, mu=1.0, q=1.0))]
-    fn new(n: usize, lam: f64, mu: f64, q: f64) -> PyResult<Self> {
+    fn new(n: i64, lam: f64, mu: f64, q: f64) -> PyResult<Self> {
         Ok(Self {
             plant: KnownPlant::new(lam, mu, q).py()?,
-            solver: Solver::new(n).py()?,
+            solver: Solver::new(count("n", n)?).py()?,
         })
     }
 
@@ -183,7 +185,7 @@ impl KernelSolver {
     }
 
     /// The gains (α(1, ξ_j), β(1, ξ_j)) for couplings m, in O(N) memory.
-    fn gains<'py>(&mut self, py: Python<'py>, m: Vec<f64>) -> PyResult<Pair1<'py>> {
+    fn gains<'py>(&mut self, py: Python<'py>, m: Floats) -> PyResult<Pair1<'py>> {
         let p = self.params(m)?;
         let mut g = Gains::zeros(self.solver.n());
         let solver = &mut self.solver;
@@ -193,7 +195,7 @@ impl KernelSolver {
 
     /// Both kernels on the triangle as (N+1) × (N+1) arrays k[i, j] = k(x_i, ξ_j), NaN above
     /// the diagonal.
-    fn kernels<'py>(&mut self, py: Python<'py>, m: Vec<f64>) -> PyResult<Pair2<'py>> {
+    fn kernels<'py>(&mut self, py: Python<'py>, m: Floats) -> PyResult<Pair2<'py>> {
         let p = self.params(m)?;
         let n = self.solver.n();
         check_triangle(n).py()?;
@@ -205,12 +207,8 @@ impl KernelSolver {
 
     /// Gains for each row of an S × 4 array of couplings: two S × (N+1) arrays. The GIL is
     /// released for the whole batch.
-    fn gains_batch<'py>(
-        &mut self,
-        py: Python<'py>,
-        m: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<Pair2<'py>> {
-        let ms = m_rows(&m)?;
+    fn gains_batch<'py>(&mut self, py: Python<'py>, m: Rows4) -> PyResult<Pair2<'py>> {
+        let ms = m.0;
         let n = self.solver.n();
         let (plant, solver) = (self.plant, &mut self.solver);
         let (a, b) = py

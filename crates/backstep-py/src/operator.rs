@@ -8,12 +8,10 @@ use backstep::GainSource;
 use backstep::{Gains, Kernels, KnownPlant};
 use backstep_experiment::source::{load_neural, model_dir, outside_box};
 use backstep_neural::KernelOperator;
-use numpy::PyReadonlyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::arrays::m_rows;
-use crate::arrays::{four, rows, triangle, vec1, Pair1, Pair2};
+use crate::arrays::{count, four, rows, triangle, vec1, Floats, Pair1, Pair2, Rows4};
 use crate::errors::{warn, IntoPy};
 use backstep::Theta;
 
@@ -55,12 +53,13 @@ impl NeuralOperator {
     fn new(
         py: Python<'_>,
         model: Option<PathBuf>,
-        n: usize,
+        n: i64,
         lam: f64,
         mu: f64,
         q: f64,
         allow_extrapolation: bool,
     ) -> PyResult<Self> {
+        let n = count("n", n)?;
         let plant = KnownPlant::new(lam, mu, q).py()?;
         let dir = model_dir(model.as_deref());
         let family = PlantFamily::from(plant);
@@ -93,7 +92,7 @@ impl NeuralOperator {
     }
 
     /// The operator's gains (α̂(1, ξ_j), β̂(1, ξ_j)) for couplings m.
-    fn gains<'py>(&mut self, py: Python<'py>, m: Vec<f64>) -> PyResult<Pair1<'py>> {
+    fn gains<'py>(&mut self, py: Python<'py>, m: Floats) -> PyResult<Pair1<'py>> {
         let m = four("m", m)?;
         self.inside(py, &m)?;
         let mut g = Gains::zeros(self.n);
@@ -102,7 +101,7 @@ impl NeuralOperator {
     }
 
     /// The operator's kernels on the triangle as (N+1) × (N+1) arrays, NaN above the diagonal.
-    fn kernels<'py>(&mut self, py: Python<'py>, m: Vec<f64>) -> PyResult<Pair2<'py>> {
+    fn kernels<'py>(&mut self, py: Python<'py>, m: Floats) -> PyResult<Pair2<'py>> {
         let m = four("m", m)?;
         self.inside(py, &m)?;
         check_triangle(self.n).py()?;
@@ -116,12 +115,8 @@ impl NeuralOperator {
     }
 
     /// Gains for each row of an S × 4 array of couplings: two S × (N+1) arrays.
-    fn gains_batch<'py>(
-        &mut self,
-        py: Python<'py>,
-        m: PyReadonlyArray2<'py, f64>,
-    ) -> PyResult<Pair2<'py>> {
-        let ms = m_rows(&m)?;
+    fn gains_batch<'py>(&mut self, py: Python<'py>, m: Rows4) -> PyResult<Pair2<'py>> {
+        let ms = m.0;
         for mi in &ms {
             self.inside(py, mi)?;
         }

@@ -10,7 +10,7 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::arrays::{coefficients, four, to_vec, vec1};
+use crate::arrays::{coefficients, count, four, to_vec, vec1, Floats};
 use crate::config::plant;
 use crate::errors::IntoPy;
 
@@ -51,12 +51,13 @@ impl Plant {
         lam: Option<f64>,
         mu: Option<f64>,
         q: Option<f64>,
-        m: Option<Vec<f64>>,
-        n: usize,
+        m: Option<Floats>,
+        n: i64,
         dt: f64,
         scheme: &str,
         config: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let n = count("n", n)?;
         let overrides = PlantOverrides {
             lambda: lam,
             mu,

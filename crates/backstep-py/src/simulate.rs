@@ -11,7 +11,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use crate::arrays::{coefficients, four, numpy_array, rows, vec1};
+use crate::arrays::{coefficients, count, four, numpy_array, rows, seed as seed_of, vec1, Floats};
 use crate::config::experiment;
 use crate::errors::{one_line, warn, DivergedError, IntoPy};
 
@@ -92,24 +92,32 @@ pub fn simulate<'py>(
     lam: Option<f64>,
     mu: Option<f64>,
     q: Option<f64>,
-    m: Option<Vec<f64>>,
-    n: Option<usize>,
+    m: Option<Floats>,
+    n: Option<i64>,
     dt: Option<f64>,
     t_final: Option<f64>,
     scheme: Option<&str>,
-    max_steps: Option<usize>,
+    max_steps: Option<i64>,
     model: Option<PathBuf>,
-    snapshots: usize,
+    snapshots: i64,
     guard: Option<bool>,
-    guard_every: Option<usize>,
-    guard_n_coarse: Option<usize>,
+    guard_every: Option<i64>,
+    guard_n_coarse: Option<i64>,
     guard_tolerance: Option<f64>,
     allow_extrapolation: bool,
     full_diagnostics: bool,
     sensor: Option<&str>,
     sensor_noise: Option<f64>,
-    seed: Option<u64>,
+    seed: Option<i128>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let counted = |name: &str, v: Option<i64>| v.map(|v| count(name, v)).transpose();
+    let (n, max_steps) = (counted("n", n)?, counted("max_steps", max_steps)?);
+    let (guard_every, guard_n_coarse) = (
+        counted("guard_every", guard_every)?,
+        counted("guard_n_coarse", guard_n_coarse)?,
+    );
+    let snapshots = count("snapshots", snapshots)?;
+    let seed = seed.map(|s| seed_of("seed", s)).transpose()?;
     let kind: ControllerKind = controller.parse().map_err(PyValueError::new_err)?;
     let overrides = Overrides {
         plant: PlantOverrides {

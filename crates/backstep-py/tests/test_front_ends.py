@@ -164,3 +164,34 @@ def test_the_operator_refuses_couplings_outside_its_box():
 def test_docstrings_are_visible_to_help():
     for f in (backstep.kernels, backstep.observer_gains, backstep.simulate, backstep.dataset):
         assert f.__doc__ and len(f.__doc__) > 80, f.__name__
+
+
+def test_arguments_take_what_numpy_users_pass_and_bad_ones_are_named():
+    ref = backstep.kernels(m=[0.4, 0.6, 1.0, 0.8])["alpha_row"]
+    for m in ((0.4, 0.6, 1.0, 0.8), np.array([0.4, 0.6, 1.0, 0.8]), [np.float64(0.4), 0.6, 1, 0.8]):
+        np.testing.assert_array_equal(backstep.kernels(m=m)["alpha_row"], ref)
+    solver = backstep.KernelSolver(20)
+    a64, _ = solver.gains_batch(np.array([[0.4, 0.6, 1.0, 0.8]] * 2))
+    a32, _ = solver.gains_batch(np.array([[0.5, 0.5, 1.0, 0.75]] * 2, dtype=np.float32))
+    alist, _ = solver.gains_batch([[0.5, 0.5, 1.0, 0.75]])
+    np.testing.assert_array_equal(a32[0], alist[0])
+    assert a64.shape == (2, 21)
+    for call, needle in [
+        (lambda: backstep.kernels(m="1,2,3,4"), "m must be numbers (a list or a numpy array), not the string '1,2,3,4'"),
+        (lambda: backstep.kernels(m=[[1, 2], [3, 4]]), "m must be four numbers m1,m2,m3,m4 (a list or a 1-D array), got an array of shape [2, 2]"),
+        (lambda: solver.gains_batch(np.zeros((3, 5))), "m needs 4 columns m1,m2,m3,m4 (an (S, 4) array), got shape [3, 5]"),
+        (lambda: backstep.kernels(m=["a", "b", "c", "d"]), "m must be real numbers"),
+        (lambda: backstep.simulate(m=np.array([1, 2, 3])), "m needs exactly four values m1,m2,m3,m4, got 3"),
+    ]:
+        with pytest.raises(ValueError) as e:
+            call()
+        assert needle in str(e.value), str(e.value)
+    for call, needle in [
+        (lambda: backstep.kernels(n=-5), "n must be an integer ≥ 0, got -5"),
+        (lambda: backstep.simulate("output-feedback", seed=-1), "seed must be an integer with 0 ≤ seed < 2**64, got -1"),
+        (lambda: backstep.simulate(snapshots=-1), "snapshots must be an integer ≥ 0, got -1"),
+        (lambda: backstep.dataset(samples=-3), "samples must be an integer ≥ 0, got -3"),
+        (lambda: backstep.dataset(samples=10**9, n=50), "of memory"),
+    ]:
+        with pytest.raises(ValueError, match=needle.replace("(", r"\(").replace(")", r"\)").replace("*", r"\*")):
+            call()

@@ -17,7 +17,7 @@ use backstep_neural::guard::{Fallback, GuardStep};
 use clap::Args;
 
 use crate::args::PlantArgs;
-use crate::output::{print, write_atomic, write_json};
+use crate::output::{print, write_atomic, write_json, OutputDir};
 use crate::plots::simulate::{
     write_guard_plots, write_neural_plots, write_plots, Snapshots, SNAPSHOTS,
 };
@@ -38,7 +38,8 @@ pub struct SimulateArgs {
     /// True couplings m1,m2,m3,m4 of the plant; overrides the config.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub m: Option<Vec<f64>>,
-    /// Grid intervals N (dx = 1/N, 2 ≤ N ≤ 100000); overrides the config.
+    /// Grid intervals N (dx = 1/N, 4 ≤ N ≤ 100000: the transport schemes need 4); overrides
+    /// the config.
     #[arg(long, allow_hyphen_values = true)]
     pub n: Option<usize>,
     /// Time step; overrides the config.
@@ -92,8 +93,8 @@ pub struct SimulateArgs {
     /// measurement; overrides [observer] noise.
     #[arg(long, value_name = "SIGMA", allow_hyphen_values = true)]
     pub sensor_noise: Option<f64>,
-    /// output-feedback: seed of the sensor noise; overrides [observer] seed.
-    #[arg(long, value_name = "S")]
+    /// output-feedback: seed of the sensor noise (0 ≤ S < 2⁶⁴); overrides [observer] seed.
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub seed: Option<u64>,
 }
 
@@ -130,6 +131,7 @@ impl SimulateArgs {
 /// Run `backstep simulate`.
 pub fn run(args: &SimulateArgs) -> Result<()> {
     let process = Instant::now();
+    let mut out = OutputDir::open(&args.out)?;
     let spec = args.spec()?;
     for w in &spec.warnings {
         eprintln!("warning: {w}");
@@ -180,16 +182,18 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let summary = r.summary();
     let final_norm = r.trajectory.norm.last().copied().unwrap_or(f64::NAN);
     let files = Instant::now();
-    write_json(&args.out.join("summary.json"), &summary)?;
+    out.clear_previous()?;
+    write_json(&out.file("summary.json"), &summary)?;
     let per_step = r
         .kernel_error
         .as_ref()
         .map(|e| e.per_step(r.trajectory.t.len()));
     write_atomic(
-        &args.out.join("trajectory.csv"),
+        &out.file("trajectory.csv"),
         trajectory_csv(&r.trajectory, per_step.as_deref(), r.guard_steps()).as_bytes(),
     )?;
     if let Some(e) = r.failure.take() {
+        out.finish("backstep simulate")?;
         return Err(e).with_context(|| {
             format!(
                 "{name} run failed (trajectory up to the failure written to {})",
@@ -200,18 +204,20 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let files_seconds = files.elapsed().as_secs_f64();
     let figures = Instant::now();
     if args.plots {
-        figures_of(args, &mut r, &snaps)?;
+        figures_of(args, &mut r, &snaps, &mut out)?;
     }
+    out.finish("backstep simulate")?;
     let figures_seconds = args.plots.then(|| figures.elapsed().as_secs_f64());
 
     // The printed wall time is the whole command's, the same as the total of the time line.
     let total = process.elapsed().as_secs_f64();
     let tr = &r.trajectory;
     let mut text = format!(
-        "{name}: N = {}, dt = {}, {} steps, ‖ψ‖+‖φ‖: {:.3e} → {:.3e}, kernel time {:.3} s, wall {:.2} s\n",
+        "{name}: N = {}, dt = {}, {} steps to T = {}, ‖ψ‖+‖φ‖: {:.3e} → {:.3e}, kernel time {:.3} s, wall {:.2} s\n",
         exp.sim.n,
         exp.sim.dt,
         steps,
+        steps as f64 * exp.sim.dt,
         tr.norm[0],
         final_norm,
         tr.kernel_seconds_total(),
@@ -248,13 +254,21 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
 }
 
 /// The figures of `--plots`, from the gains the controller applied at each step.
-fn figures_of(args: &SimulateArgs, r: &mut RunResult, snaps: &Snapshots) -> Result<()> {
+fn figures_of(
+    args: &SimulateArgs,
+    r: &mut RunResult,
+    snaps: &Snapshots,
+    out: &mut OutputDir,
+) -> Result<()> {
     let exp = r.spec.experiment.clone();
     let adaptive = args.controller.is_adaptive();
     let guarded = r.guard_steps().is_some();
     let count = figure_count(adaptive, r.kernel_error.is_some(), guarded);
     let bar = Bar::new(count, "{bar:40} {pos}/{len} figures  {msg}");
-    let mut done = |name: &str| bar.inc(|| name.to_string());
+    let mut done = |name: &str| {
+        out.figure(name);
+        bar.inc(|| name.to_string())
+    };
     let tr = &r.trajectory;
     match r.neural.as_mut() {
         Some(nn) => {

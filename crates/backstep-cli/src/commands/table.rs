@@ -14,7 +14,7 @@ use backstep_neural::metrics::{kernel_errors, Sampling};
 use clap::Args;
 use serde::Serialize;
 
-use crate::output::{print, write_atomic, write_json};
+use crate::output::{print, write_atomic, write_json, OutputDir};
 use crate::progress::Bar;
 use backstep::Theta;
 use backstep_experiment::limits::check_kernel_work;
@@ -28,7 +28,12 @@ pub struct TableArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Grid spacings to run.
-    #[arg(long, value_delimiter = ',', default_values_t = [0.02, 0.01, 0.005, 0.001], allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0.02,0.01,0.005,0.001",
+        allow_hyphen_values = true
+    )]
     pub dx: Vec<f64>,
     /// Trained operator folder (default: the bundled models/deeponet).
     #[arg(long)]
@@ -82,14 +87,26 @@ fn adaptive_run(exp: &Experiment, source: impl GainSource) -> Result<(Trajectory
 
 /// Run `backstep table`.
 pub fn run(args: &TableArgs) -> Result<()> {
+    let mut out = OutputDir::open(&args.out)?;
     let base = Experiment::load_or_default(args.config.as_deref())?;
     let mut exps = Vec::new();
     for &dx in &args.dx {
         if !(dx.is_finite() && dx > 0.0 && dx <= 0.5) {
             anyhow::bail!("invalid grid spacing dx = {dx}: need 0 < dx ≤ 0.5");
         }
+        let n = (1.0 / dx).round();
+        if (n * dx - 1.0).abs() > 1e-6 {
+            let below = (1.0 / dx).floor().max(2.0);
+            anyhow::bail!(
+                "invalid grid spacing dx = {dx}: 1/dx = {:.4} is not a whole number of intervals; use dx = 1/N, e.g. {} (N = {below}) or {} (N = {})",
+                1.0 / dx,
+                1.0 / below,
+                1.0 / (below + 1.0),
+                below + 1.0
+            );
+        }
         let mut exp = base.clone();
-        exp.sim.n = (1.0 / dx).round() as usize;
+        exp.sim.n = n as usize;
         exp.check().with_context(|| format!("dx = {dx}"))?;
         check_kernel_work(exp.sim.steps(), exp.sim.n).with_context(|| format!("dx = {dx}"))?;
         exps.push((dx, exp));
@@ -201,9 +218,11 @@ pub fn run(args: &TableArgs) -> Result<()> {
             opt(r.guard_fallbacks)
         );
     }
-    write_json(&args.out.join("table.json"), &rows)?;
-    write_atomic(&args.out.join("table.csv"), csv.as_bytes())?;
-    write_atomic(&args.out.join("table.md"), md.as_bytes())?;
+    out.clear_previous()?;
+    write_json(&out.file("table.json"), &rows)?;
+    write_atomic(&out.file("table.csv"), csv.as_bytes())?;
+    write_atomic(&out.file("table.md"), md.as_bytes())?;
+    out.finish("backstep table")?;
     print(&format!("{md}wrote {}\n", args.out.display()))
 }
 

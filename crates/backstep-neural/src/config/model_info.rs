@@ -120,7 +120,7 @@ impl ModelInfo {
             ("beta_scale", self.beta_scale),
         ] {
             if !(s.is_finite() && s > 0.0) {
-                return Err(invalid(name, s, "must be finite and > 0"));
+                return Err(invalid(name, shown(s), "must be finite and > 0"));
             }
         }
         Ok(())

@@ -79,6 +79,7 @@ class SimulateResult(TypedDict):
     dt: float
     steps: int
     t_final: float
+    horizon: float
     scheme: str
     t: Array
     norm: Array

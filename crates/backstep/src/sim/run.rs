@@ -82,6 +82,13 @@ impl SimConfig {
                 reason: "must be at least one time step dt",
             });
         }
+        if self.max_steps == 0 {
+            return Err(Error::InvalidParameter {
+                name: "max_steps".into(),
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
         let steps = (self.t_final / self.dt).round();
         if steps > self.max_steps as f64 {
             return Err(Error::TooLarge {

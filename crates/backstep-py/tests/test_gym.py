@@ -83,3 +83,57 @@ def test_backstep_imports_without_gymnasium():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "backstep.gym needs gymnasium: pip install gymnasium" in out.stdout
+
+
+def test_render_bad_settings_resets_and_pickling():
+    import pickle
+
+    env = gymnasium.make("backstep/Hyperbolic2x2-v0", render_mode="rgb_array", n=20, T=1.0)
+    env.reset(seed=3)
+    env.step(np.array([0.5]))
+    frame = env.render()
+    assert frame.shape == (240, 400, 3) and frame.dtype == np.uint8
+    assert (frame == (31, 119, 180)).all(axis=-1).any() and (frame == (214, 39, 40)).all(axis=-1).any()
+    with pytest.raises(ValueError, match="dt = -1: must be finite and > 0"):
+        bgym.HyperbolicEnv(dt=-1)
+    with pytest.raises(ValueError, match="unknown render_mode"):
+        bgym.HyperbolicEnv(render_mode="movie")
+    raw = bgym.HyperbolicEnv(n=20, T=1.0)
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        raw.step(np.array([0.0]))
+    # One option given: the other comes from the initial-condition function; numbers broadcast.
+    obs, _ = raw.reset(seed=1, options={"psi0": 0.0})
+    np.testing.assert_array_equal(obs[0], np.zeros(21))
+    with pytest.raises(ValueError, match="psi0 must be a number or 21 grid values"):
+        raw.reset(options={"psi0": np.zeros(5)})
+    with pytest.raises(ValueError, match="unknown reset options"):
+        raw.reset(options={"psi": 0.0})
+    # A pickled environment continues exactly where the original is.
+    raw.reset(seed=5)
+    raw.step(np.array([1.0]))
+    copy = pickle.loads(pickle.dumps(raw))
+    a = raw.step(np.array([0.3]))
+    b = copy.step(np.array([0.3]))
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1] == b[1]
+
+
+def test_boundary_observations_with_seeded_noise():
+    for observation, pick in (("anti-collocated", lambda s: s[1][0]), ("collocated", lambda s: s[0][-1])):
+        env = bgym.HyperbolicEnv(n=20, T=1.0, observation=observation)
+        full = bgym.HyperbolicEnv(n=20, T=1.0)
+        obs, _ = env.reset(seed=2)
+        state, _ = full.reset(seed=2)
+        assert obs.shape == (1,) and env.observation_space.contains(obs)
+        assert obs[0] == pick(state)
+        obs, *_ = env.step(np.array([0.2]))
+        state, *_ = full.step(np.array([0.2]))
+        assert obs[0] == pick(state)
+        with pytest.raises(ValueError, match="reads the whole state"):
+            bgym.BacksteppingPolicy(env)
+    noisy = [bgym.HyperbolicEnv(n=20, observation="anti-collocated", sensor_noise=0.1) for _ in range(2)]
+    a = [noisy[0].reset(seed=9)[0][0], noisy[0].step(np.array([0.0]))[0][0]]
+    b = [noisy[1].reset(seed=9)[0][0], noisy[1].step(np.array([0.0]))[0][0]]
+    assert a == b and a[0] != bgym.HyperbolicEnv(n=20, observation="anti-collocated").reset(seed=9)[0][0]
+    with pytest.raises(ValueError, match="unknown observation"):
+        bgym.HyperbolicEnv(observation="middle")

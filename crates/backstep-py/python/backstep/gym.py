@@ -4,12 +4,17 @@
     phi_t - mu  phi_x = m3 psi + m4 phi,   phi(1, t) = U(t)
 
 One :meth:`HyperbolicEnv.step` holds the action U over one control step dt. The observation
-is the state on the grid, ``obs[0] = psi(x_j)``, ``obs[1] = phi(x_j)``, j = 0..N; the reward
+is the state on the grid, ``obs[0] = psi(x_j)``, ``obs[1] = phi(x_j)``, j = 0..N, or with
+``observation="anti-collocated"`` / ``"collocated"`` the one boundary measurement
+y0 = phi(0) / y1 = psi(1) (shape (1,)), plus seeded Gaussian noise of ``sensor_noise``; the reward
 is ``-(||psi||^2 + ||phi||^2) dt`` (L2 norms by the trapezoidal rule) after the step. As in
 PDEControlGym's hyperbolic environments, an episode is truncated at ``T`` and terminated
 early when the state leaves ``[-max_state_value, max_state_value]``; ``normalize=True``
 scales the action from [-1, 1] to ``[-max_control_value, max_control_value]``;
-``reset_init_condition_func(rng, x)`` returns the initial ``(psi, phi)``.
+``reset_init_condition_func(rng, x)`` returns the initial ``(psi, phi)``. ``render_mode`` is
+``"rgb_array"`` (:meth:`HyperbolicEnv.render` returns a frame of psi, phi and U) or
+``"human"`` (the same frame in a matplotlib window). Environments pickle (for subprocess
+vector environments) with their state.
 
 :class:`BacksteppingPolicy` is the baseline: backstepping with the true couplings.
 
@@ -71,9 +76,15 @@ class HyperbolicEnv(gymnasium.Env):
         config: an experiment TOML path or mapping (or a mapping of its plant table) whose
             ``[sim.plant]`` is the plant, coefficients that vary in x included; ``lam``,
             ``mu``, ``q``, ``m`` override it when given.
+        observation: ``"full"`` (the state), ``"anti-collocated"`` (y0 = phi(0)) or
+            ``"collocated"`` (y1 = psi(1)).
+        sensor_noise: standard deviation of Gaussian noise on the observation (seeded by
+            :meth:`reset`'s seed).
+        render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
     """
 
-    metadata: Dict[str, Any] = {"render_modes": []}
+    metadata: Dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
+    OBSERVATIONS = ("full", "anti-collocated", "collocated")
 
     def __init__(
         self,
@@ -92,10 +103,29 @@ class HyperbolicEnv(gymnasium.Env):
             Callable[[np.random.Generator, np.ndarray], Tuple[np.ndarray, np.ndarray]]
         ] = None,
         config: Any = None,
+        observation: str = "full",
+        sensor_noise: float = 0.0,
+        render_mode: Optional[str] = None,
     ) -> None:
         super().__init__()
-        if not (T >= dt > 0):
+        self._args = dict(
+            lam=lam, mu=mu, q=q, m=m, n=n, dt=dt, T=T, scheme=scheme,
+            max_state_value=max_state_value, max_control_value=max_control_value,
+            normalize=normalize, reset_init_condition_func=reset_init_condition_func,
+            config=config, observation=observation, sensor_noise=sensor_noise,
+            render_mode=render_mode,
+        )
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"invalid parameter dt = {dt}: must be finite and > 0")
+        if not (np.isfinite(T) and T >= dt):
             raise ValueError(f"invalid parameter T = {T}: must be at least one time step dt = {dt}")
+        if observation not in self.OBSERVATIONS:
+            raise ValueError(f"unknown observation {observation!r}: use one of {', '.join(self.OBSERVATIONS)}")
+        if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
+            raise ValueError(f"invalid parameter sensor_noise = {sensor_noise}: must be finite and >= 0")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}: use 'rgb_array' or 'human'")
+        self.observation, self.sensor_noise, self.render_mode = observation, float(sensor_noise), render_mode
         self.plant = Plant(lam, mu, q, None if m is None else list(m), n, dt, scheme, config=config)
         self.params = dict(
             lam=lam, mu=mu, q=q, m=None if m is None else tuple(m), n=n, dt=dt, scheme=scheme, config=config
@@ -109,13 +139,29 @@ class HyperbolicEnv(gymnasium.Env):
         self.init = reset_init_condition_func or random_init
         bound = 1.0 if normalize else self.max_control_value
         self.action_space = spaces.Box(-bound, bound, shape=(1,), dtype=np.float64)
+        shape = (2, n + 1) if observation == "full" else (1,)
         self.observation_space = spaces.Box(
-            -self.max_state_value, self.max_state_value, shape=(2, n + 1), dtype=np.float64
+            -self.max_state_value, self.max_state_value, shape=shape, dtype=np.float64
         )
         self.k = 0
+        self.u = 0.0
+        self._started = False
+        self._window = None
+
+    def _state(self) -> np.ndarray:
+        return np.stack([self.plant.psi, self.plant.phi])
 
     def _obs(self) -> np.ndarray:
-        return np.stack([self.plant.psi, self.plant.phi])
+        state = self._state()
+        if self.observation == "full":
+            obs = state
+        elif self.observation == "anti-collocated":
+            obs = state[1, :1].copy()
+        else:
+            obs = state[0, -1:].copy()
+        if self.sensor_noise > 0:
+            obs = obs + self.sensor_noise * self.np_random.standard_normal(obs.shape)
+        return obs
 
     def control(self, action: np.ndarray) -> float:
         """U from an action (scaled when ``normalize``, clipped to the bound)."""
@@ -130,33 +176,119 @@ class HyperbolicEnv(gymnasium.Env):
         """Start an episode from ``reset_init_condition_func(self.np_random, x)``, or from
         ``options["psi0"]``, ``options["phi0"]`` (arrays on the grid) when given."""
         super().reset(seed=seed)
-        options = options or {}
-        if "psi0" in options or "phi0" in options:
-            psi0 = np.asarray(options["psi0"], dtype=np.float64)
-            phi0 = np.asarray(options["phi0"], dtype=np.float64)
-        else:
-            psi0, phi0 = self.init(self.np_random, self.x)
-        self.plant.reset(np.ascontiguousarray(psi0, dtype=np.float64), np.ascontiguousarray(phi0, dtype=np.float64))
-        self.k = 0
+        options = dict(options or {})
+        unknown = set(options) - {"psi0", "phi0"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}: use psi0 and phi0")
+        psi0, phi0 = self.init(self.np_random, self.x)
+        given = {"psi0": psi0, "phi0": phi0}
+        for key in ("psi0", "phi0"):
+            if key in options:
+                v = np.asarray(options[key], dtype=np.float64)
+                if v.ndim == 0:
+                    v = np.full_like(self.x, float(v))
+                if v.shape != self.x.shape:
+                    raise ValueError(f"reset option {key} must be a number or {self.n + 1} grid values, got shape {v.shape}")
+                given[key] = v
+        self.plant.reset(
+            np.ascontiguousarray(given["psi0"], dtype=np.float64),
+            np.ascontiguousarray(given["phi0"], dtype=np.float64),
+        )
+        self.k, self.u, self._started = 0, 0.0, True
+        if self.render_mode == "human":
+            self.render()
         return self._obs(), {"t": 0.0}
 
     def step(
         self, action: np.ndarray
     ) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
         """Hold U = action over [t, t + dt]; reward -(||psi||^2 + ||phi||^2) dt after it."""
+        if not self._started:
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
         u = self.control(action)
         self.plant.step(u)
         self.k += 1
-        obs = self._obs()
+        self.u = u
+        state = self._state()
         energy = self.plant.psi_norm**2 + self.plant.phi_norm**2
-        blown = not np.all(np.isfinite(obs)) or np.max(np.abs(obs)) > self.max_state_value
+        blown = not np.all(np.isfinite(state)) or np.max(np.abs(state)) > self.max_state_value
+        obs = self._obs()
         if blown:
             obs = np.clip(np.nan_to_num(obs, nan=0.0), -self.max_state_value, self.max_state_value)
             energy = self.max_state_value**2 if not np.isfinite(energy) else energy
         reward = -energy * self.dt
         truncated = self.k >= self.steps and not blown
         info = {"t": self.k * self.dt, "u": u, "norm": self.plant.psi_norm + self.plant.phi_norm}
+        if self.render_mode == "human":
+            self.render()
         return obs, float(reward), bool(blown), bool(truncated), info
+
+    def render(self) -> Optional[np.ndarray]:
+        """A frame (H, W, 3, uint8) of psi (blue), phi (red) over x and the control U (the
+        bar at the right); ``"human"`` shows it with matplotlib."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() without render_mode: pass render_mode='rgb_array' to the constructor")
+            return None
+        frame = _frame(self.plant.psi, self.plant.phi, self.u, self.max_control_value)
+        if self.render_mode == "rgb_array":
+            return frame
+        import matplotlib.pyplot as plt  # needs a display; only for "human"
+
+        if self._window is None:
+            plt.ion()
+            fig, ax = plt.subplots()
+            self._window = (fig, ax.imshow(frame))
+        fig, image = self._window
+        image.set_data(frame)
+        fig.canvas.draw_idle()
+        plt.pause(1.0 / self.metadata["render_fps"])
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
+
+    def __getstate__(self) -> Dict[str, Any]:
+        # The Rust plant does not pickle: keep the arguments and the state to rebuild it.
+        return {
+            "args": self._args,
+            "psi": self.plant.psi,
+            "phi": self.plant.phi,
+            "k": self.k,
+            "u": self.u,
+            "started": self._started,
+            "rng": self.np_random if self._np_random is not None else None,
+        }
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        self.__init__(**state["args"])
+        self.plant.reset(state["psi"], state["phi"])
+        self.k, self.u, self._started = state["k"], state["u"], state["started"]
+        if state["rng"] is not None:
+            self._np_random = state["rng"]
+
+
+def _frame(psi: np.ndarray, phi: np.ndarray, u: float, u_max: float, height: int = 240, width: int = 400) -> np.ndarray:
+    """psi and phi as lines on a white canvas (shared, symmetric vertical scale) and U as a bar."""
+    img = np.full((height, width, 3), 255, dtype=np.uint8)
+    plot_w = width - 40
+    scale = max(float(np.max(np.abs(np.concatenate([psi, phi])))), 1e-12)
+    mid = height // 2
+    img[mid, :plot_w] = (200, 200, 200)
+    cols = np.arange(plot_w)
+    x = np.linspace(0.0, 1.0, len(psi))
+    for f, colour in ((psi, (31, 119, 180)), (phi, (214, 39, 40))):
+        y = np.interp(cols / (plot_w - 1), x, np.nan_to_num(f))
+        rows = np.clip(mid - np.round(y / scale * (mid - 8)).astype(int), 0, height - 1)
+        for dr in (-1, 0, 1):
+            img[np.clip(rows + dr, 0, height - 1), cols] = colour
+    bar = int(np.clip(abs(u) / max(u_max, 1e-12), 0.0, 1.0) * (mid - 8))
+    lo, hi = (mid - bar, mid) if u >= 0 else (mid, mid + bar)
+    img[lo:hi + 1, plot_w + 10:plot_w + 30] = (44, 160, 44)
+    return img
 
 
 class BacksteppingPolicy:
@@ -167,6 +299,8 @@ class BacksteppingPolicy:
     def __init__(self, env: HyperbolicEnv, m: Optional[Sequence[float]] = None) -> None:
         p = env.unwrapped.params if hasattr(env, "unwrapped") else env.params
         self.env = env.unwrapped if hasattr(env, "unwrapped") else env
+        if self.env.observation != "full":
+            raise ValueError("the backstepping policy reads the whole state: use observation='full'")
         m = m if m is not None else p["m"]
         g = kernels(
             p["lam"], p["mu"], p["q"], None if m is None else list(m), p["n"], config=p["config"]

@@ -135,6 +135,16 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
         .display()
         .to_string();
     let a_file = write(&dir, "a-file", b"not a folder");
+    let singular = write(
+        &dir,
+        "singular.toml",
+        b"[sim.plant]\nlambda = 1.0\nmu = 1.0\nq = 1.0\nm = [\"1/abs(x-0.123456)\", 0.0, 1.0, 0.0]\n",
+    );
+    let slow = write(
+        &dir,
+        "slow.toml",
+        b"[sim.plant]\nlambda = \"1e-300*(1+x)\"\nmu = 1.0\nq = 1.0\nm = [0.4, 0.6, 1.0, 0.8]\n",
+    );
     let cases = [
         // the operator outside its box, anywhere
         case(
@@ -219,6 +229,22 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
             "is a file, not a folder",
         ),
         case(&["table", "--out", &a_file], 1, "is a file, not a folder"),
+        // singularities between the check points
+        case(
+            &["kernel", "--config", &singular],
+            1,
+            "invalid coefficient m1 = \"1/abs(x-0.123456)\": it has a singularity near x = 0.123456",
+        ),
+        case(
+            &["simulate", "--config", &singular, "--controller", "exact", "--out", o],
+            1,
+            "singularity near x = 0.123456",
+        ),
+        case(
+            &["kernel", "--config", &slow],
+            1,
+            "the speeds must be within a factor 1e8 of each other",
+        ),
         // memory
         case(
             &[
@@ -247,7 +273,17 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
         case(&["kernel", "--n", "-5"], 2, "invalid value '-5'"),
         case(&["kernel", "--n", "fifty"], 2, "invalid value 'fifty'"),
         case(&["kernel", "--bogus"], 2, "unexpected argument '--bogus'"),
-        case(&["kernel", "--m", "1e6,0,1e6,0"], 1, "use N ≥"),
+        case(
+            &["kernel", "--m", "1e6,0,1e6,0"],
+            1,
+            "beyond the largest grid N = 100000",
+        ),
+        case(&["kernel", "--m", "2e3,0,2e3,0"], 1, "use N ≥"),
+        case(
+            &["kernel", "--source", "neural", "--n", "30000"],
+            1,
+            "use N ≤ 23168 with the operator, or the numerical solver (--source numerical)",
+        ),
         case(&["kernel", "--q", "1e300"], 1, "q λ m3"),
         case(
             &["kernel", "--model", "x"],

@@ -148,7 +148,18 @@ fn solve_neural(
     allow_extrapolation: bool,
     spelling: Spelling,
 ) -> Result<Solved> {
-    check_triangle(n)?;
+    if let Err(e) = check_triangle(n) {
+        if full {
+            return Err(e.into());
+        }
+        // The operator's triangle maxima need the triangle; the solver's do not.
+        bail!(
+            "the operator's triangle maxima (alpha_max_abs, beta_max_abs) at N = {n} need {} of memory: use N ≤ {} with the operator, or the numerical solver ({}), which reports the same keys in O(N) memory",
+            backstep::grid::human_bytes(backstep::grid::triangle_bytes(n)),
+            backstep::grid::max_triangle_n(),
+            spelling.setting("source=\"numerical\"", "--source numerical"),
+        );
+    }
     let Some(theta) = plant.theta() else {
         bail!("the neural operator takes constants θ_i in m_i(x) = θ_i g_i(x): write m as four numbers and put the x-dependence in the shapes g (or use --source numerical)");
     };

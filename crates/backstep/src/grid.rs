@@ -44,10 +44,7 @@ pub fn triangle_bytes(n: usize) -> f64 {
 pub fn check_triangle(n: usize) -> Result<usize> {
     check_n(n)?;
     if triangle_bytes(n) > MAX_TRIANGLE_BYTES as f64 {
-        let mut n_max = ((MAX_TRIANGLE_BYTES as f64 / 8.0).sqrt() - 1.5).floor() as usize;
-        while triangle_bytes(n_max) > MAX_TRIANGLE_BYTES as f64 {
-            n_max -= 1;
-        }
+        let n_max = max_triangle_n();
         return Err(Error::TooLarge {
             name: "n",
             value: n as f64,
@@ -58,6 +55,15 @@ pub fn check_triangle(n: usize) -> Result<usize> {
         });
     }
     Ok(n)
+}
+
+/// The largest N whose full triangle passes [`check_triangle`].
+pub fn max_triangle_n() -> usize {
+    let mut n_max = ((MAX_TRIANGLE_BYTES as f64 / 8.0).sqrt() - 1.5).floor() as usize;
+    while triangle_bytes(n_max) > MAX_TRIANGLE_BYTES as f64 {
+        n_max -= 1;
+    }
+    n_max
 }
 
 /// A byte count for people: `320.0 GB`.

@@ -204,7 +204,11 @@ fn gains_and_max_abs_track_the_triangle_maxima_in_o_n_memory() {
 /// (with q when q is the cause) and the N that would work, never a wrong "singular" claim.
 #[test]
 fn too_coarse_grids_name_the_pivot_and_the_grid_that_works() {
+    // Beyond the largest grid the advice says so instead of naming an N that is refused.
     let p = PlantParams::new(1.0, 1.0, 1.0, [1e6, 0.0, 1e6, 0.0]).unwrap();
+    let e = solve_gains(&p, 50).unwrap_err().to_string();
+    assert!(e.contains("beyond the largest grid N = 100000"), "{e}");
+    let p = PlantParams::new(1.0, 1.0, 1.0, [2e3, 0.0, 2e3, 0.0]).unwrap();
     let e = solve_gains(&p, 50).unwrap_err().to_string();
     assert!(
         e.contains("grid too coarse") && e.contains("use N ≥"),

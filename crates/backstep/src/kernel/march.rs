@@ -83,46 +83,65 @@ const MIN_PIVOT: f64 = 1e-3;
 /// Largest N suggested as a remedy for a too-coarse grid.
 const MAX_SUGGESTED_N: usize = 100_000_000;
 
-/// Check the pivot 1 − a h − b h² (h = 1/N) of a local trapezoid solve; name the smallest N
-/// at which it passes when it does not.
-pub(super) fn check_pivot(pivot: &'static str, a: f64, b: f64, n: usize) -> Result<()> {
-    let value_at = |n: usize| {
-        let h = 1.0 / n as f64;
-        1.0 - a * h - b * h * h
-    };
-    let value = value_at(n);
-    if value >= MIN_PIVOT {
-        return Ok(());
-    }
-    // The pivot tends to 1 as N grows; find the first N that passes by doubling + bisection.
+/// The pivot 1 − a h − b h² (h = 1/N).
+fn pivot_at(a: f64, b: f64, n: usize) -> f64 {
+    let h = 1.0 / n as f64;
+    1.0 - a * h - b * h * h
+}
+
+/// The first N ≥ `n` at which the pivot 1 − a h − b h² passes (it tends to 1 as N grows), by
+/// doubling and bisection; `None` when no N up to [`MAX_SUGGESTED_N`] does.
+fn first_passing(a: f64, b: f64, n: usize) -> Option<usize> {
+    let passes = |n: usize| pivot_at(a, b, n) >= MIN_PIVOT;
     let mut hi = n.max(1);
-    while value_at(hi).is_nan() || value_at(hi) < MIN_PIVOT {
+    while !passes(hi) {
         if hi >= MAX_SUGGESTED_N {
-            return Err(Error::GridTooCoarse {
-                pivot,
-                value,
-                n,
-                remedy: format!(
-                    "no grid up to N = {MAX_SUGGESTED_N} is fine enough: the coefficients are far too large"
-                ),
-            });
+            return None;
         }
         hi = (2 * hi).min(MAX_SUGGESTED_N);
     }
     let mut lo = n;
     while hi - lo > 1 {
         let mid = lo + (hi - lo) / 2;
-        if value_at(mid) >= MIN_PIVOT {
+        if passes(mid) {
             hi = mid;
         } else {
             lo = mid;
         }
     }
+    Some(hi)
+}
+
+/// Check the pivots 1 − a h − b h² (h = 1/N) of the local trapezoid solves; name the first that
+/// fails and the smallest N at which all of them pass.
+pub(super) fn check_pivots(checks: &[(&'static str, f64, f64)], n: usize) -> Result<()> {
+    let failing: Vec<&(&'static str, f64, f64)> = checks
+        .iter()
+        .filter(|(_, a, b)| pivot_at(*a, *b, n).is_nan() || pivot_at(*a, *b, n) < MIN_PIVOT)
+        .collect();
+    let Some(&&(pivot, a, b)) = failing.first() else {
+        return Ok(());
+    };
+    let need = failing
+        .iter()
+        .map(|(_, a, b)| first_passing(*a, *b, n))
+        .collect::<Option<Vec<usize>>>()
+        .and_then(|v| v.into_iter().max());
+    let remedy = match need {
+        None => format!(
+            "no grid up to N = {MAX_SUGGESTED_N} is fine enough: the coefficients are far too large"
+        ),
+        Some(hi) if hi > crate::grid::MAX_N => format!(
+            "it would pass only from N = {hi}, beyond the largest grid N = {}: these coefficients need a finer grid than any this tool solves on",
+            crate::grid::MAX_N
+        ),
+        Some(hi) => format!("use N ≥ {hi}"),
+    };
     Err(Error::GridTooCoarse {
         pivot,
-        value,
+        value: pivot_at(a, b, n),
         n,
-        remedy: format!("use N ≥ {hi}"),
+        remedy,
     })
 }
 
@@ -208,9 +227,7 @@ impl Coeffs {
                 0.0,
             ),
         ];
-        for (name, a, b) in checks {
-            check_pivot(name, a, b, n)?;
-        }
+        check_pivots(&checks, n)?;
         debug_assert!(den >= MIN_PIVOT);
         Ok(coeffs)
     }

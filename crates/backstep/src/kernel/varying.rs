@@ -599,17 +599,14 @@ impl VaryingSolver {
             ),
             (half * (a + max_abs(&t.m3) * r), 0.0),
         ];
-        for (lin, quad) in bounds {
-            if let Err(Error::GridTooCoarse { remedy, .. }) =
-                super::march::check_pivot(name, lin, quad, n)
-            {
-                return Error::GridTooCoarse {
-                    pivot: name,
-                    value: pivot,
-                    n,
-                    remedy: format!("first failing at x = {}; {remedy}", i as f64 / n as f64),
-                };
-            }
+        let checks = bounds.map(|(lin, quad)| (name, lin, quad));
+        if let Err(Error::GridTooCoarse { remedy, .. }) = super::march::check_pivots(&checks, n) {
+            return Error::GridTooCoarse {
+                pivot: name,
+                value: pivot,
+                n,
+                remedy: format!("first failing at x = {}; {remedy}", i as f64 / n as f64),
+            };
         }
         Error::GridTooCoarse {
             pivot: name,

@@ -167,6 +167,20 @@ impl GeneralPlant {
                 }
             }
         }
+        let names = ["1", "2", "3", "4"];
+        let mut all: Vec<(String, &Coefficient, &CoefficientFn)> = vec![
+            ("lambda".into(), &self.lambda, &fns.lambda),
+            ("mu".into(), &self.mu, &fns.mu),
+        ];
+        for (prefix, texts, f) in [("m", &self.m, &fns.m), ("g", &self.g, &fns.g)] {
+            for i in 0..4 {
+                all.push((format!("{prefix}{}", names[i]), &texts[i], &f[i]));
+            }
+        }
+        for (name, text, f) in all {
+            check_between_points(&name, text, f)?;
+        }
+        check_speed_ratio(self, &fns)?;
         Ok(fns)
     }
 
@@ -275,6 +289,91 @@ fn compile4(c: &[Coefficient; 4], prefix: &str) -> Result<[CoefficientFn; 4]> {
     Ok([a?, b?, d?, e?])
 }
 
+/// A blow-up between the check points: zoom in on the largest |c| of the check points (the
+/// window shrinks 16-fold per round, 40 rounds, down to 1e-50 of the interval) and refuse the
+/// coefficient if |c| is not finite there or grows a millionfold beyond the points' largest.
+fn check_between_points(name: &str, text: &Coefficient, f: &CoefficientFn) -> Result<()> {
+    if f.constant().is_some() {
+        return Ok(());
+    }
+    let h = 1.0 / CHECK_POINTS as f64;
+    let (mut x_max, mut v_max) = (0.0, 0.0_f64);
+    for k in 0..=CHECK_POINTS {
+        let x = k as f64 * h;
+        let v = f.eval(x).abs();
+        if v > v_max {
+            (x_max, v_max) = (x, v);
+        }
+    }
+    let sampled = v_max;
+    let (mut lo, mut hi) = ((x_max - h).max(0.0), (x_max + h).min(1.0));
+    for _ in 0..40 {
+        let step = (hi - lo) / 32.0;
+        if step <= 0.0 {
+            break;
+        }
+        let mut best = (x_max, v_max);
+        for j in 0..=32 {
+            let x = lo + j as f64 * step;
+            let v = f.eval(x).abs();
+            if !v.is_finite() || v > 1e6 * sampled.max(1.0) {
+                return Err(Error::InvalidCoefficient {
+                    name: name.to_string(),
+                    text: text.shown(),
+                    reason: format!(
+                        "it has a singularity near x = {x:.6} (|{name}| reaches {v:.3e} there, while the check points saw at most {sampled:.3e})"
+                    ),
+                });
+            }
+            if v > best.1 {
+                best = (x, v);
+            }
+        }
+        (x_max, v_max) = best;
+        (lo, hi) = ((x_max - step).max(0.0), (x_max + step).min(1.0));
+    }
+    Ok(())
+}
+
+/// Largest ratio of the speeds λ(x), μ(x) over [0, 1] that the kernel marches are run with.
+pub const MAX_SPEED_RATIO: f64 = 1e8;
+
+/// λ and μ within [`MAX_SPEED_RATIO`] of each other everywhere (checked on the check points).
+fn check_speed_ratio(plant: &GeneralPlant, f: &PlantFns) -> Result<()> {
+    let (mut lo, mut hi) = ((f64::INFINITY, 0.0), (0.0_f64, 0.0));
+    for k in 0..=CHECK_POINTS {
+        let x = k as f64 / CHECK_POINTS as f64;
+        for v in [f.lambda.eval(x), f.mu.eval(x)] {
+            if v < lo.0 {
+                lo = (v, x);
+            }
+            if v > hi.0 {
+                hi = (v, x);
+            }
+        }
+    }
+    if hi.0 / lo.0 <= MAX_SPEED_RATIO {
+        return Ok(());
+    }
+    let (name, text) = if f.lambda.eval(lo.1) == lo.0 {
+        ("lambda", &plant.lambda)
+    } else {
+        ("mu", &plant.mu)
+    };
+    Err(Error::InvalidCoefficient {
+        name: name.into(),
+        text: text.shown(),
+        reason: format!(
+            "its value at x = {} is {:e}, {:.1e} times below the fastest speed ({:e} at x = {}); the speeds must be within a factor {MAX_SPEED_RATIO:e} of each other",
+            lo.1,
+            lo.0,
+            hi.0 / lo.0,
+            hi.0,
+            hi.1
+        ),
+    })
+}
+
 fn out_of_range(name: &str, text: &Coefficient, x: f64, v: f64, reason: &str) -> Error {
     Error::InvalidCoefficient {
         name: name.to_string(),
@@ -289,6 +388,46 @@ mod tests {
 
     fn expr(s: &str) -> Coefficient {
         Coefficient::Expression(s.into())
+    }
+
+    /// Blow-ups between the check points and speeds far apart are named, with the point.
+    #[test]
+    fn singularities_between_the_check_points_are_found() {
+        let p = GeneralPlant {
+            m: [
+                expr("1/abs(x-0.123456)"),
+                0.0.into(),
+                1.0.into(),
+                0.0.into(),
+            ],
+            ..GeneralPlant::default()
+        };
+        let e = p.compile().unwrap_err().to_string();
+        assert!(
+            e.contains("m1") && e.contains("singularity near x = 0.123456"),
+            "{e}"
+        );
+        let p = GeneralPlant {
+            g: [1.0.into(), expr("1/(x - 0.7)^2"), 1.0.into(), 1.0.into()],
+            ..GeneralPlant::default()
+        };
+        let e = p.compile().unwrap_err().to_string();
+        assert!(e.contains("g2") && e.contains("near x = 0.7"), "{e}");
+        // Large but smooth coefficients pass.
+        let p = GeneralPlant {
+            m: [expr("1e3*exp(5*x)"), 0.0.into(), 1.0.into(), 0.0.into()],
+            ..GeneralPlant::default()
+        };
+        assert!(p.compile().is_ok());
+        let p = GeneralPlant {
+            lambda: expr("1e-300*(1+x)"),
+            ..GeneralPlant::default()
+        };
+        let e = p.compile().unwrap_err().to_string();
+        assert!(
+            e.contains("lambda") && e.contains("the speeds must be within a factor 1e8"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -1022,3 +1022,33 @@ fn the_horizon_actually_run_is_reported_and_rounding_is_warned_about() {
     let r = backstep(&["simulate", "--t-final", "0.01", "--out", o]);
     assert!(!String::from_utf8_lossy(&r.stderr).contains("warning"));
 }
+
+/// `--save-every K` keeps every K-th sample and the last in both files; long runs get a stride
+/// by default that keeps the files small, and saving more than that is warned about.
+#[test]
+fn outputs_keep_every_kth_sample() {
+    let dir = scratch("save-every");
+    let o = dir.to_str().unwrap();
+    assert_ok(&backstep(&["simulate", "--save-every", "300", "--out", o]));
+    let s = read_json(dir.join("summary.json"));
+    let t: Vec<f64> = serde_json::from_value(s["t"].clone()).unwrap();
+    assert_eq!(s["save_every"], 300);
+    assert_eq!(t.len(), 8, "samples 0, 300, …, 1800 and the last, 2000");
+    assert_eq!((t[1], *t.last().unwrap()), (1.5, 10.0));
+    assert_eq!(s["u"].as_array().unwrap().len(), 8);
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 9);
+    let r = backstep(&["simulate", "--save-every", "0", "--out", o]);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("save_every must be at least 1"));
+    // 200 001 samples: every third one by default (at most 100 000); all with a warning.
+    let long = ["simulate", "--controller", "exact", "--dt", "5e-5", "--out", o];
+    assert_ok(&backstep(&long));
+    assert_eq!(read_json(dir.join("summary.json"))["save_every"], 3);
+    let mut all = long.to_vec();
+    all.extend(["--save-every", "1"]);
+    let r = backstep(&all);
+    assert_ok(&r);
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(stderr.contains("saving all 200001 samples writes about"), "{stderr}");
+}

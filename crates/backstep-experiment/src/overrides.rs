@@ -123,6 +123,10 @@ pub struct Overrides {
     pub sensor_noise: Option<f64>,
     /// `output-feedback`: seed of the noise.
     pub seed: Option<u64>,
+    /// Keep every K-th sample (and the last) in the summary, the trajectory and the arrays
+    /// (default: all of them up to [`crate::run::MAX_SAVED`] samples, else the stride that keeps
+    /// at most that many).
+    pub save_every: Option<usize>,
 }
 
 impl Overrides {

@@ -37,6 +37,8 @@ pub struct RunSpec {
     pub model: Option<PathBuf>,
     /// `adaptive-neural`: the kernel error at every step on the whole triangle.
     pub full_diagnostics: bool,
+    /// Every `save_every`-th sample (and the last) is kept in the outputs.
+    pub save_every: usize,
     /// Notes for the user that do not stop the run (the true m outside the adaptive bound).
     pub warnings: Vec<String>,
 }
@@ -90,16 +92,37 @@ impl RunSpec {
                 ));
             }
         }
+        let samples = experiment.sim.steps() + 1;
+        let save_every = match overrides.save_every {
+            Some(0) => bail!("save_every must be at least 1 (1 keeps every sample)"),
+            Some(k) => k,
+            None => samples.div_ceil(MAX_SAVED),
+        };
+        let saved = samples.div_ceil(save_every);
+        if saved > MAX_SAVED {
+            warnings.push(format!(
+                "saving all {saved} samples writes about {} of summary and trajectory; keep every K-th with save_every",
+                backstep::grid::human_bytes(BYTES_PER_SAMPLE * saved as f64)
+            ));
+        }
         Ok(Self {
             controller,
             experiment,
             sim,
+            save_every,
             model: overrides.model.clone(),
             full_diagnostics: overrides.full_diagnostics,
             warnings,
         })
     }
 }
+
+/// Samples the outputs keep by default; longer runs keep every K-th (K the smallest stride
+/// that keeps at most this many), and a stride that keeps more is warned about.
+pub const MAX_SAVED: usize = 100_000;
+
+/// About what one saved sample costs in `summary.json` and `trajectory.csv`.
+const BYTES_PER_SAMPLE: f64 = 200.0;
 
 /// Largest relative change of the horizon T by rounding T/dt to whole steps that passes
 /// without a warning.
@@ -266,9 +289,10 @@ pub struct Summary<'a> {
     t_final: f64,
     horizon: f64,
     scheme: Scheme,
-    t: &'a [f64],
-    norm: &'a [f64],
-    u: &'a [f64],
+    save_every: usize,
+    t: Vec<f64>,
+    norm: Vec<f64>,
+    u: Vec<f64>,
     final_norm: f64,
     kernel_seconds_total: f64,
     wall_seconds: f64,
@@ -283,7 +307,7 @@ pub struct Summary<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     sensor: Option<&'static str>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    estimation_error: Option<&'a [f64]>,
+    estimation_error: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     kernel_error_mean: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -354,8 +378,20 @@ impl RunResult {
         ))
     }
 
+    /// The indices of the saved samples: every `save_every`-th and the last.
+    pub fn saved(&self) -> Vec<usize> {
+        let len = self.trajectory.t.len();
+        let mut k: Vec<usize> = (0..len).step_by(self.spec.save_every.max(1)).collect();
+        if len > 0 && k.last() != Some(&(len - 1)) {
+            k.push(len - 1);
+        }
+        k
+    }
+
     /// The summary (`summary.json`).
     pub fn summary(&self) -> Summary<'_> {
+        let saved = self.saved();
+        let pick = |v: &[f64]| -> Vec<f64> { saved.iter().map(|&k| v[k]).collect() };
         let exp = &self.spec.experiment;
         let tr = &self.trajectory;
         let kernel_error_mean = self.kernel_error_mean();
@@ -369,9 +405,10 @@ impl RunResult {
             t_final: exp.sim.t_final,
             horizon: horizon(exp),
             scheme: exp.sim.scheme,
-            t: &tr.t,
-            norm: &tr.norm,
-            u: &tr.u,
+            save_every: self.spec.save_every,
+            t: pick(&tr.t),
+            norm: pick(&tr.norm),
+            u: pick(&tr.u),
             final_norm: tr.norm.last().copied().unwrap_or(f64::NAN),
             kernel_seconds_total: tr.kernel_seconds_total(),
             wall_seconds: self.wall_seconds,
@@ -384,7 +421,7 @@ impl RunResult {
             m_true: &exp.sim.plant.m,
             m_hat_final: tr.m_hat.last().copied(),
             sensor: output_feedback.then(|| exp.observer.sensor.name()),
-            estimation_error: (!tr.estimation_error.is_empty()).then_some(&tr.estimation_error[..]),
+            estimation_error: (!tr.estimation_error.is_empty()).then(|| pick(&tr.estimation_error)),
             kernel_error_mean,
             kernel_error_integral: kernel_error_mean.map(|e| e / 2.0),
             model: self.model_dir().map(|d| d.display().to_string()),

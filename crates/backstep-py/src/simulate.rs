@@ -32,25 +32,28 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
         .cast_into::<PyDict>()?;
     let n = r.spec.experiment.sim.n;
     let tr = &r.trajectory;
-    d.set_item("t", vec1(py, tr.t.clone()))?;
-    d.set_item("norm", vec1(py, tr.norm.clone()))?;
-    d.set_item("u", vec1(py, tr.u.clone()))?;
+    let saved = r.saved();
+    let pick = |v: &[f64]| -> Vec<f64> { saved.iter().map(|&k| v[k]).collect() };
+    d.set_item("t", vec1(py, pick(&tr.t)))?;
+    d.set_item("norm", vec1(py, pick(&tr.norm)))?;
+    d.set_item("u", vec1(py, pick(&tr.u)))?;
     d.set_item("m_true", coefficients(py, &r.spec.experiment.sim.plant.m)?)?;
     if let Some(m) = tr.m_hat.last() {
         d.set_item("m_hat_final", vec1(py, m.to_vec()))?;
     }
     if !tr.estimation_error.is_empty() {
-        d.set_item("estimation_error", vec1(py, tr.estimation_error.clone()))?;
+        d.set_item("estimation_error", vec1(py, pick(&tr.estimation_error)))?;
     }
     d.set_item("x", vec1(py, backstep::grid::points(n)))?;
     if !tr.m_hat.is_empty() {
-        let flat: Vec<f64> = tr.m_hat.iter().flatten().copied().collect();
+        let flat: Vec<f64> = saved.iter().flat_map(|&k| tr.m_hat[k]).collect();
         d.set_item("m_hat", rows(py, flat, 4)?)?;
     }
     if let Some(e) = &r.kernel_error {
-        d.set_item("kernel_error", vec1(py, e.per_step(tr.t.len())))?;
+        d.set_item("kernel_error", vec1(py, pick(&e.per_step(tr.t.len()))))?;
     }
     if let Some(steps) = r.guard_steps() {
+        let steps: Vec<_> = saved.iter().filter_map(|&k| steps.get(k)).collect();
         let discrepancy = steps
             .iter()
             .map(|s| s.discrepancy.unwrap_or(f64::NAN))
@@ -69,9 +72,13 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
     d.set_item("snapshot_t", vec1(py, snaps.t))?;
     d.set_item("psi", rows(py, snaps.psi, n + 1)?)?;
     d.set_item("phi", rows(py, snaps.phi, n + 1)?)?;
-    d.set_item("psi_norm", vec1(py, tr.psi_norm.clone()))?;
-    d.set_item("phi_norm", vec1(py, tr.phi_norm.clone()))?;
-    d.set_item("kernel_seconds", vec1(py, tr.kernel_seconds.clone()))?;
+    d.set_item("psi_norm", vec1(py, pick(&tr.psi_norm)))?;
+    d.set_item("phi_norm", vec1(py, pick(&tr.phi_norm)))?;
+    let kernel_seconds = saved
+        .iter()
+        .map(|&k| tr.kernel_seconds.get(k).copied().unwrap_or(0.0))
+        .collect();
+    d.set_item("kernel_seconds", vec1(py, kernel_seconds))?;
     Ok(d)
 }
 
@@ -83,7 +90,7 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
 /// released during the run. Raises ``ValueError`` for bad input, ``FileNotFoundError`` for a
 /// missing model and ``DivergedError`` (carrying the partial result) if the run diverges.
 #[pyfunction]
-#[pyo3(signature = (controller="adaptive", config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=false, full_diagnostics=false, sensor=None, sensor_noise=None, seed=None))]
+#[pyo3(signature = (controller="adaptive", config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=false, full_diagnostics=false, sensor=None, sensor_noise=None, seed=None, save_every=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -109,6 +116,7 @@ pub fn simulate<'py>(
     sensor: Option<&str>,
     sensor_noise: Option<f64>,
     seed: Option<i128>,
+    save_every: Option<i64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let counted = |name: &str, v: Option<i64>| v.map(|v| count(name, v)).transpose();
     let (n, max_steps) = (counted("n", n)?, counted("max_steps", max_steps)?);
@@ -117,6 +125,7 @@ pub fn simulate<'py>(
         counted("guard_n_coarse", guard_n_coarse)?,
     );
     let snapshots = count("snapshots", snapshots)?;
+    let save_every = counted("save_every", save_every)?;
     let seed = seed.map(|s| seed_of("seed", s)).transpose()?;
     let kind: ControllerKind = controller.parse().map_err(PyValueError::new_err)?;
     let overrides = Overrides {
@@ -145,6 +154,7 @@ pub fn simulate<'py>(
             .transpose()?,
         sensor_noise,
         seed,
+        save_every,
     };
     let spec = RunSpec::new(kind, experiment(py, config)?, &overrides, Spelling::Keyword).py()?;
     for w in &spec.warnings {

@@ -195,3 +195,15 @@ def test_arguments_take_what_numpy_users_pass_and_bad_ones_are_named():
     ]:
         with pytest.raises(ValueError, match=needle.replace("(", r"\(").replace(")", r"\)").replace("*", r"\*")):
             call()
+
+
+def test_save_every_thins_every_array_alike():
+    r = backstep.simulate("adaptive-neural", save_every=300)
+    assert r["save_every"] == 300
+    for key in ("t", "norm", "u", "psi_norm", "phi_norm", "kernel_seconds", "kernel_error", "guard_discrepancy", "fallback"):
+        assert len(r[key]) == 8, key
+    assert r["m_hat"].shape == (8, 4) and r["t"][-1] == 10.0
+    full = backstep.simulate("adaptive-neural")
+    np.testing.assert_array_equal(r["m_hat"][1], full["m_hat"][300])
+    with pytest.raises(ValueError, match="save_every must be at least 1"):
+        backstep.simulate(save_every=0)

@@ -93,6 +93,10 @@ pub struct SimulateArgs {
     /// measurement; overrides [observer] noise.
     #[arg(long, value_name = "SIGMA", allow_hyphen_values = true)]
     pub sensor_noise: Option<f64>,
+    /// Keep every K-th sample (and the last) in summary.json and trajectory.csv (default: every
+    /// sample up to 100000, else the stride that keeps at most 100000).
+    #[arg(long, value_name = "K", allow_hyphen_values = true)]
+    pub save_every: Option<usize>,
     /// output-feedback: seed of the sensor noise (0 ≤ S < 2⁶⁴); overrides [observer] seed.
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub seed: Option<u64>,
@@ -118,6 +122,7 @@ impl SimulateArgs {
             sensor: self.sensor,
             sensor_noise: self.sensor_noise,
             seed: self.seed,
+            save_every: self.save_every,
         })
     }
 
@@ -190,7 +195,13 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         .map(|e| e.per_step(r.trajectory.t.len()));
     write_atomic(
         &out.file("trajectory.csv"),
-        trajectory_csv(&r.trajectory, per_step.as_deref(), r.guard_steps()).as_bytes(),
+        trajectory_csv(
+            &r.trajectory,
+            &r.saved(),
+            per_step.as_deref(),
+            r.guard_steps(),
+        )
+        .as_bytes(),
     )?;
     if let Some(e) = r.failure.take() {
         out.finish("backstep simulate")?;
@@ -352,10 +363,11 @@ fn time_parts(
     parts.join(", ")
 }
 
-/// `trajectory.csv`: one row per sample; guarded runs add `guard_discrepancy` (empty where
+/// `trajectory.csv`: one row per saved sample; guarded runs add `guard_discrepancy` (empty where
 /// the step was not checked) and `fallback` (`none`, `check` or `domain`).
 fn trajectory_csv(
     tr: &Trajectory,
+    saved: &[usize],
     kernel_error: Option<&[f64]>,
     guard: Option<&[GuardStep]>,
 ) -> String {
@@ -375,7 +387,7 @@ fn trajectory_csv(
         s.push_str(",guard_discrepancy,fallback");
     }
     s.push('\n');
-    for k in 0..tr.t.len() {
+    for &k in saved {
         let _ = write!(
             s,
             "{},{},{},{},{},{}",

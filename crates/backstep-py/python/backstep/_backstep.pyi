@@ -80,6 +80,7 @@ class SimulateResult(TypedDict):
     steps: int
     t_final: float
     horizon: float
+    save_every: int
     scheme: str
     t: Array
     norm: Array
@@ -193,6 +194,7 @@ def simulate(
     sensor: Optional[str] = None,
     sensor_noise: Optional[float] = None,
     seed: Optional[int] = None,
+    save_every: Optional[int] = None,
 ) -> SimulateResult:
     """Run the closed loop as ``backstep simulate`` does, without writing files.
 

@@ -1042,7 +1042,15 @@ fn outputs_keep_every_kth_sample() {
     assert_eq!(r.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&r.stderr).contains("save_every must be at least 1"));
     // 200 001 samples: every third one by default (at most 100 000); all with a warning.
-    let long = ["simulate", "--controller", "exact", "--dt", "5e-5", "--out", o];
+    let long = [
+        "simulate",
+        "--controller",
+        "exact",
+        "--dt",
+        "5e-5",
+        "--out",
+        o,
+    ];
     assert_ok(&backstep(&long));
     assert_eq!(read_json(dir.join("summary.json"))["save_every"], 3);
     let mut all = long.to_vec();
@@ -1050,5 +1058,8 @@ fn outputs_keep_every_kth_sample() {
     let r = backstep(&all);
     assert_ok(&r);
     let stderr = String::from_utf8_lossy(&r.stderr);
-    assert!(stderr.contains("saving all 200001 samples writes about"), "{stderr}");
+    assert!(
+        stderr.contains("saving all 200001 samples writes about"),
+        "{stderr}"
+    );
 }

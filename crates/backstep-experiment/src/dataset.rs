@@ -82,7 +82,7 @@ pub fn check_memory(config: &DatasetConfig, shard: Option<Shard>, available: f64
         .max(1.0);
         let shards = (need / available).ceil().max(2.0);
         bail!(
-            "{} samples at N = {} need {} of memory until they are written, and {} is available: ask for at most {fit} samples per run, or write the data set in {shards} or more shards (--shard I/N; each shard file is then trained on together with the others)",
+            "{} samples at N = {} need {} of memory until they are written, and {} is available: ask for at most {fit} samples per run, or write the data set in {shards} or more shards (--shard I/N), each of which fits",
             shard.map_or(config.samples, |sh| sh.range(config.samples).len()),
             config.n,
             human_bytes(need),

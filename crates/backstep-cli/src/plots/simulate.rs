@@ -305,17 +305,23 @@ pub fn write_plots(
     }
     // Adaptive runs estimate constants θ (the m of the plant).
     let theta = plant.theta().unwrap_or([f64::NAN; 4]);
+    // With shapes g the estimates are the θ_i of m_i(x) = θ_i g_i(x), as the README names them.
+    let symbol = if plant.g.iter().all(|g| g.as_number() == Some(1.0)) {
+        "m"
+    } else {
+        "θ"
+    };
     let mut s = Vec::new();
     for i in 0..4 {
         s.push(series(
-            &format!("m{} estimate", i + 1),
+            &format!("{symbol}{} estimate", i + 1),
             &tr.t,
             tr.m_hat.iter().map(|m| m[i]),
             i,
         ));
         s.push(
             series(
-                &format!("m{} true", i + 1),
+                &format!("{symbol}{} true", i + 1),
                 &tr.t,
                 tr.t.iter().map(|_| theta[i]),
                 i,
@@ -329,7 +335,7 @@ pub fn write_plots(
         &LinePlot {
             title: "Parameter estimates (solid) and true values (dashed)".into(),
             x_label: "t".into(),
-            y_label: "m".into(),
+            y_label: symbol.into(),
             log_y: false,
             integer_x: false,
             series: s,

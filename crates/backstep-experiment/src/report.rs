@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use backstep::grid::check_triangle;
 use backstep::kernel::observer_gains::{dual_known, dual_m};
 use backstep::kernel::{ObserverSolver, Sensor};
-use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, KernelSolver, Kernels};
+use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, Kernels};
 use backstep_neural::NeuralObserverGains;
 use serde::Serialize;
 
@@ -86,36 +86,15 @@ pub fn solve_kernels(
     spelling: Spelling,
 ) -> Result<Solved> {
     plant.check()?;
-    match (source, plant.as_constant()) {
-        (Source::Numerical, Some(p)) => {
-            let mut solver = KernelSolver::new(n)?;
-            if full {
-                check_triangle(n)?;
-                let mut k = Kernels::zeros(n);
-                let t0 = Instant::now();
-                solver.kernels(&p, &mut k)?;
-                return Ok(Solved::from_kernels(k, t0.elapsed().as_secs_f64()));
-            }
-            let mut gains = Gains::zeros(n);
-            let t0 = Instant::now();
-            solver.gains(&p, &mut gains)?;
-            let seconds = t0.elapsed().as_secs_f64();
-            let max_abs = solver.gains_and_max_abs(&p, &mut gains)?;
-            Ok(Solved {
-                gains,
-                max_abs,
-                kernels: None,
-                seconds,
-                fallback: None,
-            })
-        }
-        (Source::Numerical, None) => solve_varying(plant, n, full),
-        (Source::Neural, _) => solve_neural(plant, n, full, model, allow_extrapolation, spelling),
+    match source {
+        Source::Numerical => solve_numerical(plant, n, full),
+        Source::Neural => solve_neural(plant, n, full, model, allow_extrapolation, spelling),
     }
 }
 
-/// The varying-coefficient march at θ = 1 (the couplings are the shapes).
-fn solve_varying(plant: &GeneralPlant, n: usize, full: bool) -> Result<Solved> {
+/// The numerical solve of the true plant at θ = 1 (the couplings are the shapes): the constant
+/// march when every coefficient is a number, the varying one otherwise.
+fn solve_numerical(plant: &GeneralPlant, n: usize, full: bool) -> Result<Solved> {
     let mut solver = GeneralGains::actual(plant, n)?;
     if full {
         check_triangle(n)?;
@@ -173,10 +152,7 @@ fn solve_neural(
                 spelling.setting("allow_extrapolation=True", "--allow-extrapolation"),
             );
         }
-        let mut solved = match plant.as_constant() {
-            Some(_) => solve_kernels(plant, n, full, Source::Numerical, None, false, spelling)?,
-            None => solve_varying(plant, n, full)?,
-        };
+        let mut solved = solve_numerical(plant, n, full)?;
         solved.fallback = Some("domain");
         return Ok(solved);
     }

@@ -46,12 +46,7 @@ pub fn kernels<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let n = count("n", n)?;
     let plant = overridden_plant(py, config, lam, mu, q, m)?;
-    let source: Source = source.parse().map_err(PyValueError::new_err)?;
-    if model.is_some() && source != Source::Neural {
-        return Err(PyValueError::new_err(
-            "model is only read with source=\"neural\"",
-        ));
-    }
+    let source = source_of(source, &model)?;
     let s = py
         .detach(|| {
             solve_kernels(
@@ -110,12 +105,7 @@ pub fn observer_gains<'py>(
     let sensor: Sensor = sensor.parse().map_err(PyValueError::new_err)?;
     let n = count("n", n)?;
     let plant = overridden_plant(py, config, lam, mu, q, m)?;
-    let source: Source = source.parse().map_err(PyValueError::new_err)?;
-    if model.is_some() && source != Source::Neural {
-        return Err(PyValueError::new_err(
-            "model is only read with source=\"neural\"",
-        ));
-    }
+    let source = source_of(source, &model)?;
     let r = py
         .detach(|| observer_gains_of(&plant, sensor, n, source, model.as_deref()))
         .py()?;
@@ -127,6 +117,17 @@ pub fn observer_gains<'py>(
     d.set_item("p2", vec1(py, r.p2))?;
     d.set_item("solve_seconds", r.solve_seconds)?;
     Ok(d)
+}
+
+/// The kernel source named `source`; a `model` is only read by the operator.
+fn source_of(source: &str, model: &Option<PathBuf>) -> PyResult<Source> {
+    let source: Source = source.parse().map_err(PyValueError::new_err)?;
+    if model.is_some() && source != Source::Neural {
+        return Err(PyValueError::new_err(
+            "model is only read with source=\"neural\"",
+        ));
+    }
+    Ok(source)
 }
 
 /// The plant of `config` (default: the paper's) with the keywords applied.

@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use backstep::grid::check_triangle;
 use backstep::kernel::observer_gains::{dual_known, dual_m};
 use backstep::kernel::{ObserverSolver, Sensor};
-use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, Kernels};
+use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, Kernels, TRUE_PLANT};
 use backstep_neural::NeuralObserverGains;
 use serde::Serialize;
 
@@ -100,14 +100,14 @@ fn solve_numerical(plant: &GeneralPlant, n: usize, full: bool) -> Result<Solved>
         check_triangle(n)?;
         let mut k = Kernels::zeros(n);
         let t0 = Instant::now();
-        solver.kernels(&[1.0; 4], &mut k)?;
+        solver.kernels(&TRUE_PLANT, &mut k)?;
         return Ok(Solved::from_kernels(k, t0.elapsed().as_secs_f64()));
     }
     let mut gains = Gains::zeros(n);
     let t0 = Instant::now();
-    solver.gains(&[1.0; 4], &mut gains)?;
+    solver.gains(&TRUE_PLANT, &mut gains)?;
     let seconds = t0.elapsed().as_secs_f64();
-    let max_abs = solver.gains_and_max_abs(&[1.0; 4], &mut gains)?;
+    let max_abs = solver.gains_and_max_abs(&TRUE_PLANT, &mut gains)?;
     Ok(Solved {
         gains,
         max_abs,

@@ -13,7 +13,7 @@ use backstep::sim::{
     ClosedLoop, Controller, ExactBackstepping, OpenLoop, OutputFeedback, PlantState, Trajectory,
 };
 use backstep::transport::Scheme;
-use backstep::{GainSource, GeneralGains, ParamBounds, Timed};
+use backstep::{GainSource, GeneralGains, ParamBounds, Timed, TRUE_PLANT};
 use backstep_neural::guard::{model_claim, GuardReport, GuardStep, TOLERANCE_CAP};
 use backstep_neural::metrics::{kernel_errors_observed, KernelErrors, Sampling};
 use serde::Serialize;
@@ -209,15 +209,15 @@ pub fn run(
         let clock = source.clock();
         let mut controller: Box<dyn Controller + '_> = match spec.controller {
             ControllerKind::OpenLoop => Box::new(OpenLoop),
-            // The true couplings are the exact source's shapes (θ = 1).
-            ControllerKind::Exact => Box::new(ExactBackstepping::new(&setup, &[1.0; 4], source)?),
+            // The true plant: its couplings are the exact source's shapes.
+            ControllerKind::Exact => Box::new(ExactBackstepping::new(&setup, &TRUE_PLANT, source)?),
             ControllerKind::Adaptive | ControllerKind::AdaptiveNeural => {
                 Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?)
             }
             ControllerKind::OutputFeedback => Box::new(OutputFeedback::with_observer_gains(
                 &setup,
                 sim.plant(),
-                &[1.0; 4],
+                &TRUE_PLANT,
                 source,
                 ObserverSolver::for_checked(sim.plant(), exp.observer.sensor, setup.n)?,
                 &exp.observer,

@@ -267,10 +267,12 @@ impl PlainDeepOnet {
         let get = |name: &str, shape: &[usize]| -> std::result::Result<Vec<f64>, String> {
             let (s, d) = tensors
                 .get(name)
-                .ok_or_else(|| format!("missing tensor {name}"))?;
+                .ok_or_else(|| {
+                    format!("missing tensor {name} (the network structure of config.json does not match the weights: restore the config.json saved with them)")
+                })?;
             if s != shape {
                 return Err(format!(
-                    "tensor {name}: expected shape {shape:?}, found {s:?}"
+                    "tensor {name} has shape {s:?}, but the network sizes of config.json give {shape:?}: config.json and the weights disagree (restore the config.json saved with them)"
                 ));
             }
             Ok(d.clone())

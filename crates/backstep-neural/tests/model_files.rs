@@ -88,7 +88,7 @@ fn wrong_shapes_or_values_in_the_config_are_corrupt() {
             "\"trunk_width\": 128",
             "\"trunk_width\": 96",
             WEIGHTS_FILE,
-            "expected shape",
+            "config.json and the weights disagree",
         ),
         (
             "\"branch\": \"mlp\"",

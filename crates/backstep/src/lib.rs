@@ -49,7 +49,9 @@ pub mod plant;
 pub mod sim;
 pub mod transport;
 
-pub use control::{backstepping_u, GainSource, GeneralGains, KernelClock, NumericalGains, Timed};
+pub use control::{
+    backstepping_u, GainSource, GeneralGains, KernelClock, NumericalGains, Timed, TRUE_PLANT,
+};
 pub use error::{Error, Result};
 pub use kernel::{
     solve_gains, solve_kernels, Gains, KernelSolver, Kernels, ObserverSolver, Sensor, VaryingSolver,

@@ -51,8 +51,10 @@ where
         // The vertical axis includes 0 so the decay to rest reads off the floor.
         (lo.min(0.0), hi.max(0.0))
     };
+    // The front corner's x = 1 tick sits lowest: leave it room below.
     let mut chart = ChartBuilder::on(&main)
         .margin(10)
+        .margin_bottom(40)
         .build_cartesian_3d(t0..t1, v0..v1, x0..x1)
         .map_err(err)?;
     // Seen from the corner (t = 0, x = 1), from above: t runs to the right, x into the page.

@@ -7,6 +7,10 @@ use crate::kernel::{Gains, KernelSolver, VaryingSolver};
 use crate::plant::Theta;
 use crate::plant::{CheckedPlant, GeneralPlant, KnownPlant, PlantFamily, PlantGrid};
 
+/// θ of the true plant for a source built by [`GeneralGains::actual`], whose shapes are the
+/// plant's couplings m_i(x) g_i(x): the true plant's gains are asked for as `TRUE_PLANT`.
+pub const TRUE_PLANT: Theta = [1.0; 4];
+
 /// A [`GainSource`] for a general plant: θ̂ ↦ gains of m_i = θ̂_i g_i.
 ///
 /// When λ, μ and the shapes are constants it runs the constant solver with m = θ̂ ∘ g (the
@@ -56,7 +60,7 @@ impl GeneralGains {
         Self::known(&family.with_theta([0.0; 4]), n)
     }
 
-    /// Gains of the true plant at θ = (1, 1, 1, 1): its couplings m_i(x) g_i(x) are the shapes.
+    /// Gains of the true plant at θ = [`TRUE_PLANT`]: its couplings m_i(x) g_i(x) are the shapes.
     pub fn actual(plant: &GeneralPlant, n: usize) -> Result<Self> {
         Self::actual_checked(&plant.checked()?, n)
     }

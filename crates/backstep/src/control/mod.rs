@@ -8,7 +8,7 @@
 mod general;
 mod timed;
 
-pub use general::GeneralGains;
+pub use general::{GeneralGains, TRUE_PLANT};
 pub use timed::{KernelClock, Timed};
 
 use crate::error::{Error, Result};

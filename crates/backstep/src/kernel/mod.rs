@@ -178,7 +178,7 @@ pub fn solve_general_kernels(plant: &GeneralPlant, n: usize) -> Result<Kernels> 
     }
     let mut solver = VaryingSolver::new(PlantGrid::actual(&plant.compile()?, n)?)?;
     let mut out = Kernels::zeros(n);
-    solver.kernels(&[1.0; 4], &mut out)?;
+    solver.kernels(&crate::TRUE_PLANT, &mut out)?;
     Ok(out)
 }
 
@@ -189,6 +189,6 @@ pub fn solve_general_gains(plant: &GeneralPlant, n: usize) -> Result<Gains> {
     }
     let mut solver = VaryingSolver::new(PlantGrid::actual(&plant.compile()?, n)?)?;
     let mut out = Gains::zeros(n);
-    solver.gains(&[1.0; 4], &mut out)?;
+    solver.gains(&crate::TRUE_PLANT, &mut out)?;
     Ok(out)
 }

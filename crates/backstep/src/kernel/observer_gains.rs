@@ -36,6 +36,7 @@ use crate::error::{Error, Result};
 use crate::grid::check_grid_len;
 use crate::plant::Theta;
 use crate::plant::{CheckedPlant, GeneralPlant, KnownPlant, PlantGrid, PlantParams};
+use crate::TRUE_PLANT;
 
 /// Where the observer's single boundary measurement is taken.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -199,7 +200,7 @@ pub fn dual_grid(g: &PlantGrid, sensor: Sensor) -> PlantGrid {
 /// A source of observer gains p1, p2: the observer solver or an operator of the dual plant.
 ///
 /// `theta` scales the couplings of the plant the source was built for: m_i(x) θ_i, so that
-/// θ = (1, 1, 1, 1) gives the plant itself (the convention of
+/// θ = [`crate::TRUE_PLANT`] gives the plant itself (the convention of
 /// [`crate::GeneralGains::actual`]); an operator built for (λ, μ, q) alone takes θ = m.
 pub trait ObserverGainSource {
     /// Intervals N of the grid.
@@ -279,7 +280,7 @@ impl ObserverSolver {
     pub fn gains(&mut self) -> Result<ObserverGains> {
         match &mut self.dual {
             Dual::Constant(p, s) => s.gains(p, &mut self.out)?,
-            Dual::Varying(s, _) => s.gains(&[1.0; 4], &mut self.out)?,
+            Dual::Varying(s, _) => s.gains(&TRUE_PLANT, &mut self.out)?,
         }
         let g = ObserverGains::from_dual(self.sensor, &self.out, self.lambda1, self.mu0)?;
         if g.p1.iter().chain(&g.p2).all(|v| v.is_finite()) {
@@ -294,7 +295,7 @@ impl ObserverSolver {
     /// The gains of the plant with couplings θ_i m_i(x): the prepared solve for θ = 1, a dual
     /// plant made for this θ otherwise.
     fn gains_scaled(&mut self, theta: &Theta) -> Result<ObserverGains> {
-        if *theta == [1.0; 4] {
+        if *theta == TRUE_PLANT {
             return self.gains();
         }
         let n = self.n();
@@ -311,7 +312,7 @@ impl ObserverSolver {
                     shape.iter_mut().for_each(|v| *v *= t);
                 }
                 let mut solver = VaryingSolver::new(dual_grid(&grid, self.sensor))?;
-                solver.gains(&[1.0; 4], &mut self.out)?;
+                solver.gains(&TRUE_PLANT, &mut self.out)?;
             }
         }
         let g = ObserverGains::from_dual(self.sensor, &self.out, self.lambda1, self.mu0)?;

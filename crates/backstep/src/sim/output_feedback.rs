@@ -86,7 +86,7 @@ pub struct OutputFeedback {
 
 impl OutputFeedback {
     /// Controller gains for the couplings `m` from `source` (on the setup's grid; for
-    /// [`crate::GeneralGains::actual`] pass m = (1, 1, 1, 1)), observer gains for the true
+    /// [`crate::GeneralGains::actual`] pass [`crate::TRUE_PLANT`]), observer gains for the true
     /// `plant` and `config.sensor` from [`ObserverSolver`]; behind the sensor of `config`.
     pub fn new(
         setup: &Setup,

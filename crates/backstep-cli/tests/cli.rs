@@ -1059,7 +1059,7 @@ fn outputs_keep_every_kth_sample() {
     assert_ok(&r);
     let stderr = String::from_utf8_lossy(&r.stderr);
     assert!(
-        stderr.contains("saving all 200001 samples writes about"),
+        stderr.contains("saving 200001 of the 200001 samples writes about"),
         "{stderr}"
     );
 }

@@ -101,7 +101,7 @@ impl RunSpec {
         let saved = samples.div_ceil(save_every);
         if saved > MAX_SAVED {
             warnings.push(format!(
-                "saving all {saved} samples writes about {} of summary and trajectory; keep every K-th with save_every",
+                "saving {saved} of the {samples} samples writes about {} of summary and trajectory; keep fewer with a larger save_every",
                 backstep::grid::human_bytes(BYTES_PER_SAMPLE * saved as f64)
             ));
         }

@@ -8,14 +8,16 @@ use backstep::GeneralPlant;
 use backstep_neural::{DatasetConfig, KernelDataset, Shard};
 
 /// The data-set configuration for the family of `plant` (its λ(x), μ(x), q and shapes g; its
-/// m is replaced by the draws θ ∈ [−m̄, m̄]⁴), checked. A constant family gives the
-/// constant-coefficient data set.
+/// m is replaced by the draws θ ∈ [−m̄, m̄]⁴), checked, and refused when it (or its `shard`)
+/// would not fit in the memory this machine has available ([`check_memory`]). A constant
+/// family gives the constant-coefficient data set.
 pub fn family_dataset(
     plant: &GeneralPlant,
     samples: usize,
     n: usize,
     seed: u64,
     m_bar: f64,
+    shard: Option<Shard>,
 ) -> Result<DatasetConfig> {
     let family = plant.family();
     let grid = family.grid(2)?;
@@ -30,6 +32,9 @@ pub fn family_dataset(
         family: family.as_constant().is_none().then_some(family),
     };
     config.check()?;
+    if let Some(available) = available_memory() {
+        check_memory(&config, shard, available)?;
+    }
     Ok(config)
 }
 

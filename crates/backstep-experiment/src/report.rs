@@ -8,6 +8,7 @@ use anyhow::{bail, Context, Result};
 use backstep::grid::check_triangle;
 use backstep::kernel::observer_gains::{dual_known, dual_m};
 use backstep::kernel::{ObserverSolver, Sensor};
+use backstep::plant::CheckedPlant;
 use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, Kernels, TRUE_PLANT};
 use backstep_neural::NeuralObserverGains;
 use serde::Serialize;
@@ -38,6 +39,19 @@ impl std::str::FromStr for Source {
             )),
         }
     }
+}
+
+/// Refuse a model folder with the numerical source (only the operator reads one), named as
+/// `spelling` names the settings.
+pub fn check_model(source: Source, model_given: bool, spelling: Spelling) -> Result<()> {
+    if model_given && source != Source::Neural {
+        bail!(
+            "{} is only read with {}",
+            spelling.setting("model", "--model"),
+            spelling.setting("source=\"neural\"", "--source neural")
+        );
+    }
+    Ok(())
 }
 
 /// One kernel solve: the gains, the triangle's maxima, and the triangle when asked for.
@@ -85,17 +99,17 @@ pub fn solve_kernels(
     allow_extrapolation: bool,
     spelling: Spelling,
 ) -> Result<Solved> {
-    plant.check()?;
+    let plant = plant.checked()?;
     match source {
-        Source::Numerical => solve_numerical(plant, n, full),
-        Source::Neural => solve_neural(plant, n, full, model, allow_extrapolation, spelling),
+        Source::Numerical => solve_numerical(&plant, n, full),
+        Source::Neural => solve_neural(&plant, n, full, model, allow_extrapolation, spelling),
     }
 }
 
 /// The numerical solve of the true plant at θ = 1 (the couplings are the shapes): the constant
 /// march when every coefficient is a number, the varying one otherwise.
-fn solve_numerical(plant: &GeneralPlant, n: usize, full: bool) -> Result<Solved> {
-    let mut solver = GeneralGains::actual(plant, n)?;
+fn solve_numerical(plant: &CheckedPlant, n: usize, full: bool) -> Result<Solved> {
+    let mut solver = GeneralGains::actual_checked(plant, n)?;
     if full {
         check_triangle(n)?;
         let mut k = Kernels::zeros(n);
@@ -120,7 +134,7 @@ fn solve_numerical(plant: &GeneralPlant, n: usize, full: bool) -> Result<Solved>
 /// The operator's gains (timed) and its triangle (for the maxima, and with `full`), for the
 /// plant's family at θ = its m.
 fn solve_neural(
-    plant: &GeneralPlant,
+    checked: &CheckedPlant,
     n: usize,
     full: bool,
     model: Option<&Path>,
@@ -139,6 +153,7 @@ fn solve_neural(
             spelling.setting("source=\"numerical\"", "--source numerical"),
         );
     }
+    let plant = checked.plant();
     let Some(theta) = plant.theta() else {
         bail!("the neural operator takes constants θ_i in m_i(x) = θ_i g_i(x): write m as four numbers and put the x-dependence in the shapes g (or use --source numerical)");
     };
@@ -152,7 +167,7 @@ fn solve_neural(
                 spelling.setting("allow_extrapolation=True", "--allow-extrapolation"),
             );
         }
-        let mut solved = solve_numerical(plant, n, full)?;
+        let mut solved = solve_numerical(checked, n, full)?;
         solved.fallback = Some("domain");
         return Ok(solved);
     }
@@ -245,7 +260,7 @@ pub fn observer_gains(
     source: Source,
     model: Option<&Path>,
 ) -> Result<ObserverReport> {
-    plant.check()?;
+    let checked = plant.checked()?;
     let context = || {
         format!(
             "observer kernels for the {} sensor (the controller kernels of a dual plant, docs/observers.md)",
@@ -254,7 +269,8 @@ pub fn observer_gains(
     };
     let (g, solve_seconds) = match source {
         Source::Numerical => {
-            let mut solver = ObserverSolver::new(plant, sensor, n).with_context(context)?;
+            let mut solver =
+                ObserverSolver::for_checked(&checked, sensor, n).with_context(context)?;
             let t0 = Instant::now();
             let g = solver.gains().with_context(context)?;
             (g, t0.elapsed().as_secs_f64())

@@ -59,7 +59,7 @@ impl RunSpec {
         let sim = ClosedLoop::new(experiment.sim.clone())?;
         experiment.check_controllers()?;
         let mut warnings = Vec::new();
-        let (t_final, horizon) = (experiment.sim.t_final, horizon(&experiment));
+        let (t_final, horizon) = (experiment.sim.t_final, experiment.sim.horizon());
         if (horizon - t_final).abs() > HORIZON_ROUNDING * t_final {
             warnings.push(format!(
                 "t_final = {t_final} is not a whole number of steps dt = {}: the run stops at t = {horizon} ({} steps)",
@@ -127,11 +127,6 @@ const BYTES_PER_SAMPLE: f64 = 200.0;
 /// Largest relative change of the horizon T by rounding T/dt to whole steps that passes
 /// without a warning.
 pub const HORIZON_ROUNDING: f64 = 1e-9;
-
-/// The horizon actually run: steps × dt.
-fn horizon(exp: &Experiment) -> f64 {
-    exp.sim.steps() as f64 * exp.sim.dt
-}
 
 /// Where a run that diverged stopped.
 #[derive(Debug, Clone, Serialize)]
@@ -403,7 +398,7 @@ impl RunResult {
             dt: exp.sim.dt,
             steps: exp.sim.steps(),
             t_final: exp.sim.t_final,
-            horizon: horizon(exp),
+            horizon: exp.sim.horizon(),
             scheme: exp.sim.scheme,
             save_every: self.spec.save_every,
             t: pick(&tr.t),

@@ -49,7 +49,9 @@ pub fn load_neural(
         .with_context(|| format!("cannot use the model in {}", dir.display()))
 }
 
-/// Whether θ lies outside the box |θ_i| ≤ m̄_i an operator was trained on.
+/// Whether θ lies outside the box |θ_i| ≤ m̄_i an operator was trained on. Unlike
+/// `!ParamBounds::contains`, a NaN entry does not count as outside: it is left to the
+/// operator's own check, which names the non-finite entry.
 pub fn outside_box(theta: &Theta, m_bar: &Theta) -> bool {
     theta.iter().zip(m_bar).any(|(t, b)| t.abs() > *b)
 }

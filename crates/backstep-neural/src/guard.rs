@@ -20,7 +20,7 @@ use std::path::Path;
 
 use backstep::grid::check_n;
 use backstep::plant::PlantFamily;
-use backstep::{GainSource, Gains, GeneralGains};
+use backstep::{GainSource, Gains, GeneralGains, ParamBounds};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -305,7 +305,7 @@ impl GainSource for GuardedGains {
     fn gains(&mut self, m_hat: &Theta, out: &mut Gains) -> backstep::Result<()> {
         let k = self.steps.len();
         let trained = self.neural.info().m_bar;
-        let inside = m_hat.iter().zip(&trained).all(|(m, b)| m.abs() <= *b);
+        let inside = ParamBounds { m_bar: trained }.contains(m_hat);
         let mut step = GuardStep {
             discrepancy: None,
             fallback: None,

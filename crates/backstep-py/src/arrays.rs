@@ -8,6 +8,8 @@ use pyo3::prelude::*;
 use backstep::grid::Triangle;
 use backstep::Theta;
 
+use crate::errors::IntoPy;
+
 /// Two 1-D arrays, e.g. the gains (α(1,·), β(1,·)).
 pub type Pair1<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
@@ -66,13 +68,7 @@ pub fn numpy_array<'py, T: IntoPyObject<'py>>(
 
 /// Four couplings (m1, m2, m3, m4) from any sequence of four numbers.
 pub fn four(name: &str, Floats(v): Floats) -> PyResult<Theta> {
-    match v[..] {
-        [a, b, c, d] => Ok([a, b, c, d]),
-        _ => Err(PyValueError::new_err(format!(
-            "{name} needs exactly four values {name}1,{name}2,{name}3,{name}4, got {}",
-            v.len()
-        ))),
-    }
+    backstep_experiment::overrides::four(name, &v).py()
 }
 
 /// A 1-D float array as a contiguous slice copy.

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use backstep_experiment::dataset::{available_memory, check_memory, family_dataset, merge_files};
+use backstep_experiment::dataset::{family_dataset, merge_files};
 use backstep_experiment::PlantOverrides;
 use backstep_neural::dataset::triangle_coordinates;
 use backstep_neural::{KernelDataset, Shard};
@@ -70,10 +70,7 @@ pub fn dataset<'py>(
     };
     let plant = overrides.apply(crate::config::plant(py, config)?).py()?;
     let shard: Option<Shard> = shard.map(str::parse).transpose().py()?;
-    let config = family_dataset(&plant, samples, n, seed, m_bar).py()?;
-    if let Some(available) = available_memory() {
-        check_memory(&config, shard, available).py()?;
-    }
+    let config = family_dataset(&plant, samples, n, seed, m_bar, shard).py()?;
     let data = py
         .detach(|| -> anyhow::Result<KernelDataset> {
             let data = KernelDataset::generate_part(&config, shard, &ProgressBar::hidden())?;

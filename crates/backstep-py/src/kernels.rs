@@ -6,7 +6,9 @@ use std::path::PathBuf;
 use backstep::grid::check_triangle;
 use backstep::kernel::Sensor;
 use backstep::{Gains, GeneralPlant, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
-use backstep_experiment::report::{observer_gains as observer_gains_of, solve_kernels, Source};
+use backstep_experiment::report::{
+    check_model, observer_gains as observer_gains_of, solve_kernels, Source,
+};
 use backstep_experiment::{PlantOverrides, Spelling};
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
@@ -122,11 +124,7 @@ pub fn observer_gains<'py>(
 /// The kernel source named `source`; a `model` is only read by the operator.
 fn source_of(source: &str, model: &Option<PathBuf>) -> PyResult<Source> {
     let source: Source = source.parse().map_err(PyValueError::new_err)?;
-    if model.is_some() && source != Source::Neural {
-        return Err(PyValueError::new_err(
-            "model is only read with source=\"neural\"",
-        ));
-    }
+    check_model(source, model.is_some(), Spelling::Keyword).py()?;
     Ok(source)
 }
 

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use backstep_experiment::dataset::{available_memory, check_memory, family_dataset, merge_files};
+use backstep_experiment::dataset::{family_dataset, merge_files};
 use backstep_neural::{KernelDataset, Shard};
 
 use crate::args::PlantArgs;
@@ -87,10 +87,14 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<()> {
     }
     let out = args.out.as_ref().context("--out is required")?;
     let plant = args.plant.plant(args.config.as_deref(), None)?;
-    let config = family_dataset(&plant, args.samples, args.n, args.seed, args.m_bar)?;
-    if let Some(available) = available_memory() {
-        check_memory(&config, args.shard, available)?;
-    }
+    let config = family_dataset(
+        &plant,
+        args.samples,
+        args.n,
+        args.seed,
+        args.m_bar,
+        args.shard,
+    )?;
     let start = Instant::now();
     let bar = Bar::shown(
         args.samples as u64,

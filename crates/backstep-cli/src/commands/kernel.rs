@@ -6,7 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 use backstep::kernel::Sensor;
-use backstep_experiment::report::{observer_gains, solve_kernels, KernelReport, Solved, Source};
+use backstep_experiment::report::{
+    check_model, observer_gains, solve_kernels, KernelReport, Solved, Source,
+};
 use backstep_experiment::Spelling;
 use clap::{Args, ValueEnum};
 
@@ -68,9 +70,7 @@ pub fn run(args: &KernelArgs) -> Result<()> {
     let plant = args
         .plant
         .plant(args.config.as_deref(), args.m.as_deref())?;
-    if args.model.is_some() && args.source != Source::Neural {
-        bail!("--model is only read with --source neural");
-    }
+    check_model(args.source, args.model.is_some(), Spelling::Flag)?;
     if args.allow_extrapolation && args.source != Source::Neural {
         bail!("--allow-extrapolation is only read with --source neural");
     }

@@ -228,7 +228,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         exp.sim.n,
         exp.sim.dt,
         steps,
-        steps as f64 * exp.sim.dt,
+        exp.sim.horizon(),
         tr.norm[0],
         final_norm,
         tr.kernel_seconds_total(),

@@ -111,6 +111,11 @@ impl SimConfig {
         (self.t_final / self.dt).round() as usize
     }
 
+    /// The horizon actually run: steps × dt.
+    pub fn horizon(&self) -> f64 {
+        self.steps() as f64 * self.dt
+    }
+
     /// What a controller for this run is built from: λ, μ, q (and the shapes g when the
     /// known plant varies in x), N, dt and the scheme. Validates the plant and the grid.
     pub fn setup(&self) -> Result<Setup> {

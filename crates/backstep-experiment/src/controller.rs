@@ -15,35 +15,44 @@ pub enum ControllerKind {
     Adaptive,
     /// Adaptive backstepping, gains from the trained neural operator (Û).
     AdaptiveNeural,
+    /// Adaptive output feedback: couplings unknown, the measurement y = φ(0) alone.
+    AdaptiveOutputFeedback,
     /// Backstepping with the true parameters on the state of a boundary observer.
     OutputFeedback,
 }
 
 impl ControllerKind {
     /// Every controller, in the order the Python package lists them (`CONTROLLERS`).
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::Adaptive,
         Self::AdaptiveNeural,
+        Self::AdaptiveOutputFeedback,
         Self::Exact,
         Self::OpenLoop,
         Self::OutputFeedback,
     ];
 
     /// The name used on the command line and in reports (`exact`, `open-loop`, `adaptive`,
-    /// `adaptive-neural`, `output-feedback`).
+    /// `adaptive-neural`, `adaptive-output-feedback`, `output-feedback`).
     pub fn name(self) -> &'static str {
         match self {
             Self::Exact => "exact",
             Self::OpenLoop => "open-loop",
             Self::Adaptive => "adaptive",
             Self::AdaptiveNeural => "adaptive-neural",
+            Self::AdaptiveOutputFeedback => "adaptive-output-feedback",
             Self::OutputFeedback => "output-feedback",
         }
     }
 
-    /// Whether the controller estimates the couplings (and so recomputes its gains each step).
+    /// Whether the controller estimates the couplings m (and so recomputes its gains each step).
     pub fn is_adaptive(self) -> bool {
         matches!(self, Self::Adaptive | Self::AdaptiveNeural)
+    }
+
+    /// Whether the controller reads the plant through its boundary sensor only.
+    pub fn is_output_feedback(self) -> bool {
+        matches!(self, Self::OutputFeedback | Self::AdaptiveOutputFeedback)
     }
 
     /// Whether the controller applies the true plant's gains.

@@ -13,6 +13,8 @@
 //! every = 1
 //! [observer]            # backstep::sim::ObserverConfig (output-feedback only)
 //! sensor = "anti-collocated"
+//! [adaptive_output]     # backstep::adaptive::AdaptiveOutputConfig (adaptive-output-feedback)
+//! estimator = "gradient"
 //! ```
 //!
 //! Every field is optional; missing ones take the paper's values.
@@ -20,7 +22,7 @@
 use std::path::Path;
 
 use anyhow::{anyhow, Context, Result};
-use backstep::adaptive::AdaptiveConfig;
+use backstep::adaptive::{AdaptiveConfig, AdaptiveOutputConfig};
 use backstep::sim::{ObserverConfig, SimConfig};
 use backstep_neural::config::toml_error;
 use backstep_neural::GuardConfig;
@@ -36,8 +38,11 @@ pub struct Experiment {
     pub adaptive: AdaptiveConfig,
     /// The on-line check of the operator in `adaptive-neural` runs.
     pub guard: GuardConfig,
-    /// The observer of `output-feedback` runs: sensor, noise, seed and initial estimate.
+    /// The observer of `output-feedback` runs: sensor, noise, seed and initial estimate (the
+    /// noise and seed also of `adaptive-output-feedback` runs).
     pub observer: ObserverConfig,
+    /// `adaptive-output-feedback`: estimator, gains, bounds and initial estimates.
+    pub adaptive_output: AdaptiveOutputConfig,
 }
 
 impl Experiment {
@@ -77,6 +82,7 @@ impl Experiment {
         self.adaptive.check()?;
         self.guard.check()?;
         self.observer.check()?;
+        self.adaptive_output.check()?;
         Ok(())
     }
 }

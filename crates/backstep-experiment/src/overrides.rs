@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{bail, Result};
+use backstep::adaptive::Estimator;
 use backstep::kernel::Sensor;
 use backstep::plant::Coefficient;
 use backstep::transport::Scheme;
@@ -119,10 +120,13 @@ pub struct Overrides {
     pub full_diagnostics: bool,
     /// `output-feedback`: where the measurement is taken.
     pub sensor: Option<Sensor>,
-    /// `output-feedback`: standard deviation of the measurement noise.
+    /// `output-feedback`, `adaptive-output-feedback`: standard deviation of the measurement
+    /// noise.
     pub sensor_noise: Option<f64>,
-    /// `output-feedback`: seed of the noise.
+    /// `output-feedback`, `adaptive-output-feedback`: seed of the noise.
     pub seed: Option<u64>,
+    /// `adaptive-output-feedback`: the update law.
+    pub estimator: Option<Estimator>,
     /// Keep every K-th sample (and the last) in the summary, the trajectory and the arrays
     /// (default: all of them up to [`crate::run::MAX_SAVED`] samples, else the stride that keeps
     /// at most that many).
@@ -157,8 +161,8 @@ impl Overrides {
                 self.full_diagnostics,
             ),
         ];
-        let observer = [
-            ("sensor", "--sensor", self.sensor.is_some()),
+        let observer = [("sensor", "--sensor", self.sensor.is_some())];
+        let sensor = [
             (
                 "sensor_noise",
                 "--sensor-noise",
@@ -166,18 +170,23 @@ impl Overrides {
             ),
             ("seed", "--seed", self.seed.is_some()),
         ];
-        for (reader, settings) in [
-            (ControllerKind::AdaptiveNeural, &neural[..]),
-            (ControllerKind::OutputFeedback, &observer[..]),
+        let canonical = [("estimator", "--estimator", self.estimator.is_some())];
+        use ControllerKind::{AdaptiveNeural, AdaptiveOutputFeedback, OutputFeedback};
+        for (readers, settings) in [
+            (&[AdaptiveNeural][..], &neural[..]),
+            (&[OutputFeedback][..], &observer[..]),
+            (&[OutputFeedback, AdaptiveOutputFeedback][..], &sensor[..]),
+            (&[AdaptiveOutputFeedback][..], &canonical[..]),
         ] {
-            if controller == reader {
+            if readers.contains(&controller) {
                 continue;
             }
             if let Some((keyword, flag, _)) = settings.iter().find(|s| s.2) {
+                let names: Vec<String> = readers.iter().map(|&r| spelling.controller(r)).collect();
                 bail!(
                     "{} is only read by {}",
                     spelling.setting(keyword, flag),
-                    spelling.controller(reader)
+                    names.join(" and ")
                 );
             }
         }
@@ -211,6 +220,8 @@ impl Overrides {
         observer.sensor = self.sensor.unwrap_or(observer.sensor);
         observer.noise = self.sensor_noise.unwrap_or(observer.noise);
         observer.seed = self.seed.unwrap_or(observer.seed);
+        let adaptive_output = &mut exp.adaptive_output;
+        adaptive_output.estimator = self.estimator.unwrap_or(adaptive_output.estimator);
         Ok(exp)
     }
 }
@@ -251,7 +262,7 @@ mod tests {
             .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "--seed is only read by --controller output-feedback"
+            "--seed is only read by --controller output-feedback and --controller adaptive-output-feedback"
         );
     }
 

@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use backstep::grid::check_triangle;
 use backstep::kernel::observer_gains::{dual_known, dual_m};
-use backstep::kernel::{ObserverSolver, Sensor};
+use backstep::kernel::{Canonical, ControlKernelSource, ConvolutionSolver, ObserverSolver, Sensor};
 use backstep::plant::CheckedPlant;
 use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, Kernels, TRUE_PLANT};
 use backstep_neural::NeuralObserverGains;
@@ -313,5 +313,45 @@ pub fn observer_gains(
         p1: g.p1,
         p2: g.p2,
         solve_seconds,
+    })
+}
+
+/// The observer canonical form of a plant (`backstep kernel --canonical`).
+#[derive(Debug, Clone, Serialize)]
+pub struct CanonicalReport {
+    /// Intervals N.
+    pub n: usize,
+    /// The grid x_k.
+    pub x: Vec<f64>,
+    /// θ(x_k).
+    pub theta: Vec<f64>,
+    /// κ(x_k).
+    pub kappa: Vec<f64>,
+    /// The input gain ρ = e^{m4/μ}.
+    pub rho: f64,
+    /// The control kernel g(x_k) of θ (μ g = −θ + g ∗ θ).
+    pub g: Vec<f64>,
+    /// Seconds of the two solves.
+    pub solve_seconds: f64,
+}
+
+/// ρ, θ, κ and the control kernel g of `plant` (constant coefficients, q ≠ 0) on `n`
+/// intervals.
+pub fn canonical_form(plant: &GeneralPlant, n: usize) -> Result<CanonicalReport> {
+    let Some(p) = plant.as_constant() else {
+        bail!("the canonical form is computed for constant coefficients: write λ, μ and m as numbers and leave the shapes g at 1");
+    };
+    let t0 = Instant::now();
+    let c = Canonical::of(&p, n)?;
+    let mut g = vec![0.0; n + 1];
+    ConvolutionSolver::new(p.mu, n)?.control_kernel(&c.theta, &mut g)?;
+    Ok(CanonicalReport {
+        n,
+        x: backstep::grid::points(n),
+        theta: c.theta,
+        kappa: c.kappa,
+        rho: c.rho,
+        g,
+        solve_seconds: t0.elapsed().as_secs_f64(),
     })
 }

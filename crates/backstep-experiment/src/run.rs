@@ -6,11 +6,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Result};
-use backstep::adaptive::AdaptiveController;
-use backstep::kernel::ObserverSolver;
+use backstep::adaptive::{AdaptiveController, AdaptiveOutputFeedback};
+use backstep::kernel::{Canonical, ControlKernelSource, ConvolutionSolver, ObserverSolver, Sensor};
 use backstep::plant::{Coefficient, PlantFamily};
 use backstep::sim::{
-    ClosedLoop, Controller, ExactBackstepping, OpenLoop, OutputFeedback, PlantState, Trajectory,
+    ClosedLoop, Controller, ExactBackstepping, Measured, NoisySensor, OpenLoop, OutputFeedback,
+    PlantState, Trajectory,
 };
 use backstep::transport::Scheme;
 use backstep::{GainSource, GeneralGains, ParamBounds, Timed, TRUE_PLANT};
@@ -92,6 +93,17 @@ impl RunSpec {
                 ));
             }
         }
+        if controller == ControllerKind::AdaptiveOutputFeedback {
+            check_kernel_work(experiment.sim.steps(), experiment.sim.n)?;
+            if experiment.sim.plant.as_constant().is_none() {
+                bail!("adaptive output feedback is built for constant coefficients: write λ, μ and m as numbers and leave the shapes g at 1");
+            }
+            if experiment.observer.sensor != Sensor::AntiCollocated {
+                bail!("adaptive output feedback measures y = φ(0): set [observer] sensor = \"anti-collocated\" (or leave it out)");
+            }
+            // Builds the bounds (and so checks q ≠ 0 and the initial estimates against them).
+            experiment.adaptive_output.bounds(sim.setup())?;
+        }
         let samples = experiment.sim.steps() + 1;
         let save_every = match overrides.save_every {
             Some(0) => bail!("save_every must be at least 1 (1 keeps every sample)"),
@@ -154,6 +166,8 @@ pub struct RunResult {
     pub neural: Option<NeuralSource>,
     /// `adaptive-neural` runs that did not fail: the kernel error along the estimates.
     pub kernel_error: Option<KernelErrors>,
+    /// `adaptive-output-feedback`: the true plant's canonical form (ρ, θ, κ), for comparison.
+    pub canonical: Option<Canonical>,
     /// The closed-loop run alone.
     pub run_seconds: f64,
     /// The kernel-error evaluation after the run.
@@ -197,11 +211,11 @@ pub fn run(
             }
             None => Box::new(GeneralGains::known_checked(sim.plant(), setup.n)?),
         });
-        let gain_source = match spec.controller {
+        let mut gain_source = match spec.controller {
             ControllerKind::OpenLoop => "none".to_string(),
             _ => source.name().to_string(),
         };
-        let clock = source.clock();
+        let mut clock = source.clock();
         let mut controller: Box<dyn Controller + '_> = match spec.controller {
             ControllerKind::OpenLoop => Box::new(OpenLoop),
             // The true plant: its couplings are the exact source's shapes.
@@ -217,6 +231,18 @@ pub fn run(
                 ObserverSolver::for_checked(sim.plant(), exp.observer.sensor, setup.n)?,
                 &exp.observer,
             )?),
+            ControllerKind::AdaptiveOutputFeedback => {
+                let kernel = Timed::new(ConvolutionSolver::new(setup.plant.mu, setup.n)?);
+                clock = kernel.clock();
+                gain_source = kernel.inner().name().to_string();
+                let c = AdaptiveOutputFeedback::new(&setup, exp.adaptive_output, kernel)?;
+                let sensor = NoisySensor::new(
+                    Sensor::AntiCollocated,
+                    exp.observer.noise,
+                    exp.observer.seed,
+                );
+                Box::new(Measured::new(c, sensor))
+            }
         };
         let (tr, outcome) = sim
             .clone()
@@ -250,6 +276,10 @@ pub fn run(
     let evaluation_seconds = kernel_error
         .as_ref()
         .map(|_| evaluation.elapsed().as_secs_f64());
+    let canonical = match (spec.controller, plant.as_constant()) {
+        (ControllerKind::AdaptiveOutputFeedback, Some(p)) => Some(Canonical::of(&p, setup.n)?),
+        _ => None,
+    };
     Ok(RunResult {
         spec: spec.clone(),
         family,
@@ -258,6 +288,7 @@ pub fn run(
         failure,
         neural,
         kernel_error,
+        canonical,
         run_seconds,
         evaluation_seconds,
         wall_seconds: start.elapsed().as_secs_f64(),
@@ -301,6 +332,22 @@ pub struct Summary<'a> {
     m_hat_final: Option<Theta>,
     #[serde(skip_serializing_if = "Option::is_none")]
     sensor: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    estimator: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rho_hat: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    prediction_error: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    theta_hat: Option<&'a [f64]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    kappa_hat: Option<&'a [f64]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rho: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    theta: Option<&'a [f64]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    kappa: Option<&'a [f64]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     estimation_error: Option<Vec<f64>>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -390,7 +437,9 @@ impl RunResult {
         let exp = &self.spec.experiment;
         let tr = &self.trajectory;
         let kernel_error_mean = self.kernel_error_mean();
-        let output_feedback = self.spec.controller == ControllerKind::OutputFeedback;
+        let output_feedback = self.spec.controller.is_output_feedback();
+        let canonical = self.canonical.as_ref();
+        let estimated = |v: &'_ [f64]| (!tr.rho_hat.is_empty()).then(|| pick(v));
         Summary {
             controller: self.name(),
             gain_source: &self.gain_source,
@@ -416,6 +465,14 @@ impl RunResult {
             m_true: &exp.sim.plant.m,
             m_hat_final: tr.m_hat.last().copied(),
             sensor: output_feedback.then(|| exp.observer.sensor.name()),
+            estimator: canonical.map(|_| exp.adaptive_output.estimator.name()),
+            rho_hat: estimated(&tr.rho_hat),
+            prediction_error: estimated(&tr.prediction_error),
+            theta_hat: canonical.map(|_| &tr.theta_hat[..]),
+            kappa_hat: canonical.map(|_| &tr.kappa_hat[..]),
+            rho: canonical.map(|c| c.rho),
+            theta: canonical.map(|c| &c.theta[..]),
+            kappa: canonical.map(|c| &c.kappa[..]),
             estimation_error: (!tr.estimation_error.is_empty()).then(|| pick(&tr.estimation_error)),
             kernel_error_mean,
             kernel_error_integral: kernel_error_mean.map(|e| e / 2.0),

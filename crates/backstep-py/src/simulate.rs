@@ -44,6 +44,14 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
     if !tr.estimation_error.is_empty() {
         d.set_item("estimation_error", vec1(py, pick(&tr.estimation_error)))?;
     }
+    if let Some(c) = &r.canonical {
+        d.set_item("rho_hat", vec1(py, pick(&tr.rho_hat)))?;
+        d.set_item("prediction_error", vec1(py, pick(&tr.prediction_error)))?;
+        d.set_item("theta_hat", vec1(py, tr.theta_hat.clone()))?;
+        d.set_item("kappa_hat", vec1(py, tr.kappa_hat.clone()))?;
+        d.set_item("theta", vec1(py, c.theta.clone()))?;
+        d.set_item("kappa", vec1(py, c.kappa.clone()))?;
+    }
     d.set_item("x", vec1(py, backstep::grid::points(n)))?;
     if !tr.m_hat.is_empty() {
         let flat: Vec<f64> = saved.iter().flat_map(|&k| tr.m_hat[k]).collect();
@@ -90,7 +98,7 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
 /// released during the run. Raises ``ValueError`` for bad input, ``FileNotFoundError`` for a
 /// missing model and ``DivergedError`` (carrying the partial result) if the run diverges.
 #[pyfunction]
-#[pyo3(signature = (controller="adaptive", config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=false, full_diagnostics=false, sensor=None, sensor_noise=None, seed=None, save_every=None))]
+#[pyo3(signature = (controller="adaptive", config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=false, full_diagnostics=false, sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -117,6 +125,7 @@ pub fn simulate<'py>(
     sensor_noise: Option<f64>,
     seed: Option<i128>,
     save_every: Option<i64>,
+    estimator: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let counted = |name: &str, v: Option<i64>| v.map(|v| count(name, v)).transpose();
     let (n, max_steps) = (counted("n", n)?, counted("max_steps", max_steps)?);
@@ -154,6 +163,9 @@ pub fn simulate<'py>(
             .transpose()?,
         sensor_noise,
         seed,
+        estimator: estimator
+            .map(|s| s.parse().map_err(PyValueError::new_err))
+            .transpose()?,
         save_every,
     };
     let spec = RunSpec::new(kind, experiment(py, config)?, &overrides, Spelling::Keyword).py()?;

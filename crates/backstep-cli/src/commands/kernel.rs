@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use backstep::kernel::Sensor;
 use backstep_experiment::report::{
-    check_model, observer_gains, solve_kernels, KernelReport, Solved, Source,
+    canonical_form, check_model, observer_gains, solve_kernels, KernelReport, Solved, Source,
 };
 use backstep_experiment::Spelling;
 use clap::{Args, ValueEnum};
@@ -20,7 +20,7 @@ pub enum Format {
     /// One JSON object.
     Json,
     /// CSV: `xi,alpha,beta` for the gains, `x,xi,alpha,beta` with `--full`, `x,p1,p2` with
-    /// `--observer`.
+    /// `--observer`, `x,theta,kappa,g,rho` with `--canonical`.
     Csv,
 }
 
@@ -63,6 +63,10 @@ pub struct KernelArgs {
     /// --source neural from the operator of the plant's dual (constant coefficients).
     #[arg(long)]
     pub observer: Option<Sensor>,
+    /// Print the plant's observer canonical form instead: θ(x), κ(x), ρ and the control
+    /// kernel g of θ (what adaptive-output-feedback estimates; constant coefficients, q ≠ 0).
+    #[arg(long, conflicts_with_all = ["observer", "full", "model", "allow_extrapolation"])]
+    pub canonical: bool,
 }
 
 /// Run `backstep kernel`.
@@ -73,6 +77,12 @@ pub fn run(args: &KernelArgs) -> Result<()> {
     check_model(args.source, args.model.is_some(), Spelling::Flag)?;
     if args.allow_extrapolation && args.source != Source::Neural {
         bail!("--allow-extrapolation is only read with --source neural");
+    }
+    if args.canonical {
+        if args.source != Source::Numerical {
+            bail!("--canonical is computed by the numerical solver (no --source neural)");
+        }
+        return canonical(&plant, args);
     }
     if let Some(sensor) = args.observer {
         return observer(&plant, sensor, args);
@@ -119,6 +129,26 @@ fn observer(plant: &backstep::GeneralPlant, sensor: Sensor, args: &KernelArgs) -
         }
     };
     // A closed pipe surfaces as an I/O error, which `main` ends quietly.
+    crate::output::print(&text)
+}
+
+/// ρ, θ, κ and g of `plant`, as JSON or CSV `x,theta,kappa,g,rho`.
+fn canonical(plant: &backstep::GeneralPlant, args: &KernelArgs) -> Result<()> {
+    let r = canonical_form(plant, args.n)?;
+    let text = match args.format {
+        Format::Json => format!("{}\n", serde_json::to_string(&r)?),
+        Format::Csv => {
+            let mut s = String::from("x,theta,kappa,g,rho\n");
+            for k in 0..=args.n {
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{}",
+                    r.x[k], r.theta[k], r.kappa[k], r.g[k], r.rho
+                );
+            }
+            s
+        }
+    };
     crate::output::print(&text)
 }
 

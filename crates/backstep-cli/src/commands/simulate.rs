@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use backstep::adaptive::AdaptiveController;
+use backstep::adaptive::{AdaptiveController, Estimator};
 use backstep::kernel::Sensor;
 use backstep::sim::Trajectory;
 use backstep::transport::Scheme;
@@ -19,7 +19,7 @@ use clap::Args;
 use crate::args::PlantArgs;
 use crate::output::{print, write_atomic, write_json, OutputDir};
 use crate::plots::simulate::{
-    write_guard_plots, write_neural_plots, write_plots, Snapshots, SNAPSHOTS,
+    write_canonical_plots, write_guard_plots, write_neural_plots, write_plots, Snapshots, SNAPSHOTS,
 };
 use crate::progress::Bar;
 
@@ -89,17 +89,22 @@ pub struct SimulateArgs {
     /// (y0 = φ(0), default) or collocated (y1 = ψ(1)); overrides [observer] sensor.
     #[arg(long)]
     pub sensor: Option<Sensor>,
-    /// output-feedback: standard deviation σ ≥ 0 of Gaussian noise on each sample of the
-    /// measurement; overrides [observer] noise.
+    /// output-feedback, adaptive-output-feedback: standard deviation σ ≥ 0 of Gaussian noise
+    /// on each sample of the measurement; overrides [observer] noise.
     #[arg(long, value_name = "SIGMA", allow_hyphen_values = true)]
     pub sensor_noise: Option<f64>,
     /// Keep every K-th sample (and the last) in summary.json and trajectory.csv (default: every
     /// sample up to 100000, else the stride that keeps at most 100000).
     #[arg(long, value_name = "K", allow_hyphen_values = true)]
     pub save_every: Option<usize>,
-    /// output-feedback: seed of the sensor noise (0 ≤ S < 2⁶⁴); overrides [observer] seed.
+    /// output-feedback, adaptive-output-feedback: seed of the sensor noise (0 ≤ S < 2⁶⁴);
+    /// overrides [observer] seed.
     #[arg(long, value_name = "S", allow_hyphen_values = true)]
     pub seed: Option<u64>,
+    /// adaptive-output-feedback: the update law of ρ̂, θ̂, κ̂, gradient (default) or
+    /// least-squares; overrides [adaptive_output] estimator.
+    #[arg(long)]
+    pub estimator: Option<Estimator>,
 }
 
 impl SimulateArgs {
@@ -122,6 +127,7 @@ impl SimulateArgs {
             sensor: self.sensor,
             sensor_noise: self.sensor_noise,
             seed: self.seed,
+            estimator: self.estimator,
             save_every: self.save_every,
         })
     }
@@ -241,6 +247,14 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             .map_or_else(|| format!("{:?}", plant.m), |t| format!("{t:?}"));
         let _ = writeln!(text, "m̂(T) = {:.4?}  (true m = {truth})", m);
     }
+    if let (Some(rho_hat), Some(c)) = (tr.rho_hat.last(), r.canonical.as_ref()) {
+        let _ = writeln!(
+            text,
+            "ρ̂(T) = {rho_hat:.4}  (true ρ = {:.4}); prediction error at T {:.3e}",
+            c.rho,
+            tr.prediction_error.last().copied().unwrap_or(f64::NAN)
+        );
+    }
     if let Some(e) = r.kernel_error_mean() {
         let _ = writeln!(
             text,
@@ -274,7 +288,8 @@ fn figures_of(
     let exp = r.spec.experiment.clone();
     let adaptive = args.controller.is_adaptive();
     let guarded = r.guard_steps().is_some();
-    let count = figure_count(adaptive, r.kernel_error.is_some(), guarded);
+    let count = figure_count(adaptive, r.kernel_error.is_some(), guarded)
+        + if r.canonical.is_some() { 3 } else { 0 };
     let bar = Bar::new(count, "{bar:40} {pos}/{len} figures  {msg}");
     let mut done = |name: &str| {
         out.figure(name);
@@ -316,6 +331,9 @@ fn figures_of(
                 ("numerical", &mut applied),
                 &mut done,
             )?;
+            if let Some(c) = r.canonical.as_ref() {
+                write_canonical_plots(&args.out, tr, c, &mut done)?;
+            }
         }
     }
     bar.finish();
@@ -324,7 +342,8 @@ fn figures_of(
 
 /// The figures `simulate --plots` writes: ψ and φ (transient, whole run, surface), norm and
 /// control; m̂ and the two gains plots for adaptive runs; the kernel error and six kernel maps
-/// for neural ones; the guard's discrepancies and the norm without the guard for guarded ones.
+/// for neural ones; the guard's discrepancies and the norm without the guard for guarded ones
+/// (adaptive output feedback adds ρ̂, θ̂ and κ̂, and the prediction error).
 fn figure_count(adaptive: bool, neural: bool, guarded: bool) -> u64 {
     8 + [(adaptive, 3), (neural, 7), (guarded, 2)]
         .into_iter()
@@ -380,6 +399,10 @@ fn trajectory_csv(
     if observed {
         s.push_str(",estimation_error");
     }
+    let canonical = !tr.rho_hat.is_empty();
+    if canonical {
+        s.push_str(",rho_hat,prediction_error");
+    }
     if kernel_error.is_some() {
         s.push_str(",kernel_error");
     }
@@ -404,6 +427,9 @@ fn trajectory_csv(
         }
         if observed {
             let _ = write!(s, ",{}", tr.estimation_error[k]);
+        }
+        if canonical {
+            let _ = write!(s, ",{},{}", tr.rho_hat[k], tr.prediction_error[k]);
         }
         if let Some(e) = kernel_error {
             let _ = write!(s, ",{}", e[k]);

@@ -15,6 +15,7 @@
 use std::path::Path;
 
 use anyhow::Result;
+use backstep::kernel::Canonical;
 use backstep::plant::PlantFamily;
 use backstep::sim::Trajectory;
 use backstep::{GainSource, Gains, GeneralGains, Kernels};
@@ -377,6 +378,75 @@ pub fn write_plots(
         )?;
         done(stem);
     }
+    Ok(())
+}
+
+/// Adaptive output feedback: `rho_hat` (ρ̂ against the true ρ), `theta_kappa` (θ̂, κ̂ at the
+/// end of the run against the true θ, κ) and `prediction_error` (|ε| on a log scale).
+pub fn write_canonical_plots(
+    dir: &Path,
+    tr: &Trajectory,
+    truth: &Canonical,
+    done: &mut dyn FnMut(&str),
+) -> Result<()> {
+    line_plot(
+        dir,
+        "rho_hat",
+        &LinePlot {
+            title: "Input gain estimate ρ̂ (solid) and true ρ (dashed)".into(),
+            x_label: "t".into(),
+            y_label: "ρ".into(),
+            log_y: false,
+            integer_x: false,
+            series: vec![
+                series("ρ estimate", &tr.t, tr.rho_hat.iter().copied(), 0),
+                series("ρ true", &tr.t, tr.t.iter().map(|_| truth.rho), 0).stroked(Dash::Dashed, 1),
+            ],
+        },
+    )?;
+    done("rho_hat");
+    let x = backstep::grid::points(truth.theta.len() - 1);
+    let curve = |v: &[f64]| x.iter().copied().zip(v.iter().copied()).collect::<Vec<_>>();
+    let t_end = tr.t.last().copied().unwrap_or(0.0);
+    line_plot(
+        dir,
+        "theta_kappa",
+        &LinePlot {
+            title: format!(
+                "Estimates at t = {} (solid) and true values (dashed)",
+                tick_label(t_end, t_end)
+            ),
+            x_label: "x".into(),
+            y_label: "value".into(),
+            log_y: false,
+            integer_x: false,
+            series: vec![
+                Series::solid("θ estimate", curve(&tr.theta_hat), 0),
+                Series::solid("θ true", curve(&truth.theta), 0).stroked(Dash::Dashed, 1),
+                Series::solid("κ estimate", curve(&tr.kappa_hat), 1),
+                Series::solid("κ true", curve(&truth.kappa), 1).stroked(Dash::Dashed, 1),
+            ],
+        },
+    )?;
+    done("theta_kappa");
+    line_plot(
+        dir,
+        "prediction_error",
+        &LinePlot {
+            title: "Prediction error |ε| = |y − ŷ| of the canonical model".into(),
+            x_label: "t".into(),
+            y_label: "|ε|".into(),
+            log_y: true,
+            integer_x: false,
+            series: vec![series(
+                "|ε|",
+                &tr.t,
+                tr.prediction_error.iter().map(|e| e.abs()),
+                0,
+            )],
+        },
+    )?;
+    done("prediction_error");
     Ok(())
 }
 

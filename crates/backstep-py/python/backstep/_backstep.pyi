@@ -104,6 +104,14 @@ class SimulateResult(TypedDict):
     m_hat: NotRequired[Array]
     sensor: NotRequired[str]
     estimation_error: NotRequired[Array]
+    estimator: NotRequired[str]
+    rho_hat: NotRequired[Array]
+    prediction_error: NotRequired[Array]
+    theta_hat: NotRequired[Array]
+    kappa_hat: NotRequired[Array]
+    rho: NotRequired[float]
+    theta: NotRequired[Array]
+    kappa: NotRequired[Array]
     kernel_error_mean: NotRequired[float]
     kernel_error_integral: NotRequired[float]
     kernel_error: NotRequired[Array]
@@ -195,6 +203,7 @@ def simulate(
     sensor_noise: Optional[float] = None,
     seed: Optional[int] = None,
     save_every: Optional[int] = None,
+    estimator: Optional[str] = None,
 ) -> SimulateResult:
     """Run the closed loop as ``backstep simulate`` does, without writing files.
 
@@ -226,6 +235,13 @@ def simulate(
     ``"collocated"`` (y1 = psi(1)), ``sensor_noise`` sigma and ``seed`` as the ``--sensor``,
     ``--sensor-noise``, ``--seed`` flags) and adds ``sensor`` and ``estimation_error``
     (||psi - psi_hat|| + ||phi - phi_hat|| at each time of ``t``).
+
+    ``adaptive-output-feedback`` estimates the plant's canonical form (rho, theta, kappa) from
+    y = phi(0) and U alone (``[adaptive_output]`` in the config; ``estimator="gradient"``
+    (default) or ``"least-squares"`` as ``--estimator``; ``sensor_noise`` and ``seed`` as for
+    output feedback) and adds ``estimator``, ``rho_hat`` and ``prediction_error`` (at each
+    time of ``t``), ``theta_hat``, ``kappa_hat`` (final, on ``x``) and the true ``rho``,
+    ``theta``, ``kappa``.
 
     Raises ``ValueError`` for bad input, ``FileNotFoundError`` for a missing model and
     :class:`DivergedError` (carrying the partial result) if the run diverges.

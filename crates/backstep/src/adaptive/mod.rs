@@ -4,10 +4,15 @@
 //! * [`laws`] — normalised gradient update laws with projection onto |m̂_i| ≤ m̄_i.
 //! * [`controller`] — [`AdaptiveController`]: certainty-equivalence backstepping with the gains
 //!   recomputed from m̂ at every control step by a [`crate::GainSource`].
+//! * [`output_feedback`] — [`AdaptiveOutputFeedback`]: the couplings unknown and y = φ(0, t)
+//!   the only measurement; estimates of the canonical form (ρ, θ, κ) from delay lines of y and
+//!   U, and the control kernel ĝ of θ̂ at every step from a [`crate::kernel::ControlKernelSource`].
 
 pub mod controller;
 pub mod filters;
 pub mod laws;
+pub mod output_feedback;
 
 pub use controller::{AdaptiveConfig, AdaptiveController};
 pub use filters::Filters;
+pub use output_feedback::{AdaptiveOutputConfig, AdaptiveOutputFeedback, Estimator};

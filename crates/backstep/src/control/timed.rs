@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use super::GainSource;
 use crate::error::Result;
-use crate::kernel::Gains;
+use crate::kernel::{ControlKernelSource, Gains};
 use crate::plant::Theta;
 
 /// Total time spent in a [`Timed`] gain source; a cheap handle that can be cloned out before
@@ -33,7 +33,7 @@ pub struct Timed<S> {
     clock: KernelClock,
 }
 
-impl<S: GainSource> Timed<S> {
+impl<S> Timed<S> {
     /// Wrap `inner`; the clock starts at zero.
     pub fn new(inner: S) -> Self {
         Self {
@@ -72,5 +72,22 @@ impl<S: GainSource> GainSource for Timed<S> {
 
     fn name(&self) -> &str {
         self.inner.name()
+    }
+}
+
+impl<S: ControlKernelSource> ControlKernelSource for Timed<S> {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+
+    fn n(&self) -> usize {
+        self.inner.n()
+    }
+
+    fn control_kernel(&mut self, theta: &[f64], g: &mut [f64]) -> Result<()> {
+        let t0 = Instant::now();
+        let result = self.inner.control_kernel(theta, g);
+        self.clock.add(t0.elapsed().as_nanos() as u64);
+        result
     }
 }

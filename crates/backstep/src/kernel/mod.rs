@@ -8,14 +8,19 @@
 //! [`march`] solves the Goursat problem by marching in x; [`inverse`] gives α_I, β_I;
 //! [`closed_form`] holds the exact solution for m2 = 0 used by the tests; [`varying`] solves
 //! the equations of the general plant, whose coefficients vary in x; [`observer_gains`] gives the
-//! observer gains p1, p2 from the same marches on a dual plant.
+//! observer gains p1, p2 from the same marches on a dual plant; [`canonical`] the observer
+//! canonical form (ρ, θ, κ) of the input–output map and [`convolution`] its control kernel g.
 
+pub mod canonical;
 pub mod closed_form;
+pub mod convolution;
 pub mod inverse;
 pub mod march;
 pub mod observer_gains;
 pub mod varying;
 
+pub use canonical::Canonical;
+pub use convolution::{ControlKernelSource, ConvolutionSolver};
 pub use march::KernelSolver;
 pub use observer_gains::{ObserverGainSource, ObserverGains, ObserverSolver, Sensor};
 pub use varying::VaryingSolver;

@@ -4,6 +4,7 @@ use super::plant::PlantState;
 use super::setup::Setup;
 use crate::control::{backstepping_u, GainSource};
 use crate::error::{Error, Result};
+use crate::kernel::canonical::CanonicalEstimate;
 use crate::kernel::Gains;
 use crate::plant::Theta;
 
@@ -29,6 +30,10 @@ pub trait Controller {
     fn estimate(&self) -> Option<&PlantState> {
         None
     }
+    /// The canonical-form estimate (ρ̂, θ̂, κ̂, ε), if the controller estimates one.
+    fn canonical_estimate(&self) -> Option<CanonicalEstimate<'_>> {
+        None
+    }
 }
 
 impl<C: Controller + ?Sized> Controller for Box<C> {
@@ -49,6 +54,9 @@ impl<C: Controller + ?Sized> Controller for Box<C> {
     }
     fn estimate(&self) -> Option<&PlantState> {
         (**self).estimate()
+    }
+    fn canonical_estimate(&self) -> Option<CanonicalEstimate<'_>> {
+        (**self).canonical_estimate()
     }
 }
 

@@ -164,8 +164,20 @@ pub struct Trajectory {
     /// ‖ψ − ψ̂‖ + ‖φ − φ̂‖ at t_k, when the controller runs an observer.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub estimation_error: Vec<f64>,
-    /// Seconds spent producing gains at step k (empty unless the loop has a
-    /// [`KernelClock`], see [`ClosedLoop::with_kernel_clock`]).
+    /// ρ̂(t_k), when the controller estimates the canonical form.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub rho_hat: Vec<f64>,
+    /// The prediction error ε(t_k) = y − ŷ of the canonical model.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub prediction_error: Vec<f64>,
+    /// θ̂(x_j) at the last recorded step.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub theta_hat: Vec<f64>,
+    /// κ̂(x_j) at the last recorded step.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub kappa_hat: Vec<f64>,
+    /// Seconds spent producing gains (or control kernels) at step k (empty unless the loop
+    /// has a [`KernelClock`], see [`ClosedLoop::with_kernel_clock`]).
     pub kernel_seconds: Vec<f64>,
 }
 
@@ -314,6 +326,14 @@ impl ClosedLoop {
             }
             if let Some(est) = controller.estimate() {
                 tr.estimation_error.push(estimation_error(&state, est));
+            }
+            if let Some(c) = controller.canonical_estimate() {
+                tr.rho_hat.push(c.rho);
+                tr.prediction_error.push(c.prediction_error);
+                tr.theta_hat.clear();
+                tr.theta_hat.extend_from_slice(c.theta);
+                tr.kappa_hat.clear();
+                tr.kappa_hat.extend_from_slice(c.kappa);
             }
             observe(k, t, &state);
             if k == steps {

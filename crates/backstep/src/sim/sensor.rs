@@ -12,6 +12,7 @@ use super::controller::Controller;
 use super::plant::PlantState;
 use super::setup::Setup;
 use crate::error::Result;
+use crate::kernel::canonical::CanonicalEstimate;
 use crate::kernel::Sensor;
 use crate::plant::Theta;
 
@@ -68,6 +69,10 @@ pub trait OutputController {
     }
     /// Current state estimate (ψ̂, φ̂), if the controller runs an observer.
     fn estimate(&self) -> Option<&PlantState> {
+        None
+    }
+    /// The canonical-form estimate (ρ̂, θ̂, κ̂, ε), if the controller estimates one.
+    fn canonical_estimate(&self) -> Option<CanonicalEstimate<'_>> {
         None
     }
 }
@@ -127,5 +132,8 @@ impl<C: OutputController> Controller for Measured<C> {
     }
     fn estimate(&self) -> Option<&PlantState> {
         self.controller.estimate()
+    }
+    fn canonical_estimate(&self) -> Option<CanonicalEstimate<'_>> {
+        self.controller.canonical_estimate()
     }
 }

@@ -1,0 +1,208 @@
+//! Adaptive output feedback: the canonical model against the simulated plant, the loop with
+//! the true canonical form, and the adaptive loop on the paper plant from m̂ = 0.
+
+use backstep::adaptive::{AdaptiveOutputConfig, AdaptiveOutputFeedback, Estimator};
+use backstep::kernel::{Canonical, ConvolutionSolver, Sensor};
+use backstep::sim::Trajectory;
+use backstep::sim::{
+    ClosedLoop, Measured, NoisySensor, OutputController, Profile, Setup, SimConfig,
+};
+use backstep::PlantParams;
+
+fn config(p: &PlantParams, n: usize, dt: f64, t_final: f64) -> SimConfig {
+    SimConfig {
+        plant: (*p).into(),
+        n,
+        dt,
+        t_final,
+        ..SimConfig::default()
+    }
+}
+
+/// Applies a rich open-loop input (smooth, zero at t = 0, so that from the zero state nothing
+/// is discontinuous) and records y and U.
+struct Recorder {
+    setup: Setup,
+    y: Vec<f64>,
+    u: Vec<f64>,
+}
+
+impl OutputController for Recorder {
+    fn name(&self) -> &str {
+        "recorder"
+    }
+    fn setup(&self) -> Option<&Setup> {
+        Some(&self.setup)
+    }
+    fn control(&mut self, t: f64) -> backstep::Result<f64> {
+        Ok(0.3 * (1.7 * t).sin() + 0.2 * (4.1 * t).sin() - 0.1 * (0.6 * t).sin())
+    }
+    fn observe(&mut self, _t: f64, y_old: f64, y_new: f64, u: f64) -> backstep::Result<()> {
+        if self.y.is_empty() {
+            self.y.push(y_old);
+        }
+        self.y.push(y_new);
+        self.u.push(u);
+        Ok(())
+    }
+}
+
+/// The static model y = ρ ν(0) + ⟨θ, P(0,·)⟩ + ⟨κ, M(0,·)⟩ evaluated on recorded y, U (linear
+/// interpolation of y in time, U held over each step), its largest |ε| on [t_F + 0.25, T].
+fn model_error(p: &PlantParams, c: &Canonical, y: &[f64], u: &[f64], dt: f64) -> f64 {
+    let n = c.theta.len() - 1;
+    let at = |v: &[f64], s: f64| {
+        if s < 0.0 {
+            return 0.0;
+        }
+        let q = s / dt;
+        let i = q.floor() as usize;
+        if i + 1 >= v.len() {
+            return v[v.len() - 1];
+        }
+        let f = q - i as f64;
+        (1.0 - f) * v[i] + f * v[i + 1]
+    };
+    // U is held over each step, as the plant applies it.
+    let held = |v: &[f64], s: f64| {
+        if s < 0.0 {
+            return 0.0;
+        }
+        v[((s / dt + 1e-9).floor() as usize).min(v.len() - 1)]
+    };
+    let t_f = 1.0 / p.lambda + 1.0 / p.mu;
+    let h = 1.0 / n as f64;
+    let w = |j: usize| if j == 0 || j == n { 0.5 * h } else { h };
+    (0..u.len())
+        .filter(|&k| k as f64 * dt >= t_f + 0.25)
+        .map(|k| {
+            let t = k as f64 * dt;
+            let y_hat = c.rho * held(u, t - 1.0 / p.mu)
+                + (0..=n)
+                    .map(|j| {
+                        let x = j as f64 * h;
+                        w(j) * (c.theta[j] * at(y, t - x / p.mu) / p.mu
+                            + c.kappa[j] * p.q * at(y, t - 1.0 / p.mu - x / p.lambda))
+                    })
+                    .sum::<f64>();
+            (y[k] - y_hat).abs()
+        })
+        .fold(0.0, f64::max)
+}
+
+fn open_loop(p: &PlantParams, n: usize, dt: f64) -> (Vec<f64>, Vec<f64>) {
+    let sim = ClosedLoop::new(SimConfig {
+        psi0: Profile::Constant { value: 0.0 },
+        phi0: Profile::Constant { value: 0.0 },
+        ..config(p, n, dt, 6.0)
+    })
+    .unwrap();
+    let recorder = Recorder {
+        setup: sim.setup().clone(),
+        y: Vec::new(),
+        u: Vec::new(),
+    };
+    let mut c = Measured::new(recorder, NoisySensor::new(Sensor::AntiCollocated, 0.0, 0));
+    sim.run(&mut c).unwrap();
+    let r = c.controller();
+    (r.y.clone(), r.u.clone())
+}
+
+/// Measured: max |ε| on [t_F + 0.25, 6] for the paper plant, N = 50 / 100 / 200 with
+/// dt = 0.25 dx: 1.2e-3 / 3.0e-4 / 7.5e-5 (order 2); with ρ, θ, κ 5 % off, about 0.1.
+#[test]
+fn the_true_canonical_model_predicts_the_plant_output_under_refinement() {
+    let plants = [
+        PlantParams::paper(),
+        PlantParams::new(1.5, 0.8, -0.6, [0.3, -0.8, 0.9, -0.4]).unwrap(),
+    ];
+    for p in plants {
+        let err = |n: usize| {
+            let dt = 0.25 / n as f64;
+            let (y, u) = open_loop(&p, n, dt);
+            let c = Canonical::of(&p, n).unwrap();
+            let off = Canonical {
+                rho: 1.05 * c.rho,
+                theta: c.theta.iter().map(|v| 1.05 * v).collect(),
+                kappa: c.kappa.iter().map(|v| 0.95 * v).collect(),
+            };
+            (
+                model_error(&p, &c, &y, &u, dt),
+                model_error(&p, &off, &y, &u, dt),
+            )
+        };
+        let (e1, off1) = err(50);
+        let (e2, _) = err(100);
+        let (e3, _) = err(200);
+        eprintln!("{p:?}: {e1:.2e} {e2:.2e} {e3:.2e}, perturbed {off1:.2e}");
+        assert!(e3 < 1e-3, "{e3:.2e}");
+        assert!(
+            (e1 / e2).log2() > 1.3 && (e2 / e3).log2() > 1.3,
+            "{e1:.2e} {e2:.2e} {e3:.2e}"
+        );
+        assert!(off1 > 30.0 * e1, "perturbed {off1:.2e} vs {e1:.2e}");
+    }
+}
+
+fn adaptive_run(
+    p: &PlantParams,
+    n: usize,
+    dt: f64,
+    t_final: f64,
+    cfg: AdaptiveOutputConfig,
+    truth: bool,
+    noise: f64,
+) -> Trajectory {
+    let sim = ClosedLoop::new(config(p, n, dt, t_final)).unwrap();
+    let setup = sim.setup().clone();
+    let source = ConvolutionSolver::new(p.mu, n).unwrap();
+    let mut c = AdaptiveOutputFeedback::new(&setup, cfg, source).unwrap();
+    if truth {
+        let form = Canonical::of(p, n).unwrap();
+        c.set_estimates(form.rho, &form.theta, &form.kappa);
+    }
+    let mut c = Measured::new(c, NoisySensor::new(Sensor::AntiCollocated, noise, 7));
+    sim.run(&mut c).unwrap()
+}
+
+fn norm_at(tr: &Trajectory, t: f64) -> f64 {
+    let k = tr.t.iter().position(|&s| s >= t - 1e-9).unwrap();
+    tr.norm[k]
+}
+
+/// With the true ρ, θ, κ (gains so small that the estimates stay put) the loop brings the
+/// state to zero at 2 t_F: the filters are exact from t_F, the canonical β(1) is zero from
+/// there, and the two transports clear the rest.
+#[test]
+fn with_the_true_canonical_form_the_state_reaches_zero_at_two_t_f() {
+    let tiny = AdaptiveOutputConfig {
+        gamma_rho: 1e-12,
+        gamma_theta: 1e-12,
+        gamma_kappa: 1e-12,
+        ..AdaptiveOutputConfig::default()
+    };
+    let p = PlantParams::paper();
+    let tr = adaptive_run(&p, 100, 0.0025, 6.0, tiny, true, 0.0);
+    let before = norm_at(&tr, 3.5);
+    let after = norm_at(&tr, 4.2);
+    eprintln!(
+        "‖·‖ at 3.5: {before:.2e}, at 4.2: {after:.2e}, at 6: {:.2e}",
+        tr.norm.last().unwrap()
+    );
+    assert!(before > 1e-2, "{before:.2e}");
+    assert!(after < 1e-3 * before.max(1.0), "{after:.2e}");
+}
+
+/// The reference run: paper plant, N = 100, dt = 0.005, estimates from ρ̂ = 1, θ̂ = κ̂ = 0,
+/// gradient gains 5.
+#[test]
+fn the_paper_plant_converges_from_zero_estimates() {
+    let p = PlantParams::paper();
+    let cfg = AdaptiveOutputConfig::default();
+    let tr = adaptive_run(&p, 100, 0.005, 30.0, cfg, false, 0.0);
+    let (a, b, c) = (norm_at(&tr, 10.0), norm_at(&tr, 20.0), norm_at(&tr, 30.0));
+    let peak = tr.norm.iter().cloned().fold(0.0, f64::max);
+    eprintln!("‖·‖ at 10, 20, 30: {a:.2e} {b:.2e} {c:.2e}; peak {peak:.1}");
+    assert!(c < 1e-6, "{c:.2e}");
+    let _ = Estimator::Gradient;
+}

@@ -870,6 +870,124 @@ fn output_feedback_writes_the_estimation_error_and_the_sensor() {
 }
 
 #[test]
+fn adaptive_output_feedback_writes_the_canonical_estimates() {
+    let run = |name: &str, extra: &[&str]| {
+        let dir = scratch(name);
+        let mut args = vec![
+            "simulate",
+            "--controller",
+            "adaptive-output-feedback",
+            "--t-final",
+            "20",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        assert_ok(&backstep(&args));
+        let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+        (read_json(dir.join("summary.json")), csv)
+    };
+    let (v, csv) = run("aof-default", &[]);
+    assert_eq!(v["controller"], "adaptive-output-feedback");
+    assert_eq!(v["sensor"], "anti-collocated");
+    assert_eq!(v["estimator"], "gradient");
+    let t = v["t"].as_array().unwrap().len();
+    for key in ["rho_hat", "prediction_error"] {
+        assert_eq!(v[key].as_array().unwrap().len(), t, "{key}");
+    }
+    for key in ["theta_hat", "kappa_hat", "theta", "kappa"] {
+        assert_eq!(v[key].as_array().unwrap().len(), 51, "{key}");
+    }
+    // Estimates start at ρ̂ = 1; the true ρ of the paper plant is e^{0.8}.
+    assert_eq!(v["rho_hat"][0], 1.0);
+    assert!((v["rho"].as_f64().unwrap() - 0.8f64.exp()).abs() < 1e-12);
+    assert!(v["final_norm"].as_f64().unwrap() < 1e-3);
+    assert!(v.get("m_hat_final").is_none());
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .ends_with(",rho_hat,prediction_error"));
+
+    let (ls, _) = run("aof-ls", &["--estimator", "least-squares"]);
+    assert_eq!(ls["estimator"], "least-squares");
+    assert_eq!(
+        ls["config"]["adaptive_output"]["estimator"],
+        "least-squares"
+    );
+    assert_ne!(ls["norm"], v["norm"]);
+
+    let noisy = ["--sensor-noise", "0.01", "--seed", "5"];
+    let (a, _) = run("aof-noise-a", &noisy);
+    let (b, _) = run("aof-noise-b", &noisy);
+    assert_eq!(a["norm"], b["norm"], "the same seed gives the same run");
+    assert_ne!(a["norm"], v["norm"]);
+}
+
+#[test]
+fn adaptive_output_feedback_refuses_what_it_cannot_do() {
+    let dir = scratch("aof-bad");
+    let out = dir.to_str().unwrap();
+    let aof = [
+        "simulate",
+        "--controller",
+        "adaptive-output-feedback",
+        "--out",
+        out,
+    ];
+    let with = |extra: &[&'static str]| {
+        let mut v: Vec<&str> = aof.to_vec();
+        v.extend_from_slice(extra);
+        v
+    };
+    assert_fails_with(&with(&["--q", "0"]), "q ≠ 0");
+    assert_fails_with(
+        &with(&["--sensor", "collocated"]),
+        "--sensor is only read by --controller output-feedback",
+    );
+    assert_fails_with(&with(&["--config", VARYING]), "constant coefficients");
+    assert_fails_with(
+        &["simulate", "--estimator", "gradient", "--out", out],
+        "--estimator is only read by --controller adaptive-output-feedback",
+    );
+    let o = backstep(&with(&["--estimator", "kalman"]));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("gradient or least-squares"), "{err}");
+    assert_fails_with(&["kernel", "--canonical", "--q", "0"], "q ≠ 0");
+    assert_fails_with(
+        &["kernel", "--canonical", "--config", VARYING],
+        "constant coefficients",
+    );
+}
+
+#[test]
+fn kernel_canonical_prints_theta_kappa_rho_and_g() {
+    let out = backstep(&["kernel", "--canonical", "--n", "10", "--format", "csv"]);
+    assert_ok(&out);
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("x,theta,kappa,g,rho"));
+    let first: Vec<f64> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    // θ(0) = (λ q m3 + m2 m3)/(λ + μ) = 0.8 and g(0) = −θ(0)/μ for the paper plant.
+    assert!(
+        (first[1] - 0.8).abs() < 1e-12 && (first[3] + 0.8).abs() < 1e-12,
+        "{first:?}"
+    );
+    assert_eq!(text.lines().count(), 12);
+    let out = backstep(&["kernel", "--canonical"]);
+    assert_ok(&out);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["theta"].as_array().unwrap().len(), 51);
+    assert!(v["rho"].as_f64().is_some() && v["g"].is_array() && v["kappa"].is_array());
+}
+
+#[test]
 fn output_feedback_rejects_bad_observer_settings() {
     let dir = scratch("of-bad");
     let out = dir.to_str().unwrap();

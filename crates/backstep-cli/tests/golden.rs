@@ -139,6 +139,7 @@ fn the_paper_runs_match_their_golden_summaries() {
         "exact",
         "open-loop",
         "output-feedback",
+        "adaptive-output-feedback",
     ] {
         simulate(&format!("paper-{c}"), &["--controller", c]);
     }
@@ -225,6 +226,7 @@ fn the_kernel_reports_match_their_golden_files() {
         "kernel-observer-varying",
         &["--config", &config, "--observer", "collocated"],
     );
+    kernel("kernel-canonical", &["--canonical"]);
 }
 
 #[test]

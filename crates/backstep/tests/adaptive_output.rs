@@ -109,7 +109,9 @@ fn open_loop(p: &PlantParams, n: usize, dt: f64) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// Measured: max |ε| on [t_F + 0.25, 6] for the paper plant, N = 50 / 100 / 200 with
-/// dt = 0.25 dx: 1.2e-3 / 3.0e-4 / 7.5e-5 (order 2); with ρ, θ, κ 5 % off, about 0.1.
+/// dt = 0.25 dx: 5.7e-4 / 2.0e-4 / 7.1e-5 (order 1.5: the plant's interpolation smears the
+/// steps of the held input); with ρ, θ (5 % up) and κ (5 % down) off, 0.24. The second plant:
+/// 5.9e-5 / 1.4e-5 / 3.8e-6 (order 2), perturbed 1.5e-2.
 #[test]
 fn the_true_canonical_model_predicts_the_plant_output_under_refinement() {
     let plants = [
@@ -194,15 +196,100 @@ fn with_the_true_canonical_form_the_state_reaches_zero_at_two_t_f() {
 }
 
 /// The reference run: paper plant, N = 100, dt = 0.005, estimates from ρ̂ = 1, θ̂ = κ̂ = 0,
-/// gradient gains 5.
+/// gradient gains 5. Measured: ‖ψ‖ + ‖φ‖ = 39.5 at t = 5, 0.691 at 10, 1.79e-6 at 20,
+/// 2.12e-12 at 30, peak 75.6; at N = 200: 39.8, 0.647, 5.4e-8, 1.2e-13, peak 75.7 (the same
+/// transient; the tails differ at the level of the discretisation). ρ̂ stays in [1, 1.284].
 #[test]
-fn the_paper_plant_converges_from_zero_estimates() {
+fn the_paper_plant_converges_from_zero_estimates_at_two_resolutions() {
     let p = PlantParams::paper();
     let cfg = AdaptiveOutputConfig::default();
-    let tr = adaptive_run(&p, 100, 0.005, 30.0, cfg, false, 0.0);
-    let (a, b, c) = (norm_at(&tr, 10.0), norm_at(&tr, 20.0), norm_at(&tr, 30.0));
-    let peak = tr.norm.iter().cloned().fold(0.0, f64::max);
-    eprintln!("‖·‖ at 10, 20, 30: {a:.2e} {b:.2e} {c:.2e}; peak {peak:.1}");
+    let coarse = adaptive_run(&p, 100, 0.005, 30.0, cfg, false, 0.0);
+    let fine = adaptive_run(&p, 200, 0.005, 30.0, cfg, false, 0.0);
+    for tr in [&coarse, &fine] {
+        let (a, b, c) = (norm_at(tr, 10.0), norm_at(tr, 20.0), norm_at(tr, 30.0));
+        let peak = tr.norm.iter().cloned().fold(0.0, f64::max);
+        eprintln!("‖·‖ at 10, 20, 30: {a:.2e} {b:.2e} {c:.2e}; peak {peak:.1}");
+        assert!(c < 1e-6 && b < 1e-4, "{b:.2e} {c:.2e}");
+    }
+    for t in [2.0, 5.0, 10.0] {
+        let (a, b) = (norm_at(&coarse, t), norm_at(&fine, t));
+        assert!((a - b).abs() < 0.1 * a, "t = {t}: {a:.3e} vs {b:.3e}");
+    }
+    // Every ρ̂ inside its bounds (the projection), and θ̂, κ̂ at the end.
+    let sim = ClosedLoop::new(config(&p, 100, 0.005, 1.0)).unwrap();
+    let bounds = cfg.bounds(sim.setup()).unwrap();
+    assert!(coarse
+        .rho_hat
+        .iter()
+        .all(|r| (bounds.rho[0]..=bounds.rho[1]).contains(r)));
+    assert!(coarse.theta_hat.iter().all(|v| v.abs() <= bounds.theta));
+    assert!(coarse.kappa_hat.iter().all(|v| v.abs() <= bounds.kappa));
+    assert_eq!(coarse.rho_hat.len(), coarse.t.len());
+    assert_eq!(coarse.theta_hat.len(), 101);
+}
+
+/// Least squares on the same run: measured 0.080 at t = 10, 7.6e-8 at 20, 3.0e-13 at 30,
+/// peak 63.5.
+#[test]
+fn least_squares_converges_on_the_paper_plant() {
+    let cfg = AdaptiveOutputConfig {
+        estimator: Estimator::LeastSquares,
+        ..AdaptiveOutputConfig::default()
+    };
+    let tr = adaptive_run(&PlantParams::paper(), 100, 0.005, 30.0, cfg, false, 0.0);
+    let c = norm_at(&tr, 30.0);
     assert!(c < 1e-6, "{c:.2e}");
-    let _ = Estimator::Gradient;
+}
+
+/// σ = 0.01 on every sample of y (N = 50): measured ‖ψ‖ + ‖φ‖ ≤ 6.8e-3 over the last 10 time
+/// units,
+/// and the same seed gives the same run bit for bit.
+#[test]
+fn sensor_noise_keeps_the_loop_bounded_and_reproducible() {
+    let p = PlantParams::paper();
+    let cfg = AdaptiveOutputConfig::default();
+    let a = adaptive_run(&p, 50, 0.005, 30.0, cfg, false, 0.01);
+    let b = adaptive_run(&p, 50, 0.005, 30.0, cfg, false, 0.01);
+    assert_eq!(a.norm, b.norm);
+    let tail = a.norm[a.t.len() - 2000..]
+        .iter()
+        .cloned()
+        .fold(0.0, f64::max);
+    eprintln!("largest ‖·‖ on [20, 30] with σ = 0.01: {tail:.3e}");
+    assert!(tail < 0.5, "{tail:.3e}");
+}
+
+#[test]
+fn settings_the_design_cannot_take_are_refused() {
+    let p = PlantParams::paper();
+    let setup = |p: &PlantParams, dt: f64| {
+        ClosedLoop::new(config(p, 50, dt, 1.0))
+            .unwrap()
+            .setup()
+            .clone()
+    };
+    let new = |s: &Setup, cfg: AdaptiveOutputConfig| {
+        AdaptiveOutputFeedback::new(s, cfg, ConvolutionSolver::new(s.plant.mu, s.n).unwrap())
+            .map(|_| ())
+            .unwrap_err()
+            .to_string()
+    };
+    let cfg = AdaptiveOutputConfig::default();
+    let q0 = PlantParams { q: 0.0, ..p };
+    assert!(new(&setup(&q0, 0.005), cfg).contains("q ≠ 0"));
+    let slow = PlantParams { mu: 4.0, ..p };
+    assert!(new(&setup(&slow, 0.3), cfg).contains("dt ≤ 1/μ"));
+    let far = AdaptiveOutputConfig {
+        rho_hat0: 100.0,
+        ..cfg
+    };
+    assert!(new(&setup(&p, 0.005), far).contains("rho_hat0"));
+    let gain = AdaptiveOutputConfig {
+        gamma_theta: -1.0,
+        ..cfg
+    };
+    assert!(new(&setup(&p, 0.005), gain).contains("gamma_theta"));
+    let s = setup(&p, 0.005);
+    let wrong_grid = AdaptiveOutputFeedback::new(&s, cfg, ConvolutionSolver::new(1.0, 40).unwrap());
+    assert!(wrong_grid.is_err());
 }

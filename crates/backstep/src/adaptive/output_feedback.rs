@@ -169,29 +169,32 @@ impl AdaptiveOutputConfig {
 }
 
 /// Samples of a signal at t_k = k dt, zero before t = 0, read back at fractional sample
-/// indices by linear interpolation; keeps the last `capacity` samples.
+/// indices by linear interpolation; keeps the last `capacity` (rounded up to a power of two)
+/// samples.
 #[derive(Debug, Clone)]
 struct DelayLine {
     buf: Vec<f64>,
+    mask: usize,
     len: usize,
 }
 
 impl DelayLine {
     fn new(capacity: usize) -> Self {
+        let capacity = capacity.next_power_of_two();
         Self {
             buf: vec![0.0; capacity],
+            mask: capacity - 1,
             len: 0,
         }
     }
 
     fn push(&mut self, v: f64) {
-        let cap = self.buf.len();
-        self.buf[self.len % cap] = v;
+        self.buf[self.len & self.mask] = v;
         self.len += 1;
     }
 
     fn sample(&self, k: usize) -> f64 {
-        self.buf[k % self.buf.len()]
+        self.buf[k & self.mask]
     }
 
     /// The signal at sample index `k − back` (`back` ≥ 0), 0 before the first sample.

@@ -6,8 +6,9 @@
 mod args;
 mod commands;
 mod output;
-mod plots;
 mod progress;
+
+use backstep_cli::plots;
 
 use std::process::ExitCode;
 

@@ -7,7 +7,8 @@ use backstep::grid::check_triangle;
 use backstep::kernel::Sensor;
 use backstep::{Gains, GeneralPlant, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
 use backstep_experiment::report::{
-    check_model, observer_gains as observer_gains_of, solve_kernels, Source,
+    canonical_form as canonical_form_of, check_model, observer_gains as observer_gains_of,
+    solve_kernels, Source,
 };
 use backstep_experiment::{PlantOverrides, Spelling};
 use numpy::PyArray1;
@@ -117,6 +118,34 @@ pub fn observer_gains<'py>(
     d.set_item("x", vec1(py, r.x))?;
     d.set_item("p1", vec1(py, r.p1))?;
     d.set_item("p2", vec1(py, r.p2))?;
+    d.set_item("solve_seconds", r.solve_seconds)?;
+    Ok(d)
+}
+
+/// The plant's observer canonical form, as ``backstep kernel --canonical`` prints it: ``n``,
+/// ``x``, ``theta``, ``kappa``, ``rho`` and the control kernel ``g`` of theta, with
+/// ``solve_seconds``; the plant as for :func:`kernels` (constant coefficients, q != 0).
+#[pyfunction]
+#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=50, config=None))]
+pub fn canonical_form<'py>(
+    py: Python<'py>,
+    lam: Option<f64>,
+    mu: Option<f64>,
+    q: Option<f64>,
+    m: Option<Floats>,
+    n: i64,
+    config: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let n = count("n", n)?;
+    let plant = overridden_plant(py, config, lam, mu, q, m)?;
+    let r = py.detach(|| canonical_form_of(&plant, n)).py()?;
+    let d = PyDict::new(py);
+    d.set_item("n", r.n)?;
+    d.set_item("x", vec1(py, r.x))?;
+    d.set_item("theta", vec1(py, r.theta))?;
+    d.set_item("kappa", vec1(py, r.kappa))?;
+    d.set_item("rho", r.rho)?;
+    d.set_item("g", vec1(py, r.g))?;
     d.set_item("solve_seconds", r.solve_seconds)?;
     Ok(d)
 }

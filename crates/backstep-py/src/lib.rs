@@ -24,6 +24,7 @@ use pyo3::prelude::*;
 fn _backstep(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(kernels::kernels, m)?)?;
     m.add_function(wrap_pyfunction!(kernels::observer_gains, m)?)?;
+    m.add_function(wrap_pyfunction!(kernels::canonical_form, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(plant::backstepping_u, m)?)?;
     m.add_function(wrap_pyfunction!(dataset::dataset, m)?)?;

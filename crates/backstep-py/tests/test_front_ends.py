@@ -102,6 +102,8 @@ def test_runs_on_the_sloped_channel_equal_the_command_lines():
     assert isinstance(r["m_true"], np.ndarray)
     r = backstep.simulate("output-feedback", sensor_noise=0.01, seed=1)
     assert_same(r, golden("paper-output-feedback-noise"))
+    r = backstep.simulate("adaptive-output-feedback")
+    assert_same(r, golden("paper-adaptive-output-feedback"))
 
 
 def test_a_config_mapping_may_hold_numpy_values():
@@ -207,3 +209,11 @@ def test_save_every_thins_every_array_alike():
     np.testing.assert_array_equal(r["m_hat"][1], full["m_hat"][300])
     with pytest.raises(ValueError, match="save_every must be at least 1"):
         backstep.simulate(save_every=0)
+
+
+def test_the_canonical_form_equals_the_command_line():
+    assert_same(backstep.canonical_form(), golden("kernel-canonical"))
+    with pytest.raises(ValueError, match="q ≠ 0"):
+        backstep.canonical_form(q=0.0)
+    with pytest.raises(ValueError, match="constant coefficients"):
+        backstep.canonical_form(config=VARYING)

@@ -117,3 +117,27 @@ def test_output_feedback_reports_the_estimation_error_and_refuses_observer_keys_
         backstep.simulate("adaptive", sensor_noise=0.1)
     with pytest.raises(ValueError, match="observer.noise = -1"):
         backstep.simulate("output-feedback", sensor_noise=-1.0)
+
+
+def test_adaptive_output_feedback_reports_the_canonical_estimates():
+    r = backstep.simulate("adaptive-output-feedback", t_final=20)
+    assert r["controller"] == "adaptive-output-feedback" and r["sensor"] == "anti-collocated"
+    assert r["estimator"] == "gradient" and r["gain_source"] == "numerical"
+    for key in ("rho_hat", "prediction_error"):
+        assert isinstance(r[key], np.ndarray) and r[key].shape == r["t"].shape, key
+    for key in ("theta_hat", "kappa_hat", "theta", "kappa"):
+        assert isinstance(r[key], np.ndarray) and r[key].shape == r["x"].shape, key
+    # theta(0) = (lambda q m3 + m2 m3)/(lambda + mu) = 0.8 and rho = e^{m4/mu} on the paper plant.
+    assert abs(r["theta"][0] - 0.8) < 1e-12 and abs(r["rho"] - np.exp(0.8)) < 1e-12
+    assert r["rho_hat"][0] == 1.0 and r["final_norm"] < 1e-3
+    assert "m_hat" not in r
+    ls = backstep.simulate("adaptive-output-feedback", t_final=2, estimator="least-squares")
+    assert ls["estimator"] == "least-squares"
+    with pytest.raises(ValueError, match='estimator is only read by controller="adaptive-output-feedback"'):
+        backstep.simulate("adaptive", estimator="gradient")
+    with pytest.raises(ValueError, match="gradient or least-squares"):
+        backstep.simulate("adaptive-output-feedback", estimator="kalman")
+    with pytest.raises(ValueError, match="q ≠ 0"):
+        backstep.simulate("adaptive-output-feedback", q=0.0)
+    with pytest.raises(ValueError, match="constant coefficients"):
+        backstep.simulate("adaptive-output-feedback", ROOT / "experiments" / "varying.toml")

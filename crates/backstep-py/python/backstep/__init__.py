@@ -10,6 +10,8 @@ on (the same runs, checks, messages and numbers):
   x-dependent coefficients (``config=``);
 * :func:`observer_gains` -- the output-injection gains of a boundary observer
   (``backstep kernel --observer``);
+* :func:`canonical_form` -- the observer canonical form theta, kappa, rho and its control
+  kernel g (``backstep kernel --canonical``), what adaptive output feedback estimates;
 * :func:`simulate` -- a closed-loop run (``backstep simulate``);
 * :class:`KernelSolver` -- the marching solver, reused across calls;
 * :class:`NeuralOperator` -- a trained DeepONet (default: the bundled model);
@@ -33,6 +35,7 @@ from backstep._backstep import (
     Plant,
     __version__,
     backstepping_u,
+    canonical_form,
     dataset,
     kernels,
     merge_datasets,
@@ -49,6 +52,7 @@ __all__ = [
     "Plant",
     "__version__",
     "backstepping_u",
+    "canonical_form",
     "dataset",
     "kernels",
     "merge_datasets",

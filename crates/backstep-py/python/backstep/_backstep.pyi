@@ -52,6 +52,17 @@ class ObserverGainsResult(TypedDict):
     p2: Array
     solve_seconds: float
 
+class CanonicalFormResult(TypedDict):
+    """What :func:`canonical_form` returns (the JSON keys of ``backstep kernel --canonical``)."""
+
+    n: int
+    x: Array
+    theta: Array
+    kappa: Array
+    rho: float
+    g: Array
+    solve_seconds: float
+
 class GuardReport(TypedDict):
     """The guard's summary in a guarded ``adaptive-neural`` run."""
 
@@ -177,6 +188,19 @@ def observer_gains(
     ``"collocated"`` (y1 = psi(1)); the plant as for :func:`kernels`. ``source="neural"``
     evaluates the operator of the plant's dual (default models ``deeponet-observer``
     anti-collocated, ``deeponet`` collocated; constant coefficients)."""
+
+def canonical_form(
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
+    m: Optional[Sequence[float]] = None,
+    n: int = 50,
+    config: Config = None,
+) -> CanonicalFormResult:
+    """The plant's observer canonical form, as ``backstep kernel --canonical`` prints it:
+    ``theta``, ``kappa`` on the grid ``x``, the input gain ``rho`` and the control kernel ``g``
+    of theta; the plant as for :func:`kernels` (constant coefficients, q != 0). These are what
+    ``simulate("adaptive-output-feedback")`` estimates (docs/adaptive-output.md)."""
 
 def simulate(
     controller: str = "adaptive",

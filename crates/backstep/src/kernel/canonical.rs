@@ -53,8 +53,6 @@ impl Canonical {
         }
         let t_f = 1.0 / lambda + 1.0 / mu;
         let sigma = m[0] / lambda + m[3] / mu;
-        let c1 = |x: f64| m[1] * (-sigma * x).exp() / (lambda * t_f);
-        let c2 = |x: f64| m[2] * (sigma * x).exp() / (mu * t_f);
         // Nodes in b: N steps of 1/(Nμ), then N of 1/(Nλ), so that the edge x = 1 meets the
         // grid of θ (b ≤ 1/μ) and of κ (b ≥ 1/μ). a_i = b_{2N−i} − t_F.
         let nf = n as f64;
@@ -67,61 +65,48 @@ impl Canonical {
                 }
             })
             .collect();
-        let a = |i: usize| b[2 * n - i] - t_f;
-        let x = |i: usize, j: usize| ((b[j] - a(i)) / t_f).clamp(0.0, 1.0);
-        // The boundary values in the scaled coefficients (λμ t_F = λ + μ): Q = c1/(λ t_F) and
-        // R = −q c2/(μ t_F).
-        let (jump_q, jump_r) = (1.0, -q);
-        // Row i holds the nodes j = 0..=2N − i; only the previous row is kept.
-        let mut q_prev: Vec<f64> = Vec::with_capacity(2 * n + 1);
-        let mut r_prev: Vec<f64> = Vec::with_capacity(2 * n + 1);
+        let a: Vec<f64> = (0..=2 * n).map(|i| b[2 * n - i] - t_f).collect();
+        // The coefficients with their 1/(λ t_F), 1/(μ t_F) factors: x = (b − a)/t_F makes
+        // e^{∓σx} a product of a factor in a and one in b.
+        let e_b: Vec<f64> = b.iter().map(|b| (-sigma * b / t_f).exp()).collect();
+        let e_a: Vec<f64> = a.iter().map(|a| (sigma * a / t_f).exp()).collect();
+        let c1 = |i: usize, j: usize| m[1] * e_b[j] * e_a[i] / (lambda * t_f);
+        let c2 = |i: usize, j: usize| m[2] / (e_b[j] * e_a[i]) / (mu * t_f);
+        // Row i holds the nodes j = 0..=2N − i; the previous row is kept. On b = 0 and a = 0
+        // the jumps read Q = c1 and R = −q c2 in these units (λμ t_F = λ + μ).
+        let mut q_row = vec![0.0; 2 * n + 1];
+        let mut r_row = vec![0.0; 2 * n + 1];
         let mut edge = vec![0.0; 2 * n + 1];
         for i in 0..=2 * n {
-            let len = 2 * n - i + 1;
-            let mut q_row = vec![0.0; len];
-            let mut r_row = vec![0.0; len];
-            let da = if i > 0 { a(i - 1) - a(i) } else { 0.0 };
-            for j in 0..len {
-                let xij = x(i, j);
-                let (f1, f2) = (c1(xij), c2(xij));
-                // R along a (from row i − 1), Q along b (from node j − 1), trapezoidal.
-                let r_known = if i == 0 {
-                    None
-                } else {
-                    let xm = x(i - 1, j);
-                    Some(r_prev[j] - 0.5 * da * c2(xm) * q_prev[j])
-                };
-                let q_known = if j == 0 {
-                    None
-                } else {
-                    let db = b[j] - b[j - 1];
-                    let xm = x(i, j - 1);
-                    Some(q_row[j - 1] + 0.5 * db * c1(xm) * r_row[j - 1])
-                };
-                let db = if j > 0 { b[j] - b[j - 1] } else { 0.0 };
-                let (qv, rv) = match (q_known, r_known) {
-                    (None, None) => (jump_q * f1, jump_r * f2),
-                    (None, Some(r0)) => {
-                        let qv = jump_q * f1;
+            let da = if i > 0 { a[i - 1] - a[i] } else { 0.0 };
+            for j in 0..=2 * n - i {
+                let (f1, f2) = (c1(i, j), c2(i, j));
+                // R along a from row i − 1 (still in r_row[j]), Q along b from node j − 1.
+                let r0 = r_row[j] - 0.5 * da * c2(i.saturating_sub(1), j) * q_row[j];
+                let (qv, rv) = match (i, j) {
+                    (0, 0) => (f1, -q * f2),
+                    (_, 0) => {
+                        let qv = f1;
                         (qv, r0 - 0.5 * da * f2 * qv)
                     }
-                    (Some(q0), None) => {
-                        let rv = jump_r * f2;
-                        (q0 + 0.5 * db * f1 * rv, rv)
-                    }
-                    (Some(q0), Some(r0)) => {
-                        // Q = q0 + p R, R = r0 − s Q.
-                        let (p, s) = (0.5 * db * f1, 0.5 * da * f2);
-                        let qv = (q0 + p * r0) / (1.0 + p * s);
-                        (qv, r0 - s * qv)
+                    _ => {
+                        let db = b[j] - b[j - 1];
+                        let q0 = q_row[j - 1] + 0.5 * db * c1(i, j - 1) * r_row[j - 1];
+                        if i == 0 {
+                            let rv = -q * f2;
+                            (q0 + 0.5 * db * f1 * rv, rv)
+                        } else {
+                            // Q = q0 + p R, R = r0 − s Q.
+                            let (p, s) = (0.5 * db * f1, 0.5 * da * f2);
+                            let qv = (q0 + p * r0) / (1.0 + p * s);
+                            (qv, r0 - s * qv)
+                        }
                     }
                 };
                 q_row[j] = qv;
                 r_row[j] = rv;
             }
-            edge[len - 1] = -r_row[len - 1];
-            q_prev = q_row;
-            r_prev = r_row;
+            edge[2 * n - i] = -r_row[2 * n - i];
         }
         // edge[j] = h(b_j): θ on j ≤ N, κ on j ≥ N.
         let theta = edge[..=n].to_vec();

@@ -24,7 +24,11 @@ const BOXES: [f64; 5] = [0.5, 1.0, 1.5, 2.0, 2.5];
 /// Where the figure puts runs that diverged (final norm / initial norm).
 const DIVERGED: f64 = 1e4;
 
-fn outcome(p: &PlantParams, estimator: Estimator) -> (String, f64, f64) {
+/// Where the figure puts runs that reached rounding level.
+const FLOOR: f64 = 1e-16;
+
+/// The verdict, ‖·‖(0), ‖·‖(T) and the peak of one run.
+fn outcome(p: &PlantParams, estimator: Estimator) -> (String, f64, f64, f64) {
     let sim = ClosedLoop::new(SimConfig {
         plant: (*p).into(),
         t_final: 30.0,
@@ -47,11 +51,15 @@ fn outcome(p: &PlantParams, estimator: Estimator) -> (String, f64, f64) {
         Ok(()) if last < 1e-4 * tr.norm[0] => "converged",
         Ok(()) => "bounded",
     };
-    (verdict.to_string(), last, peak)
+    (verdict.to_string(), tr.norm[0], last, peak)
 }
 
 fn main() {
-    let dir = PathBuf::from(std::env::args().nth(1).unwrap_or_else(|| "out/sweep".into()));
+    let dir = PathBuf::from(
+        std::env::args()
+            .nth(1)
+            .unwrap_or_else(|| "out/sweep".into()),
+    );
     std::fs::create_dir_all(&dir).unwrap();
     let mut points: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(23);
@@ -74,7 +82,7 @@ fn main() {
                 .into_iter()
                 .enumerate()
             {
-                let (verdict, last, peak) = outcome(&p, estimator);
+                let (verdict, first, last, peak) = outcome(&p, estimator);
                 let slot = ["converged", "bounded", "diverged"]
                     .iter()
                     .position(|v| *v == verdict)
@@ -83,9 +91,9 @@ fn main() {
                 let size = max(&form.theta).max(max(&form.kappa));
                 let ratio = match verdict.as_str() {
                     "diverged" => DIVERGED,
-                    _ => (last / 4.62).min(DIVERGED),
+                    _ => (last / first).clamp(FLOOR, DIVERGED),
                 };
-                points[e].push((size, ratio));
+                points[e].push((size.log10(), ratio));
                 csv.push_str(&format!(
                     "{a},{lambda},{mu},{q},{},{},{},{},{},{},{},{verdict},{last:e},{peak:e}\n",
                     m[0],
@@ -108,8 +116,8 @@ fn main() {
         &dir,
         "adaptive_output_sweep",
         &LinePlot {
-            title: format!("Final ‖ψ‖ + ‖φ‖ (relative) at T = 30; diverged runs at {DIVERGED:.0e}"),
-            x_label: "largest |θ(x)|, |κ(x)| of the plant".into(),
+            title: format!("‖ψ‖ + ‖φ‖ at T = 30 over its start; diverged runs at {DIVERGED:.0e}"),
+            x_label: "log₁₀ of the plant's largest |θ(x)|, |κ(x)|".into(),
             y_label: "‖·‖(30) / ‖·‖(0)".into(),
             log_y: true,
             integer_x: false,

@@ -1,7 +1,7 @@
 //! Figures (PNG and SVG) with plotters and a bundled DejaVu Sans, so no system fonts are needed.
 //!
-//! The drawing primitives have a file each: [`line`] (line charts with the legend beside the
-//! plot), [`heat`] (heat maps with a colour bar), [`surface`] (3-D surfaces), [`ticks`] (tick
+//! The drawing primitives have a file each: `line` (line charts with the legend beside the
+//! plot), `heat` (heat maps with a colour bar), `surface` (3-D surfaces), `ticks` (tick
 //! labels) and [`colour`] (colour maps); the figures of each command are in [`simulate`] and
 //! `training`. This file holds the shared style and the atomic PNG + SVG writer.
 

@@ -199,17 +199,37 @@ impl DelayLine {
 
     /// The signal at sample index `k − back` (`back` ≥ 0), 0 before the first sample.
     fn at(&self, k: usize, back: f64) -> f64 {
-        let p = k as f64 - back;
+        self.read(k as f64 - back)
+    }
+
+    /// The signal at the fractional sample index `p`.
+    #[inline]
+    fn read(&self, p: f64) -> f64 {
         if p < 0.0 || self.len == 0 {
             return 0.0;
         }
         let newest = self.len - 1;
-        let i = p.floor() as usize;
+        let i = p as usize;
         if i >= newest {
             return self.sample(newest);
         }
         let f = p - i as f64;
-        (1.0 - f) * self.sample(i) + f * self.sample(i + 1)
+        (1.0 - f) * self.buf[i & self.mask] + f * self.buf[(i + 1) & self.mask]
+    }
+
+    /// Σ_j w_j s(t_k − (back + j step) dt): a filter integral over delays that grow linearly
+    /// with j; the samples before t = 0 contribute nothing.
+    fn weighted_sum(&self, k: usize, back: f64, step: f64, w: &[f64]) -> f64 {
+        let p0 = k as f64 - back;
+        let mut sum = 0.0;
+        for (j, wj) in w.iter().enumerate() {
+            let p = p0 - j as f64 * step;
+            if p < 0.0 {
+                break;
+            }
+            sum += wj * self.read(p);
+        }
+        sum
     }
 }
 
@@ -449,28 +469,27 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
         }
         // ∫ ĝ(1 − x) (β̂ − ρ̂ν)(x) dx and ∫ κ̂ η.
         let y = &self.y;
-        let yp = &mut self.scratch[..=n];
+        let (to_mu, to_lambda) = (dx / (mu * dt), dx / (lambda * dt));
+        let (yp, wk) = self.scratch.split_at_mut(n + 1);
         for (d, v) in yp.iter_mut().enumerate() {
-            *v = y.at(k, d as f64 * dx / (mu * dt)) / mu;
+            *v = y.at(k, d as f64 * to_mu) / mu;
         }
+        // q w_j κ̂_j: the weights of the M and η integrals.
+        for j in 0..=n {
+            wk[j] = q * self.w[j] * self.kappa_hat[j];
+        }
+        let wk = &wk[..=n];
         let mut a = 0.0;
         for i in 0..=n {
-            let x = i as f64 * dx;
             let mut inner = 0.0;
             for j in i..=n {
                 let wj = if j == i || j == n { 0.5 * dx } else { dx };
                 inner += wj * self.theta_hat[j] * yp[j - i];
             }
-            let back = (1.0 - x) / mu;
-            for j in 0..=n {
-                let delay = back + j as f64 * dx / lambda;
-                inner += self.w[j] * self.kappa_hat[j] * q * y.at(k, delay / dt);
-            }
+            inner += y.weighted_sum(k, (n - i) as f64 * to_mu, to_lambda, wk);
             a += self.w[i] * g[n - i] * inner;
         }
-        let eta: f64 = (0..=n)
-            .map(|j| self.w[j] * self.kappa_hat[j] * q * y.at(k, j as f64 * dx / (lambda * dt)))
-            .sum();
+        let eta = y.weighted_sum(k, 0.0, to_lambda, wk);
         Ok((self.rho_hat * path + a - eta) / (self.rho_hat * (1.0 - c0)))
     }
 }

@@ -66,13 +66,20 @@ impl ControlKernelSource for ConvolutionSolver {
 }
 
 /// g(x_j) from θ(x_j) on the grid of `theta` (see the module docs). The step j solves
-/// (μ − h θ_0/2) g_j = −θ_j + h (g_0 θ_j / 2 + Σ_{l=1}^{j−1} g_{j−l} θ_l); it fails when
-/// μ − h θ_0/2 is not positive (a grid too coarse for θ(0)).
+/// (μ − h θ_0/2) g_j = −θ_j + h (g_0 θ_j / 2 + Σ_{l=1}^{j−1} g_{j−l} θ_l); it fails for a θ
+/// that is not finite and when μ − h θ_0/2 is not positive (a grid too coarse for θ(0)).
 pub fn control_kernel(mu: f64, theta: &[f64], g: &mut [f64]) -> Result<()> {
     let n = theta.len() - 1;
     let h = 1.0 / n as f64;
+    if let Some(j) = theta.iter().position(|v| !v.is_finite()) {
+        return Err(Error::InvalidParameter {
+            name: format!("theta[{j}]"),
+            value: theta[j],
+            reason: "the control kernel needs finite θ",
+        });
+    }
     let pivot = mu - 0.5 * h * theta[0];
-    if !(pivot > 0.0) {
+    if pivot.is_nan() || pivot <= 0.0 {
         return Err(Error::InvalidParameter {
             name: "theta[0]".into(),
             value: theta[0],
@@ -164,6 +171,8 @@ mod tests {
         let mut g = vec![0.0; 3];
         let e = control_kernel(0.1, &[1.0, 1.0, 1.0], &mut g).unwrap_err();
         assert!(e.to_string().contains("refine the grid"), "{e}");
+        let e = control_kernel(1.0, &[0.0, f64::NAN, 0.0], &mut g).unwrap_err();
+        assert!(e.to_string().contains("finite"), "{e}");
         assert!(ConvolutionSolver::new(-1.0, 10).is_err());
     }
 }

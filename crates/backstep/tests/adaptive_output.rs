@@ -289,6 +289,12 @@ fn settings_the_design_cannot_take_are_refused() {
         ..cfg
     };
     assert!(new(&setup(&p, 0.005), gain).contains("gamma_theta"));
+    let huge = ClosedLoop::new(config(&p, 20_000, 0.005, 0.005)).unwrap().setup().clone();
+    let ls = AdaptiveOutputConfig {
+        estimator: Estimator::LeastSquares,
+        ..cfg
+    };
+    assert!(new(&huge, ls).contains("covariance"));
     let s = setup(&p, 0.005);
     let wrong_grid = AdaptiveOutputFeedback::new(&s, cfg, ConvolutionSolver::new(1.0, 40).unwrap());
     assert!(wrong_grid.is_err());

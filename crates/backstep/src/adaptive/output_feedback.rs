@@ -26,7 +26,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, Error, Result};
-use crate::grid::trapezoid_weights;
+use crate::grid::{human_bytes, trapezoid_weights, MAX_TRIANGLE_BYTES};
 use crate::kernel::canonical::{CanonicalBounds, CanonicalEstimate};
 use crate::kernel::ControlKernelSource;
 use crate::plant::Theta;
@@ -291,6 +291,17 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
         let bounds = cfg.bounds(&setup)?;
         let capacity = ((1.0 / k.lambda + 1.0 / k.mu) / dt).ceil() as usize + 4;
         let p = 2 * n + 3;
+        let bytes = 8.0 * (p * p) as f64;
+        if cfg.estimator == Estimator::LeastSquares && bytes > MAX_TRIANGLE_BYTES as f64 {
+            return Err(Error::TooLarge {
+                name: "n",
+                value: n as f64,
+                what: "intervals for least squares, whose covariance has (2N + 3)² entries",
+                need: human_bytes(bytes),
+                limit: human_bytes(MAX_TRIANGLE_BYTES as f64),
+                hint: "use a coarser grid or the gradient law",
+            });
+        }
         let w = trapezoid_weights(n);
         let gamma = (cfg.estimator == Estimator::LeastSquares).then(|| {
             let mut g = vec![0.0; p * p];

@@ -289,7 +289,10 @@ fn settings_the_design_cannot_take_are_refused() {
         ..cfg
     };
     assert!(new(&setup(&p, 0.005), gain).contains("gamma_theta"));
-    let huge = ClosedLoop::new(config(&p, 20_000, 0.005, 0.005)).unwrap().setup().clone();
+    let huge = ClosedLoop::new(config(&p, 20_000, 0.005, 0.005))
+        .unwrap()
+        .setup()
+        .clone();
     let ls = AdaptiveOutputConfig {
         estimator: Estimator::LeastSquares,
         ..cfg

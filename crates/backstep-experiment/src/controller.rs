@@ -85,6 +85,9 @@ mod tests {
             assert_eq!(c.name().parse::<ControllerKind>(), Ok(c));
         }
         let e = "adaptiv".parse::<ControllerKind>().unwrap_err();
-        assert!(e.contains("adaptive, adaptive-neural, exact"), "{e}");
+        assert!(
+            e.contains("adaptive, adaptive-neural, adaptive-output-feedback, exact"),
+            "{e}"
+        );
     }
 }

@@ -3,11 +3,12 @@
 
 use backstep::adaptive::{AdaptiveOutputConfig, AdaptiveOutputFeedback, Estimator};
 use backstep::kernel::{Canonical, ConvolutionSolver, Sensor};
-use backstep::sim::Trajectory;
 use backstep::sim::{
-    ClosedLoop, Measured, NoisySensor, OutputController, Profile, Setup, SimConfig,
+    ClosedLoop, Measured, NoisySensor, OutputController, Profile, Setup, SimConfig, Trajectory,
 };
 use backstep::PlantParams;
+
+mod common;
 
 fn config(p: &PlantParams, n: usize, dt: f64, t_final: f64) -> SimConfig {
     SimConfig {
@@ -298,6 +299,16 @@ fn settings_the_design_cannot_take_are_refused() {
         ..cfg
     };
     assert!(new(&huge, ls).contains("covariance"));
+    let varying = ClosedLoop::new(SimConfig {
+        plant: common::varying(),
+        n: 50,
+        t_final: 1.0,
+        ..SimConfig::default()
+    })
+    .unwrap()
+    .setup()
+    .clone();
+    assert!(new(&varying, cfg).contains("constant λ, μ and unit shapes"));
     let s = setup(&p, 0.005);
     let wrong_grid = AdaptiveOutputFeedback::new(&s, cfg, ConvolutionSolver::new(1.0, 40).unwrap());
     assert!(wrong_grid.is_err());

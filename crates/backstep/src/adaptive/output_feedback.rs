@@ -265,15 +265,16 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
         let setup = setup.check()?;
         cfg.check()?;
         if setup.profile.is_some() {
-            return Err(Error::InvalidParameter {
+            return Err(Error::InvalidCoefficient {
                 name: "plant".into(),
-                value: f64::NAN,
-                reason: "adaptive output feedback is built for constant λ, μ and unit shapes",
+                text: "λ(x), μ(x) or shapes g(x)".into(),
+                reason: "adaptive output feedback is built for constant λ, μ and unit shapes"
+                    .into(),
             });
         }
         let (n, dt) = (setup.n, setup.dt);
-        let k = setup.plant;
-        if dt > 1.0 / k.mu {
+        let known = setup.plant;
+        if dt > 1.0 / known.mu {
             return Err(Error::InvalidParameter {
                 name: "dt".into(),
                 value: dt,
@@ -289,7 +290,7 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
             });
         }
         let bounds = cfg.bounds(&setup)?;
-        let capacity = ((1.0 / k.lambda + 1.0 / k.mu) / dt).ceil() as usize + 4;
+        let capacity = ((1.0 / known.lambda + 1.0 / known.mu) / dt).ceil() as usize + 4;
         let p = 2 * n + 3;
         let bytes = 8.0 * (p * p) as f64;
         if cfg.estimator == Estimator::LeastSquares && bytes > MAX_TRIANGLE_BYTES as f64 {
@@ -353,7 +354,7 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
         self.kappa_hat.copy_from_slice(kappa);
     }
 
-    /// Sample-index delays of the filters: x_j/λ, x_j/μ, 1/μ, t_F, in steps of dt.
+    /// A delay `time` in steps of dt.
     fn steps(&self, time: f64) -> f64 {
         time / self.setup.dt
     }

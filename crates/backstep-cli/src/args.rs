@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use anyhow::Result;
-use backstep::GeneralPlant;
+use backstep::VaryingPlant;
 use backstep_experiment::overrides::four;
 use backstep_experiment::{Experiment, PlantOverrides};
 use clap::Args;
@@ -36,7 +36,7 @@ impl PlantArgs {
     }
 
     /// The `[sim.plant]` of `config` (default: the paper's plant) with the flags applied.
-    pub fn plant(&self, config: Option<&Path>, m: Option<&[f64]>) -> Result<GeneralPlant> {
+    pub fn plant(&self, config: Option<&Path>, m: Option<&[f64]>) -> Result<VaryingPlant> {
         let base = Experiment::load_or_default(config)?.sim.plant;
         self.overrides(m)?.apply(base)
     }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use backstep::grid::{human_bytes, Triangle};
-use backstep::GeneralPlant;
+use backstep::VaryingPlant;
 use backstep_neural::{DatasetConfig, KernelDataset, Shard};
 
 /// The data-set configuration for the family of `plant` (its λ(x), μ(x), q and shapes g; its
@@ -12,7 +12,7 @@ use backstep_neural::{DatasetConfig, KernelDataset, Shard};
 /// would not fit in the memory this machine has available ([`check_memory`]). A constant
 /// family gives the constant-coefficient data set.
 pub fn family_dataset(
-    plant: &GeneralPlant,
+    plant: &VaryingPlant,
     samples: usize,
     n: usize,
     seed: u64,

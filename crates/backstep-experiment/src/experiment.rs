@@ -5,7 +5,7 @@
 //! [sim]                 # backstep::sim::SimConfig
 //! n = 50
 //! dt = 0.005
-//! [sim.plant]           # backstep::GeneralPlant: numbers, or expressions of x in quotes
+//! [sim.plant]           # backstep::VaryingPlant: numbers, or expressions of x in quotes
 //! m = [0.4, 0.6, 1.0, 0.8]
 //! [adaptive]            # backstep::adaptive::AdaptiveConfig
 //! rho = [40.0, 40.0, 40.0, 40.0]

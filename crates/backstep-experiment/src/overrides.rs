@@ -8,7 +8,7 @@ use backstep::adaptive::Estimator;
 use backstep::kernel::Sensor;
 use backstep::plant::Coefficient;
 use backstep::transport::Scheme;
-use backstep::{GeneralPlant, KnownPlant};
+use backstep::{KnownPlant, VaryingPlant};
 
 use crate::{ControllerKind, Experiment};
 use backstep::Theta;
@@ -55,7 +55,7 @@ pub struct PlantOverrides {
 impl PlantOverrides {
     /// `base` with the given values applied; λ, μ, q are checked as numbers first (for the
     /// messages of [`KnownPlant::check`]), the plant as a whole by its user.
-    pub fn apply(&self, mut base: GeneralPlant) -> Result<GeneralPlant> {
+    pub fn apply(&self, mut base: VaryingPlant) -> Result<VaryingPlant> {
         KnownPlant {
             lambda: self.lambda.unwrap_or(1.0),
             mu: self.mu.unwrap_or(1.0),

@@ -8,8 +8,8 @@ use anyhow::{bail, Context, Result};
 use backstep::grid::check_triangle;
 use backstep::kernel::observer_gains::{dual_known, dual_m};
 use backstep::kernel::{Canonical, ControlKernelSource, ConvolutionSolver, ObserverSolver, Sensor};
-use backstep::plant::CheckedPlant;
-use backstep::{GainSource, Gains, GeneralGains, GeneralPlant, Kernels, TRUE_PLANT};
+use backstep::plant::{CheckedPlant, VaryingGrid};
+use backstep::{GainSource, Gains, Kernels, VaryingGains, VaryingPlant, TRUE_PLANT};
 use backstep_neural::NeuralObserverGains;
 use serde::Serialize;
 
@@ -91,7 +91,7 @@ impl Solved {
 /// couplings outside its training box unless `allow_extrapolation`, which answers them with
 /// the numerical solver.
 pub fn solve_kernels(
-    plant: &GeneralPlant,
+    plant: &VaryingPlant,
     n: usize,
     full: bool,
     source: Source,
@@ -109,7 +109,7 @@ pub fn solve_kernels(
 /// The numerical solve of the true plant at θ = 1 (the couplings are the shapes): the constant
 /// march when every coefficient is a number, the varying one otherwise.
 fn solve_numerical(plant: &CheckedPlant, n: usize, full: bool) -> Result<Solved> {
-    let mut solver = GeneralGains::actual_checked(plant, n)?;
+    let mut solver = VaryingGains::new(VaryingGrid::actual(plant.fns(), n)?)?;
     if full {
         check_triangle(n)?;
         let mut k = Kernels::zeros(n);
@@ -254,7 +254,7 @@ pub struct ObserverReport {
 /// The observer gains p1, p2 of `plant` (checked here) for `sensor` on `n` intervals, from
 /// the observer solver or from the operator of the plant's dual (constant coefficients).
 pub fn observer_gains(
-    plant: &GeneralPlant,
+    plant: &VaryingPlant,
     sensor: Sensor,
     n: usize,
     source: Source,
@@ -337,7 +337,7 @@ pub struct CanonicalReport {
 
 /// ρ, θ, κ and the control kernel g of `plant` (constant coefficients, q ≠ 0) on `n`
 /// intervals.
-pub fn canonical_form(plant: &GeneralPlant, n: usize) -> Result<CanonicalReport> {
+pub fn canonical_form(plant: &VaryingPlant, n: usize) -> Result<CanonicalReport> {
     let Some(p) = plant.as_constant() else {
         bail!("the canonical form is computed for constant coefficients: write λ, μ and m as numbers and leave the shapes g at 1");
     };

@@ -8,13 +8,13 @@ use std::time::Instant;
 use anyhow::{bail, Result};
 use backstep::adaptive::{AdaptiveController, AdaptiveOutputFeedback};
 use backstep::kernel::{Canonical, ControlKernelSource, ConvolutionSolver, ObserverSolver, Sensor};
-use backstep::plant::{Coefficient, PlantFamily};
+use backstep::plant::{Coefficient, VaryingFamily};
 use backstep::sim::{
     ClosedLoop, Controller, ExactBackstepping, Measured, NoisySensor, OpenLoop, OutputFeedback,
     PlantState, Trajectory,
 };
 use backstep::transport::Scheme;
-use backstep::{GainSource, GeneralGains, ParamBounds, Timed, TRUE_PLANT};
+use backstep::{GainSource, KernelClock, ParamBounds, Timed, TRUE_PLANT};
 use backstep_neural::guard::{model_claim, GuardReport, GuardStep, TOLERANCE_CAP};
 use backstep_neural::metrics::{kernel_errors_observed, KernelErrors, Sampling};
 use serde::Serialize;
@@ -155,7 +155,7 @@ pub struct RunResult {
     /// What was run.
     pub spec: RunSpec,
     /// The plant family of the experiment (what the gains are for).
-    pub family: PlantFamily,
+    pub family: VaryingFamily,
     /// Where the gains came from (`numerical`, `neural`, `guarded neural`, `none`).
     pub gain_source: String,
     /// The records, up to the failure if the run stopped early.
@@ -204,50 +204,57 @@ pub fn run(
     let start = Instant::now();
     // The controller borrows the operator; the block ends the borrow for the evaluation after.
     let (trajectory, outcome, gain_source) = {
-        let source: Timed<Box<dyn GainSource + '_>> = Timed::new(match neural.as_mut() {
-            Some(nn) => nn.source(),
-            None if spec.controller.uses_true_plant() => {
-                Box::new(GeneralGains::actual_checked(sim.plant(), setup.n)?)
-            }
-            None => Box::new(GeneralGains::known_checked(sim.plant(), setup.n)?),
-        });
-        let mut gain_source = match spec.controller {
-            ControllerKind::OpenLoop => "none".to_string(),
-            _ => source.name().to_string(),
-        };
-        let mut clock = source.clock();
-        let mut controller: Box<dyn Controller + '_> = match spec.controller {
-            ControllerKind::OpenLoop => Box::new(OpenLoop),
-            // The true plant: its couplings are the exact source's shapes.
-            ControllerKind::Exact => Box::new(ExactBackstepping::new(&setup, &TRUE_PLANT, source)?),
-            ControllerKind::Adaptive | ControllerKind::AdaptiveNeural => {
-                Box::new(AdaptiveController::new(&setup, exp.adaptive, source)?)
-            }
-            ControllerKind::OutputFeedback => Box::new(OutputFeedback::with_observer_gains(
-                &setup,
-                sim.plant(),
-                &TRUE_PLANT,
-                source,
-                ObserverSolver::for_checked(sim.plant(), exp.observer.sensor, setup.n)?,
-                &exp.observer,
-            )?),
-            ControllerKind::AdaptiveOutputFeedback => {
-                let kernel = Timed::new(ConvolutionSolver::new(setup.plant.mu, setup.n)?);
-                clock = kernel.clock();
-                gain_source = kernel.inner().name().to_string();
-                let c = AdaptiveOutputFeedback::new(&setup, exp.adaptive_output, kernel)?;
-                let sensor = NoisySensor::new(
-                    Sensor::AntiCollocated,
-                    exp.observer.noise,
-                    exp.observer.seed,
-                );
-                Box::new(Measured::new(c, sensor))
-            }
-        };
-        let (tr, outcome) = sim
-            .clone()
-            .with_kernel_clock(clock)
-            .run_partial(controller.as_mut(), |k, t, state| on_step(k, t, state));
+        // Each controller builds the gain source it reads, from the loop's setup.
+        let (mut controller, clock, gain_source): (Box<dyn Controller + '_>, _, _) =
+            match spec.controller {
+                ControllerKind::OpenLoop => (
+                    Box::new(OpenLoop),
+                    KernelClock::default(),
+                    "none".to_string(),
+                ),
+                // The true plant: its couplings are the exact source's shapes.
+                ControllerKind::Exact => {
+                    let source = gain_source(spec, neural.as_mut())?;
+                    let (clock, name) = (source.clock(), source.name().to_string());
+                    let c = ExactBackstepping::new(&setup, &TRUE_PLANT, source)?;
+                    (Box::new(c), clock, name)
+                }
+                ControllerKind::Adaptive | ControllerKind::AdaptiveNeural => {
+                    let source = gain_source(spec, neural.as_mut())?;
+                    let (clock, name) = (source.clock(), source.name().to_string());
+                    let c = AdaptiveController::new(&setup, exp.adaptive, source)?;
+                    (Box::new(c), clock, name)
+                }
+                ControllerKind::OutputFeedback => {
+                    let source = gain_source(spec, neural.as_mut())?;
+                    let (clock, name) = (source.clock(), source.name().to_string());
+                    let observer =
+                        ObserverSolver::for_checked(sim.plant(), exp.observer.sensor, setup.n)?;
+                    let c = OutputFeedback::with_observer_gains(
+                        &setup,
+                        sim.plant(),
+                        &TRUE_PLANT,
+                        source,
+                        observer,
+                        &exp.observer,
+                    )?;
+                    (Box::new(c), clock, name)
+                }
+                ControllerKind::AdaptiveOutputFeedback => {
+                    let kernel = Timed::new(ConvolutionSolver::new(setup.plant.mu, setup.n)?);
+                    let (clock, name) = (kernel.clock(), kernel.inner().name().to_string());
+                    let c = AdaptiveOutputFeedback::new(&setup, exp.adaptive_output, kernel)?;
+                    let sensor = NoisySensor::new(
+                        Sensor::AntiCollocated,
+                        exp.observer.noise,
+                        exp.observer.seed,
+                    );
+                    (Box::new(Measured::new(c, sensor)), clock, name)
+                }
+            };
+        let sim = sim.clone().with_kernel_clock(clock);
+        let (tr, outcome) =
+            sim.run_partial(controller.as_mut(), |k, t, state| on_step(k, t, state));
         (tr, outcome, gain_source)
     };
     let run_seconds = start.elapsed().as_secs_f64();
@@ -293,6 +300,23 @@ pub fn run(
         evaluation_seconds,
         wall_seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The timed gain source of a state-feedback controller, built from the loop's setup: the
+/// operator of an `adaptive-neural` run, else the numerical solver of the true plant (exact,
+/// output feedback) or of the known plant (adaptive).
+fn gain_source<'a>(
+    spec: &RunSpec,
+    neural: Option<&'a mut NeuralSource>,
+) -> Result<Timed<Box<dyn GainSource + 'a>>> {
+    let setup = spec.sim.setup();
+    Ok(Timed::new(match neural {
+        Some(nn) => nn.source(),
+        None if spec.controller.uses_true_plant() => {
+            Box::new(setup.actual_gains(spec.sim.plant())?)
+        }
+        None => Box::new(setup.known_gains()?),
+    }))
 }
 
 /// The `diagnostics` object of a summary: how the kernel error was sampled.

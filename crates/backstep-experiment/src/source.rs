@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use backstep::kernel::Sensor;
-use backstep::plant::PlantFamily;
+use backstep::plant::VaryingFamily;
 use backstep::Theta;
 use backstep::{GainSource, Gains};
 use backstep_neural::operator::load_operator;
@@ -33,7 +33,7 @@ pub fn observer_model_dir(model: Option<&Path>, sensor: Sensor) -> PathBuf {
 /// (constant coefficients included) and grid; its architecture is the one its folder records.
 pub fn load_neural(
     model: Option<&Path>,
-    family: &PlantFamily,
+    family: &VaryingFamily,
     n: usize,
 ) -> Result<Box<dyn KernelOperator>> {
     let dir = model_dir(model);
@@ -73,7 +73,7 @@ impl NeuralSource {
     /// `guard.allow_extrapolation` is set.
     pub fn load(
         model: Option<&Path>,
-        family: &PlantFamily,
+        family: &VaryingFamily,
         n: usize,
         guard: &GuardConfig,
         m_bar: &Theta,

@@ -13,8 +13,8 @@
 //! `cargo bench -p backstep-neural --bench gains`.
 
 use backstep::kernel::{ObserverSolver, Sensor};
-use backstep::plant::{Coefficient, KnownPlant, PlantFamily};
-use backstep::{GainSource, Gains, GeneralGains, KernelSolver, Kernels, PlantParams};
+use backstep::plant::{Coefficient, KnownPlant, VaryingFamily};
+use backstep::{GainSource, Gains, KernelSolver, Kernels, PlantParams, VaryingGains};
 use backstep_neural::{
     default_model_dir, GuardConfig, GuardedGains, NeuralGains, NeuralObserverGains,
 };
@@ -65,9 +65,9 @@ fn gains_guarded(bencher: Bencher, n: usize) {
 }
 
 /// The family of experiments/varying.toml: depth H = 1 − 0.3x, discharge 0.4, shapes 1/H.
-fn channel() -> PlantFamily {
+fn channel() -> VaryingFamily {
     let e = |s: &str| Coefficient::Expression(s.into());
-    PlantFamily {
+    VaryingFamily {
         lambda: e("0.4/(1 - 0.3*x) + sqrt(1 - 0.3*x)"),
         mu: e("sqrt(1 - 0.3*x) - 0.4/(1 - 0.3*x)"),
         q: 1.0,
@@ -84,7 +84,7 @@ const THETA: [f64; 4] = [0.2, 0.3, 0.5, 0.4];
 
 #[divan::bench(args = [50, 200, 1000])]
 fn family_numerical(bencher: Bencher, n: usize) {
-    let mut solver = GeneralGains::family(&channel(), n).unwrap();
+    let mut solver = VaryingGains::family(&channel(), n).unwrap();
     let mut out = Gains::zeros(n);
     bencher.bench_local(|| {
         solver.gains(black_box(&THETA), &mut out).unwrap();
@@ -119,7 +119,7 @@ fn family_guarded(bencher: Bencher, n: usize) {
 
 #[divan::bench(args = [50, 200, 1000])]
 fn observer_numerical(bencher: Bencher, n: usize) {
-    let plant = backstep::GeneralPlant::default();
+    let plant = backstep::VaryingPlant::default();
     let mut solver = ObserverSolver::new(&plant, Sensor::AntiCollocated, n).unwrap();
     bencher.bench_local(|| black_box(solver.gains().unwrap()));
 }

@@ -12,7 +12,7 @@
 use std::path::Path;
 
 use backstep::grid::{check_n, Triangle};
-use backstep::plant::{KnownPlant, PlantFamily};
+use backstep::plant::{KnownPlant, VaryingFamily};
 use backstep::{GainSource, Gains, Kernels};
 
 use crate::config::ModelInfo;
@@ -111,7 +111,7 @@ impl NeuralGains {
     /// Load a model trained for a plant family (λ(x), μ(x), q, shapes g; the estimate is θ in
     /// m_i(x) = θ_i g_i(x)) on N intervals. Fails with [`Error::FamilyMismatch`] for a model of
     /// another family, or of constant coefficients.
-    pub fn load_family(model_dir: &Path, family: &PlantFamily, n: usize) -> Result<NeuralGains> {
+    pub fn load_family(model_dir: &Path, family: &VaryingFamily, n: usize) -> Result<NeuralGains> {
         let net = PlainDeepOnet::load(model_dir)?;
         let grid = family.grid(2)?;
         net.info().check_family(Some(family))?;

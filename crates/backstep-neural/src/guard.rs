@@ -19,8 +19,8 @@
 use std::path::Path;
 
 use backstep::grid::check_n;
-use backstep::plant::PlantFamily;
-use backstep::{GainSource, Gains, GeneralGains, ParamBounds};
+use backstep::plant::{VaryingFamily, VaryingGrid};
+use backstep::{GainSource, Gains, ParamBounds, VaryingGains};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -159,9 +159,9 @@ pub struct GuardReport {
 #[derive(Debug, Clone)]
 pub struct GuardedGains {
     neural: Box<dyn KernelOperator>,
-    fine: GeneralGains,
-    coarse: GeneralGains,
-    half: GeneralGains,
+    fine: VaryingGains,
+    coarse: VaryingGains,
+    half: VaryingGains,
     config: GuardConfig,
     tolerance: f64,
     /// Operator gains at the coarse points, and the two coarse solves.
@@ -176,10 +176,10 @@ pub struct GuardedGains {
 impl GuardedGains {
     /// Guard `neural` for the plants of `family` with `config` and the given tolerance (see
     /// [`GuardConfig::tolerance_for`]); `config.enabled` is not read here. The numerical gains
-    /// come from [`GeneralGains::family`]: the constant solver for constant coefficients.
+    /// come from [`VaryingGains::family`]: the constant solver for constant coefficients.
     pub fn new(
         mut neural: Box<dyn KernelOperator>,
-        family: &PlantFamily,
+        family: &VaryingFamily,
         config: GuardConfig,
         tolerance: f64,
     ) -> Result<Self> {
@@ -194,10 +194,11 @@ impl GuardedGains {
         neural.prepare_coarse(n_c)?;
         // The family's known part, compiled once for the three solvers.
         let known = family.with_theta([0.0; 4]).checked()?;
+        let solver = |n| VaryingGains::new(VaryingGrid::known(known.fns(), n)?);
         Ok(Self {
-            fine: GeneralGains::known_checked(&known, n)?,
-            coarse: GeneralGains::known_checked(&known, n_c)?,
-            half: GeneralGains::known_checked(&known, n_c / 2)?,
+            fine: solver(n)?,
+            coarse: solver(n_c)?,
+            half: solver(n_c / 2)?,
             g_hat: Gains::zeros(n_c),
             g_coarse: Gains::zeros(n_c),
             g_half: Gains::zeros(n_c / 2),

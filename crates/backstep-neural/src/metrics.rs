@@ -6,8 +6,8 @@
 //! ```
 
 use backstep::grid::Triangle;
-use backstep::plant::{KnownPlant, PlantFamily};
-use backstep::{GainSource, GeneralGains, Kernels};
+use backstep::plant::{KnownPlant, VaryingFamily};
+use backstep::{GainSource, Kernels, VaryingGains};
 use serde::{Deserialize, Serialize};
 
 use std::path::Path;
@@ -134,7 +134,7 @@ pub fn evaluate(
 /// m_i(x) = θ_i g_i(x) come from [`backstep::VaryingSolver`], θ drawn from [−m̄, m̄]⁴.
 pub fn evaluate_family(
     neural: &mut NeuralGains,
-    family: &PlantFamily,
+    family: &VaryingFamily,
     m_bar: Theta,
     samples: usize,
     seed: u64,
@@ -279,7 +279,7 @@ impl KernelErrors {
 /// compared with the operator at the points of the sub-grid. `progress(k, len)` is called
 /// after each entry.
 pub fn kernel_errors_observed(
-    family: &PlantFamily,
+    family: &VaryingFamily,
     neural: &dyn KernelOperator,
     m_hat: &[Theta],
     sampling: Sampling,
@@ -297,7 +297,7 @@ pub fn kernel_errors_observed(
     }
     let n_e = n / s;
     let mut sub = neural.resized(n_e)?;
-    let mut solver = GeneralGains::family(family, n)?;
+    let mut solver = VaryingGains::family(family, n)?;
     let mut exact = Kernels::zeros(n);
     let (mut exact_sub, mut approx) = (Kernels::zeros(n_e), Kernels::zeros(n_e));
     let mut out = KernelErrors {
@@ -326,7 +326,7 @@ pub fn kernel_errors_observed(
 
 /// [`kernel_errors_observed`] without progress reports.
 pub fn kernel_errors(
-    family: &PlantFamily,
+    family: &VaryingFamily,
     neural: &dyn KernelOperator,
     m_hat: &[Theta],
     sampling: Sampling,

@@ -7,7 +7,7 @@
 
 use std::path::Path;
 
-use backstep::plant::PlantFamily;
+use backstep::plant::VaryingFamily;
 use backstep::{GainSource, Gains, Kernels};
 
 use crate::config::ModelInfo;
@@ -20,7 +20,7 @@ use backstep::Theta;
 /// today: [`NeuralGains`].)
 pub fn load_operator(
     dir: &Path,
-    family: &PlantFamily,
+    family: &VaryingFamily,
     n: usize,
 ) -> Result<Box<dyn KernelOperator>> {
     Ok(Box::new(NeuralGains::load_family(dir, family, n)?))

@@ -1,7 +1,7 @@
 //! Operator data for a family of plants whose coefficients vary in x: θ drawn from the box,
 //! kernels of m_i(x) = θ_i g_i(x); a model records the family and refuses another one.
 
-use backstep::plant::{Coefficient, PlantFamily};
+use backstep::plant::{Coefficient, VaryingFamily};
 use backstep::{Kernels, VaryingSolver};
 use backstep_neural::config::ModelInfo;
 use backstep_neural::{DatasetConfig, Error, KernelDataset};
@@ -10,8 +10,8 @@ fn expr(s: &str) -> Coefficient {
     Coefficient::Expression(s.into())
 }
 
-fn family() -> PlantFamily {
-    PlantFamily {
+fn family() -> VaryingFamily {
+    VaryingFamily {
         lambda: expr("1 + 0.5*x"),
         mu: expr("1 - 0.2*x"),
         q: 0.8,
@@ -62,7 +62,7 @@ fn a_family_data_set_holds_the_varying_kernels_of_the_drawn_theta() {
 
     // A constant family written out is the constant data set.
     let constant = DatasetConfig {
-        family: Some(PlantFamily {
+        family: Some(VaryingFamily {
             lambda: 1.0.into(),
             mu: 1.0.into(),
             q: 1.0,

@@ -3,7 +3,7 @@
 use backstep::kernel::observer_gains::solve_observer_gains;
 use backstep::kernel::Sensor;
 use backstep::plant::KnownPlant;
-use backstep::{GeneralPlant, PlantParams};
+use backstep::{PlantParams, VaryingPlant};
 use backstep_neural::metrics::{relative_l2, Quantiles};
 use backstep_neural::{default_model_dir, Error, NeuralObserverGains};
 use rand::{Rng, SeedableRng};
@@ -31,7 +31,7 @@ fn operator_observer_gains_match_the_numerical_ones_over_the_box() {
         let errors: Vec<f64> = (0..200)
             .map(|_| {
                 let m: [f64; 4] = std::array::from_fn(|_| rng.gen_range(-4.0..=4.0));
-                let plant = GeneralPlant::from(PlantParams::new(1.0, 1.0, 1.0, m).unwrap());
+                let plant = VaryingPlant::from(PlantParams::new(1.0, 1.0, 1.0, m).unwrap());
                 let exact = solve_observer_gains(&plant, sensor, n).unwrap();
                 let approx = neural.gains(&m).unwrap();
                 assert_eq!(approx.sensor, sensor);

@@ -3,7 +3,7 @@
 //! by a factor) is exact at factor 1 (zero discrepancy, zero kernel error, no fallback) and
 //! caught by the guard at factor 1.5.
 
-use backstep::plant::{KnownPlant, PlantFamily};
+use backstep::plant::{KnownPlant, VaryingFamily};
 use backstep::{solve_kernels, GainSource, Gains, KernelSolver, Kernels, PlantParams};
 use backstep_neural::guard::{GuardConfig, GuardedGains};
 use backstep_neural::metrics::{kernel_errors, Sampling};
@@ -100,7 +100,7 @@ fn estimates() -> Vec<[f64; 4]> {
 
 #[test]
 fn the_guard_checks_any_operator() {
-    let family = PlantFamily::from(KnownPlant::paper());
+    let family = VaryingFamily::from(KnownPlant::paper());
     let config = GuardConfig::default();
     for (factor, caught) in [(1.0, false), (1.5, true)] {
         let mut g =
@@ -135,7 +135,7 @@ fn the_guard_checks_any_operator() {
 
 #[test]
 fn kernel_errors_are_measured_for_any_operator() {
-    let family = PlantFamily::from(KnownPlant::paper());
+    let family = VaryingFamily::from(KnownPlant::paper());
     let m_hat = estimates();
     let exact = Solver::new(20, 1.0);
     let e = kernel_errors(&family, &exact, &m_hat, Sampling::full()).unwrap();

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use backstep::GeneralPlant;
+use backstep::VaryingPlant;
 use backstep_experiment::Experiment;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -46,7 +46,7 @@ pub fn experiment(py: Python<'_>, config: Option<&Bound<'_, PyAny>>) -> PyResult
 /// The plant of a config: the `[sim.plant]` of an experiment file or mapping, or a mapping
 /// of the plant table itself (`{"lambda": "1 + x", "m": [...]}`); the paper's plant without
 /// one.
-pub fn plant(py: Python<'_>, config: Option<&Bound<'_, PyAny>>) -> PyResult<GeneralPlant> {
+pub fn plant(py: Python<'_>, config: Option<&Bound<'_, PyAny>>) -> PyResult<VaryingPlant> {
     if let Some(d) = config.and_then(|c| c.cast::<PyDict>().ok()) {
         if !d.contains("sim")? {
             let wrapped = PyDict::new(py);

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use backstep::grid::check_triangle;
 use backstep::kernel::Sensor;
-use backstep::{Gains, GeneralPlant, KernelSolver as Solver, Kernels, KnownPlant, PlantParams};
+use backstep::{Gains, KernelSolver as Solver, Kernels, KnownPlant, PlantParams, VaryingPlant};
 use backstep_experiment::report::{
     canonical_form as canonical_form_of, check_model, observer_gains as observer_gains_of,
     solve_kernels, Source,
@@ -165,7 +165,7 @@ fn overridden_plant(
     mu: Option<f64>,
     q: Option<f64>,
     m: Option<Floats>,
-) -> PyResult<GeneralPlant> {
+) -> PyResult<VaryingPlant> {
     let overrides = PlantOverrides {
         lambda: lam,
         mu,

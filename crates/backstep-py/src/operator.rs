@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use backstep::grid::check_triangle;
-use backstep::plant::PlantFamily;
+use backstep::plant::VaryingFamily;
 use backstep::GainSource;
 use backstep::{Gains, Kernels, KnownPlant};
 use backstep_experiment::source::{load_neural, model_dir, outside_box};
@@ -62,7 +62,7 @@ impl NeuralOperator {
         let n = count("n", n)?;
         let plant = KnownPlant::new(lam, mu, q).py()?;
         let dir = model_dir(model.as_deref());
-        let family = PlantFamily::from(plant);
+        let family = VaryingFamily::from(plant);
         let neural = py.detach(|| load_neural(Some(&dir), &family, n)).py()?;
         Ok(Self {
             neural,

@@ -4,7 +4,7 @@
 use backstep::grid::l2_norm;
 use backstep::sim::{PlantSim, PlantState};
 use backstep::transport::Scheme;
-use backstep::{Gains, GeneralPlant};
+use backstep::{Gains, VaryingPlant};
 use backstep_experiment::PlantOverrides;
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
@@ -18,7 +18,7 @@ use crate::errors::IntoPy;
 /// x), on N intervals, advanced by one control step dt per :meth:`step`.
 #[pyclass(module = "backstep")]
 pub struct Plant {
-    plant: GeneralPlant,
+    plant: VaryingPlant,
     sim: PlantSim,
     state: PlantState,
     n: usize,

@@ -9,11 +9,11 @@ use backstep::adaptive::{
     AdaptiveConfig, AdaptiveController, AdaptiveOutputConfig, AdaptiveOutputFeedback,
 };
 use backstep::kernel::{Canonical, ControlKernelSource, ConvolutionSolver};
-use backstep::plant::{Coefficient, GeneralPlant};
+use backstep::plant::{Coefficient, VaryingPlant};
 use backstep::sim::{Controller, Measured, NoisySensor, SimConfig};
 use backstep::{
-    GainSource, Gains, GeneralGains, KernelSolver, Kernels, NumericalGains, ObserverSolver,
-    PlantParams, Sensor,
+    GainSource, Gains, KernelSolver, Kernels, NumericalGains, ObserverSolver, PlantParams, Sensor,
+    VaryingGains, VaryingGrid,
 };
 use divan::{black_box, Bencher};
 
@@ -49,21 +49,24 @@ fn gains_unequal_speeds(bencher: Bencher, n: usize) {
 }
 
 /// The sloped-channel plant of experiments/varying.toml's kind: speeds and couplings vary in x.
-fn channel() -> GeneralPlant {
+fn channel() -> VaryingPlant {
     let e = |s: &str| Coefficient::Expression(s.into());
-    GeneralPlant {
+    VaryingPlant {
         lambda: e("1.5 + 0.5*x"),
         mu: e("1 - 0.4*x"),
         q: 0.8,
         m: [e("0.5"), e("1 + x"), e("-0.8*cos(x)"), e("0.3*x")],
-        ..GeneralPlant::default()
+        ..VaryingPlant::default()
     }
 }
 
-/// Gains of the paper's plant through [`GeneralGains`] (constant solver behind the seam).
+/// Gains of the paper's plant through [`VaryingGains`] (constant solver behind the seam).
 #[divan::bench(args = [50, 200, 1000])]
 fn gains_general_constant(bencher: Bencher, n: usize) {
-    let mut source = GeneralGains::known(&GeneralPlant::default(), n).unwrap();
+    let mut source = VaryingGains::new(
+        VaryingGrid::known(&VaryingPlant::default().compile().unwrap(), n).unwrap(),
+    )
+    .unwrap();
     let mut out = Gains::zeros(n);
     let theta = PlantParams::paper().m;
     bencher.bench_local(|| source.gains(black_box(&theta), &mut out).unwrap());
@@ -72,7 +75,8 @@ fn gains_general_constant(bencher: Bencher, n: usize) {
 /// Gains of a plant whose coefficients vary in x (the varying-coefficient march).
 #[divan::bench(args = [50, 200, 1000])]
 fn gains_varying(bencher: Bencher, n: usize) {
-    let mut source = GeneralGains::actual(&channel(), n).unwrap();
+    let mut source =
+        VaryingGains::new(VaryingGrid::actual(&channel().compile().unwrap(), n).unwrap()).unwrap();
     let mut out = Gains::zeros(n);
     bencher.bench_local(|| source.gains(black_box(&[1.0; 4]), &mut out).unwrap());
 }
@@ -105,9 +109,9 @@ fn adaptive_step(bencher: Bencher, n: usize) {
 
 /// λ = 2x + 1, μ = e^{2x} + 2, m1 = m3 = 2(x + 1), m2 = 2(cosh x + 1), m4 = 0, q = 2/3: the
 /// varying plant of the observer tests.
-fn observer_plant() -> GeneralPlant {
+fn observer_plant() -> VaryingPlant {
     let e = |s: &str| Coefficient::Expression(s.into());
-    GeneralPlant {
+    VaryingPlant {
         lambda: e("2*x + 1"),
         mu: e("exp(2*x) + 2"),
         q: 2.0 / 3.0,
@@ -117,7 +121,7 @@ fn observer_plant() -> GeneralPlant {
             e("2*(x + 1)"),
             Coefficient::Constant(0.0),
         ],
-        ..GeneralPlant::default()
+        ..VaryingPlant::default()
     }
 }
 
@@ -126,7 +130,7 @@ fn observer_plant() -> GeneralPlant {
 #[divan::bench(args = [50, 200, 1000], consts = [0, 1])]
 fn observer_gains_paper<const SENSOR: usize>(bencher: Bencher, n: usize) {
     let sensor = [Sensor::AntiCollocated, Sensor::Collocated][SENSOR];
-    let mut solver = ObserverSolver::new(&GeneralPlant::default(), sensor, n).unwrap();
+    let mut solver = ObserverSolver::new(&VaryingPlant::default(), sensor, n).unwrap();
     bencher.bench_local(|| black_box(solver.gains().unwrap()));
 }
 
@@ -142,7 +146,9 @@ fn observer_gains_varying<const SENSOR: usize>(bencher: Bencher, n: usize) {
 /// Controller gains α(1,·), β(1,·) of the same varying plant, for the side-by-side.
 #[divan::bench(args = [50, 200, 1000])]
 fn observer_plant_controller_gains(bencher: Bencher, n: usize) {
-    let mut source = GeneralGains::actual(&observer_plant(), n).unwrap();
+    let mut source =
+        VaryingGains::new(VaryingGrid::actual(&observer_plant().compile().unwrap(), n).unwrap())
+            .unwrap();
     let mut out = Gains::zeros(n);
     bencher.bench_local(|| source.gains(black_box(&[1.0; 4]), &mut out).unwrap());
 }

@@ -8,8 +8,8 @@
 //! Modules, in the order a reader meets them:
 //!
 //! * [`plant`] — [`PlantParams`] (λ, μ, q, m), its known part [`KnownPlant`] (λ, μ, q) and
-//!   the prior bounds [`ParamBounds`], validated; [`GeneralPlant`] with coefficients that vary
-//!   in x (numbers or expressions of x), sampled on a grid as [`PlantGrid`].
+//!   the prior bounds [`ParamBounds`], validated; [`VaryingPlant`] with coefficients that vary
+//!   in x (numbers or expressions of x), sampled on a grid as [`VaryingGrid`].
 //! * [`grid`] — the uniform line and kernel-triangle grids, trapezoidal quadrature.
 //! * [`kernel`] — the Goursat solver for α, β (marching, O(N²)), its counterpart for
 //!   coefficients that vary in x ([`VaryingSolver`]), inverse kernels, closed forms, and the
@@ -49,14 +49,12 @@ pub mod plant;
 pub mod sim;
 pub mod transport;
 
-pub use control::{
-    backstepping_u, GainSource, GeneralGains, KernelClock, NumericalGains, Timed, TRUE_PLANT,
-};
+pub use control::{backstepping_u, GainSource, KernelClock, NumericalGains, Timed, VaryingGains};
 pub use error::{Error, Result};
 pub use kernel::{
     solve_gains, solve_kernels, Gains, KernelSolver, Kernels, ObserverSolver, Sensor, VaryingSolver,
 };
 pub use plant::{
-    Coefficient, GeneralPlant, KnownPlant, ParamBounds, PlantGrid, PlantParams, Theta,
+    Coefficient, KnownPlant, ParamBounds, PlantParams, Theta, VaryingGrid, VaryingPlant, TRUE_PLANT,
 };
 pub use sim::{ClosedLoop, Setup, SimConfig};

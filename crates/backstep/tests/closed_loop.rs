@@ -1,9 +1,9 @@
 //! Known-parameter backstepping closed loop and the open-loop baseline (paper's case).
 
 use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
-use backstep::sim::{ClosedLoop, ExactBackstepping, OpenLoop, SimConfig, Trajectory};
+use backstep::sim::{ClosedLoop, ExactBackstepping, OpenLoop, Setup, SimConfig, Trajectory};
 use backstep::transport::Scheme;
-use backstep::{Error, NumericalGains, PlantParams};
+use backstep::{Error, KnownPlant, NumericalGains, PlantParams};
 
 fn norm_at(tr: &Trajectory, t: f64) -> f64 {
     let k = tr.t.iter().position(|&s| s >= t - 1e-9).unwrap();
@@ -153,8 +153,12 @@ fn a_controller_built_for_another_setup_is_refused() {
     );
     assert!(err.to_string().contains("0.0025"), "{err}");
 
-    let mut other = sim.setup().clone();
-    other.plant.q = 0.5;
+    let this = sim.setup();
+    let other_plant = KnownPlant {
+        q: 0.5,
+        ..this.plant
+    };
+    let other = Setup::constant(other_plant, this.n, this.dt, this.scheme).unwrap();
     let gains = NumericalGains::new(&other.plant, other.n).unwrap();
     let mut c = AdaptiveController::new(&other, AdaptiveConfig::default(), gains).unwrap();
     let err = sim.run(&mut c).unwrap_err();

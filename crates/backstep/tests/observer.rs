@@ -4,7 +4,7 @@
 
 use backstep::kernel::observer_gains::{dual_grid, ObserverGains};
 use backstep::kernel::{ObserverSolver, Sensor, VaryingSolver};
-use backstep::plant::{Coefficient, GeneralPlant, PlantGrid};
+use backstep::plant::{Coefficient, VaryingGrid, VaryingPlant};
 use backstep::sim::{Observer, PlantSim, PlantState, SimConfig};
 use backstep::{Gains, Kernels};
 
@@ -12,8 +12,8 @@ mod common;
 use common::varying;
 
 /// The paper's plant: λ = μ = q = 1, m = (0.4, 0.6, 1, 0.8); t_F = 2.
-fn paper() -> GeneralPlant {
-    GeneralPlant::default()
+fn paper() -> VaryingPlant {
+    VaryingPlant::default()
 }
 
 const SENSORS: [Sensor; 2] = [Sensor::AntiCollocated, Sensor::Collocated];
@@ -28,14 +28,14 @@ enum Gain {
     FlippedSign,
 }
 
-fn gains(plant: &GeneralPlant, sensor: Sensor, n: usize, how: Gain) -> ObserverGains {
+fn gains(plant: &VaryingPlant, sensor: Sensor, n: usize, how: Gain) -> ObserverGains {
     match how {
         Gain::Solver => ObserverSolver::new(plant, sensor, n)
             .unwrap()
             .gains()
             .unwrap(),
         Gain::FlippedSign => {
-            let grid = PlantGrid::actual(&plant.compile().unwrap(), n).unwrap();
+            let grid = VaryingGrid::actual(&plant.compile().unwrap(), n).unwrap();
             let mut dual = dual_grid(&grid, sensor);
             for v in &mut dual.shape[0] {
                 *v = -*v;
@@ -53,7 +53,7 @@ fn gains(plant: &GeneralPlant, sensor: Sensor, n: usize, how: Gain) -> ObserverG
 /// ‖ψ − ψ̂‖ + ‖φ − φ̂‖ and ‖ψ‖ + ‖φ‖ at t_F + 0.5 of the open loop (U = 0) from the
 /// paper's initial data ψ = 1, φ = 2 sin(10x) + 3, the observer from zero, on N intervals with
 /// dt = 0.25/N (characteristic scheme).
-fn error_after_t_f(plant: &GeneralPlant, sensor: Sensor, n: usize, how: Gain) -> (f64, f64) {
+fn error_after_t_f(plant: &VaryingPlant, sensor: Sensor, n: usize, how: Gain) -> (f64, f64) {
     let cfg = SimConfig {
         plant: plant.clone(),
         n,
@@ -84,13 +84,13 @@ const GRIDS: [usize; 3] = [100, 200, 400];
 
 /// Errors relative to the state, ‖ψ − ψ̂‖ + ‖φ − φ̂‖ over ‖ψ‖ + ‖φ‖, at N = 100, 200, 400 and
 /// the observed orders log2(e_N / e_2N); the state norm at N = 400.
-fn refinement(plant: &GeneralPlant, sensor: Sensor, how: Gain) -> ([f64; 3], [f64; 2], f64) {
+fn refinement(plant: &VaryingPlant, sensor: Sensor, how: Gain) -> ([f64; 3], [f64; 2], f64) {
     let runs = GRIDS.map(|n| error_after_t_f(plant, sensor, n, how));
     let e = runs.map(|(err, norm)| err / norm);
     (e, [(e[0] / e[1]).log2(), (e[1] / e[2]).log2()], runs[2].1)
 }
 
-fn plants() -> [(&'static str, GeneralPlant); 2] {
+fn plants() -> [(&'static str, VaryingPlant); 2] {
     [("paper", paper()), ("varying", varying())]
 }
 
@@ -142,12 +142,12 @@ fn a_flipped_sign_in_the_kernel_equations_leaves_a_flat_error() {
 /// one's operations up to rounding).
 #[test]
 fn constant_and_varying_dual_marches_agree_for_constant_plants() {
-    let plant = GeneralPlant {
+    let plant = VaryingPlant {
         lambda: 1.7.into(),
         mu: 0.6.into(),
         q: 0.8,
         m: [1.5, -2.0, 3.0, -1.0].map(Coefficient::Constant),
-        ..GeneralPlant::default()
+        ..VaryingPlant::default()
     };
     let n = 64;
     for sensor in SENSORS {
@@ -155,7 +155,7 @@ fn constant_and_varying_dual_marches_agree_for_constant_plants() {
             .unwrap()
             .gains()
             .unwrap();
-        let grid = PlantGrid::actual(&plant.compile().unwrap(), n).unwrap();
+        let grid = VaryingGrid::actual(&plant.compile().unwrap(), n).unwrap();
         let b = ObserverSolver::on_grid(&grid, sensor)
             .unwrap()
             .gains()
@@ -173,9 +173,9 @@ fn constant_and_varying_dual_marches_agree_for_constant_plants() {
 /// Mean |residual| of the two observer kernel equations at the interior nodes, by central
 /// differences, for the kernels recovered from the dual solve; and the largest error in the
 /// kernels' boundary conditions.
-fn kernel_residuals(plant: &GeneralPlant, sensor: Sensor, n: usize) -> (f64, f64) {
+fn kernel_residuals(plant: &VaryingPlant, sensor: Sensor, n: usize) -> (f64, f64) {
     let f = plant.compile().unwrap();
-    let grid = PlantGrid::actual(&f, n).unwrap();
+    let grid = VaryingGrid::actual(&f, n).unwrap();
     let mut dual = Kernels::zeros(n);
     VaryingSolver::new(dual_grid(&grid, sensor))
         .unwrap()

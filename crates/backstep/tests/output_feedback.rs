@@ -2,23 +2,23 @@
 //! feedback by about the observer's t_F, and stays bounded with sensor noise.
 
 use backstep::kernel::{ObserverGainSource, ObserverSolver, Sensor};
-use backstep::plant::{Coefficient, GeneralPlant};
+use backstep::plant::{Coefficient, VaryingPlant};
 use backstep::sim::{
     ClosedLoop, ExactBackstepping, Measured, NoisySensor, ObserverConfig, OutputController,
     OutputFeedback, PlantState, Setup, SimConfig, Trajectory,
 };
-use backstep::GeneralGains;
+use backstep::{VaryingGains, VaryingGrid};
 
 mod common;
 use common::varying;
 
-fn plants() -> [(&'static str, GeneralPlant); 2] {
-    [("paper", GeneralPlant::default()), ("varying", varying())]
+fn plants() -> [(&'static str, VaryingPlant); 2] {
+    [("paper", VaryingPlant::default()), ("varying", varying())]
 }
 
 const SENSORS: [Sensor; 2] = [Sensor::AntiCollocated, Sensor::Collocated];
 
-fn config(plant: &GeneralPlant) -> SimConfig {
+fn config(plant: &VaryingPlant) -> SimConfig {
     SimConfig {
         plant: plant.clone(),
         n: 100,
@@ -28,18 +28,22 @@ fn config(plant: &GeneralPlant) -> SimConfig {
     }
 }
 
-fn output_feedback(plant: &GeneralPlant, observer: &ObserverConfig) -> Trajectory {
+fn output_feedback(plant: &VaryingPlant, observer: &ObserverConfig) -> Trajectory {
     let sim = ClosedLoop::new(config(plant)).unwrap();
     let setup = sim.setup().clone();
-    let source = GeneralGains::actual(plant, setup.n).unwrap();
+    let source =
+        VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), setup.n).unwrap())
+            .unwrap();
     let mut c = OutputFeedback::new(&setup, plant, &[1.0; 4], source, observer).unwrap();
     sim.run(&mut c).unwrap()
 }
 
-fn state_feedback(plant: &GeneralPlant) -> Trajectory {
+fn state_feedback(plant: &VaryingPlant) -> Trajectory {
     let sim = ClosedLoop::new(config(plant)).unwrap();
     let setup = sim.setup().clone();
-    let source = GeneralGains::actual(plant, setup.n).unwrap();
+    let source =
+        VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), setup.n).unwrap())
+            .unwrap();
     let mut c = ExactBackstepping::new(&setup, &[1.0; 4], source).unwrap();
     sim.run(&mut c).unwrap()
 }
@@ -148,7 +152,7 @@ fn output_feedback_with_sensor_noise_stays_bounded() {
 
 #[test]
 fn bad_observer_settings_are_errors() {
-    let plant = GeneralPlant::default();
+    let plant = VaryingPlant::default();
     let sim = ClosedLoop::new(config(&plant)).unwrap();
     let setup = sim.setup().clone();
     for noise in [-0.1, f64::NAN, f64::INFINITY] {
@@ -156,7 +160,9 @@ fn bad_observer_settings_are_errors() {
             noise,
             ..ObserverConfig::default()
         };
-        let source = GeneralGains::actual(&plant, setup.n).unwrap();
+        let source =
+            VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), setup.n).unwrap())
+                .unwrap();
         let e = OutputFeedback::new(&setup, &plant, &[1.0; 4], source, &cfg).unwrap_err();
         assert!(e.to_string().contains("noise"), "{e}");
     }
@@ -165,9 +171,10 @@ fn bad_observer_settings_are_errors() {
 /// The observer is built for one plant: a setup from another plant is refused.
 #[test]
 fn an_observer_for_another_plant_is_refused() {
-    let plant = GeneralPlant::default();
+    let plant = VaryingPlant::default();
     let other = ClosedLoop::new(config(&varying())).unwrap();
-    let source = GeneralGains::actual(&plant, 100).unwrap();
+    let source =
+        VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), 100).unwrap()).unwrap();
     let e = OutputFeedback::new(
         other.setup(),
         &plant,
@@ -184,7 +191,7 @@ fn an_observer_for_another_plant_is_refused() {
 /// T = 10: 4.6e-11 anti-collocated, 7.8e-6 collocated).
 #[test]
 fn output_feedback_converges_with_the_upwind_scheme() {
-    let plant = GeneralPlant::default();
+    let plant = VaryingPlant::default();
     for sensor in SENSORS {
         let cfg = SimConfig {
             n: 50,
@@ -193,7 +200,8 @@ fn output_feedback_converges_with_the_upwind_scheme() {
             ..config(&plant)
         };
         let sim = ClosedLoop::new(cfg).unwrap();
-        let source = GeneralGains::actual(&plant, 50).unwrap();
+        let source =
+            VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), 50).unwrap()).unwrap();
         let observer = ObserverConfig {
             sensor,
             ..ObserverConfig::default()
@@ -233,7 +241,7 @@ fn an_output_controller_is_given_the_boundary_measurement() {
             Ok(())
         }
     }
-    let plant = GeneralPlant::default();
+    let plant = VaryingPlant::default();
     for sensor in SENSORS {
         let sim = ClosedLoop::new(SimConfig {
             t_final: 0.5,
@@ -272,7 +280,7 @@ fn observer_gains_for_scaled_couplings_equal_those_of_the_scaled_plant() {
             let own = solver.gains().unwrap();
             let unit = solver.observer_gains(&[1.0; 4]).unwrap();
             assert_eq!((&own.p1, &own.p2), (&unit.p1, &unit.p2), "{name}");
-            let scaled_plant = GeneralPlant {
+            let scaled_plant = VaryingPlant {
                 m: std::array::from_fn(|i| match &plant.m[i] {
                     Coefficient::Constant(v) => Coefficient::Constant(v * theta[i]),
                     Coefficient::Expression(e) => {
@@ -313,9 +321,10 @@ fn observer_gains_for_scaled_couplings_equal_those_of_the_scaled_plant() {
 /// Observer gains from a source for another sensor than the run's are refused.
 #[test]
 fn observer_gains_for_another_sensor_are_refused() {
-    let plant = GeneralPlant::default();
+    let plant = VaryingPlant::default();
     let sim = ClosedLoop::new(config(&plant)).unwrap();
-    let source = GeneralGains::actual(&plant, 100).unwrap();
+    let source =
+        VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), 100).unwrap()).unwrap();
     let observer = ObserverSolver::new(&plant, Sensor::Collocated, 100).unwrap();
     let e = OutputFeedback::with_observer_gains(
         sim.setup(),

@@ -3,9 +3,9 @@
 
 use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
 use backstep::grid::l2_norm;
-use backstep::plant::{Coefficient, GeneralPlant};
+use backstep::plant::{Coefficient, VaryingPlant};
 use backstep::sim::{ClosedLoop, Controller, PlantState, Setup, SimConfig, Trajectory};
-use backstep::{GainSource, GeneralGains, NumericalGains};
+use backstep::{GainSource, NumericalGains, VaryingGains, VaryingGrid};
 
 fn expr(s: &str) -> Coefficient {
     Coefficient::Expression(s.into())
@@ -21,7 +21,7 @@ fn run(cfg: &SimConfig, source: impl GainSource) -> Trajectory {
 /// λ = V + √H, μ = √H − V, shapes g_i = 1/H, θ = (0.2, 0.3, 0.5, 0.4).
 fn channel() -> SimConfig {
     SimConfig {
-        plant: GeneralPlant {
+        plant: VaryingPlant {
             lambda: expr("0.4/(1 - 0.3*x) + sqrt(1 - 0.3*x)"),
             mu: expr("sqrt(1 - 0.3*x) - 0.4/(1 - 0.3*x)"),
             q: 1.0,
@@ -33,7 +33,7 @@ fn channel() -> SimConfig {
     }
 }
 
-/// Unit shapes through [`GeneralGains`] are the paper's run, bit for bit: the final norm is the
+/// Unit shapes through [`VaryingGains`] are the paper's run, bit for bit: the final norm is the
 /// 1.696e-9 that examples/paper.rs prints (1.698e-9 with the second-order rule along the
 /// characteristics, before the third-order one).
 #[test]
@@ -41,18 +41,30 @@ fn unit_shapes_reproduce_the_paper_run_exactly() {
     let cfg = SimConfig::default();
     let setup = ClosedLoop::new(cfg.clone()).unwrap().setup().clone();
     let numerical = run(&cfg, NumericalGains::new(&setup.plant, setup.n).unwrap());
-    let general = run(&cfg, GeneralGains::known(&cfg.plant, cfg.n).unwrap());
+    let general = run(
+        &cfg,
+        VaryingGains::new(VaryingGrid::known(&cfg.plant.compile().unwrap(), cfg.n).unwrap())
+            .unwrap(),
+    );
     assert_eq!(numerical, general);
     let last = *general.norm.last().unwrap();
     assert_eq!(format!("{last:.3e}"), "1.696e-9");
 
-    // The same constants written as an expression of x take the varying road (travel-time
-    // feet, the general march) and agree to far below the discretisation error.
+    // The same constants written as an expression of x are constant on the grid, so they take
+    // the constant road too (the one test, `VaryingGrid::as_constant`), bit for bit.
+    let mut written = cfg.clone();
+    written.plant.g[0] = expr("1 + 0*x");
+    let sim = ClosedLoop::new(written.clone()).unwrap();
+    assert!(sim.setup().as_constant().is_some());
+    assert_eq!(run(&written, sim.setup().known_gains().unwrap()), general);
+
+    // A shape 10⁻¹² away from 1 varies on the grid: the varying road (travel-time feet, the
+    // varying march) agrees with the constant one to far below the discretisation error.
     let mut varying = cfg.clone();
-    varying.plant.g[0] = expr("1 + 0*x");
+    varying.plant.g[0] = expr("1 + 1e-12*x");
     let sim = ClosedLoop::new(varying.clone()).unwrap();
-    assert!(sim.setup().profile.is_some());
-    let source = GeneralGains::known(&varying.plant, varying.n).unwrap();
+    assert!(sim.setup().as_constant().is_none());
+    let source = sim.setup().known_gains().unwrap();
     assert!(!source.is_constant());
     let other = run(&varying, source);
     let d = general
@@ -68,7 +80,7 @@ fn unit_shapes_reproduce_the_paper_run_exactly() {
 /// Adaptive control with the shapes frozen at the true θ (ρ tiny), recording the prediction
 /// errors ‖ψ − ψ̂‖ + max|φ − φ̂| on [0, 1) after each step.
 struct Probe {
-    inner: AdaptiveController<GeneralGains>,
+    inner: AdaptiveController<VaryingGains>,
     errors: Vec<(f64, f64)>,
 }
 
@@ -117,7 +129,9 @@ fn shaped_filters_predict_the_plant_with_the_true_theta() {
             m_hat0: theta,
             ..AdaptiveConfig::default()
         };
-        let source = GeneralGains::known(&cfg.plant, n).unwrap();
+        let source =
+            VaryingGains::new(VaryingGrid::known(&cfg.plant.compile().unwrap(), n).unwrap())
+                .unwrap();
         let mut probe = Probe {
             inner: AdaptiveController::new(sim.setup(), acfg, source).unwrap(),
             errors: vec![],
@@ -149,7 +163,11 @@ fn shaped_filters_predict_the_plant_with_the_true_theta() {
 fn adaptive_control_of_the_sloped_channel_converges() {
     let cfg = channel();
     let theta = cfg.plant.theta().unwrap();
-    let tr = run(&cfg, GeneralGains::known(&cfg.plant, cfg.n).unwrap());
+    let tr = run(
+        &cfg,
+        VaryingGains::new(VaryingGrid::known(&cfg.plant.compile().unwrap(), cfg.n).unwrap())
+            .unwrap(),
+    );
     let m = *tr.m_hat.last().unwrap();
     let n_end = *tr.norm.last().unwrap();
     eprintln!("sloped channel, adaptive: ‖·‖(15) = {n_end:.2e}, θ̂(15) = {m:.4?}, θ = {theta:?}");
@@ -173,7 +191,7 @@ fn adaptive_control_converges_on_twenty_seeded_varying_plants() {
         let e: [f64; 4] = std::array::from_fn(|_| u(-0.5, 0.5));
         let q = u(0.5, 1.5);
         let theta: [f64; 4] = std::array::from_fn(|_| u(0.3, 1.5));
-        let plant = GeneralPlant {
+        let plant = VaryingPlant {
             lambda: expr(&format!("{a}*(1 + {b}*sin(pi*x))")),
             mu: expr(&format!("{c}*(1 + {d}*cos(pi*x))")),
             q,
@@ -185,7 +203,11 @@ fn adaptive_control_converges_on_twenty_seeded_varying_plants() {
             t_final: 20.0,
             ..SimConfig::default()
         };
-        let tr = run(&cfg, GeneralGains::known(&plant, cfg.n).unwrap());
+        let tr = run(
+            &cfg,
+            VaryingGains::new(VaryingGrid::known(&plant.compile().unwrap(), cfg.n).unwrap())
+                .unwrap(),
+        );
         let ratio = tr.norm.last().unwrap() / tr.norm[0];
         let open = ClosedLoop::new(cfg.clone())
             .unwrap()

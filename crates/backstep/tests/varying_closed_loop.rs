@@ -1,9 +1,9 @@
 //! The closed loop of plants whose coefficients vary in x: exact backstepping reaches zero
 //! soon after t_F = ∫dx/μ + ∫dx/λ, the open loop grows.
 
-use backstep::plant::{Coefficient, GeneralPlant};
+use backstep::plant::{Coefficient, VaryingPlant};
 use backstep::sim::{ClosedLoop, ExactBackstepping, OpenLoop, SimConfig, Trajectory};
-use backstep::GeneralGains;
+use backstep::{VaryingGains, VaryingGrid};
 
 fn expr(s: &str) -> Coefficient {
     Coefficient::Expression(s.into())
@@ -11,11 +11,11 @@ fn expr(s: &str) -> Coefficient {
 
 /// Three open-loop unstable plants: a sloped channel, varying speeds with the paper's
 /// couplings, and λ = μ varying with a strongly varying m4.
-fn plants() -> Vec<(&'static str, GeneralPlant)> {
+fn plants() -> Vec<(&'static str, VaryingPlant)> {
     vec![
         (
             "channel",
-            GeneralPlant {
+            VaryingPlant {
                 lambda: expr("1.5 + 0.5*x"),
                 mu: expr("1 - 0.4*x"),
                 q: 0.8,
@@ -25,21 +25,21 @@ fn plants() -> Vec<(&'static str, GeneralPlant)> {
                     expr("1.5*cos(x)"),
                     expr("0.3*x"),
                 ],
-                ..GeneralPlant::default()
+                ..VaryingPlant::default()
             },
         ),
         (
             "speeds",
-            GeneralPlant {
+            VaryingPlant {
                 lambda: expr("exp(0.5*x)"),
                 mu: expr("2 + sin(3*x)"),
                 m: [1.5, 2.0, 2.0, 1.0].map(Coefficient::Constant),
-                ..GeneralPlant::default()
+                ..VaryingPlant::default()
             },
         ),
         (
             "m4",
-            GeneralPlant {
+            VaryingPlant {
                 lambda: expr("1 + 0.3*sin(2*x)"),
                 mu: expr("1 + 0.3*sin(2*x)"),
                 q: 1.0,
@@ -49,13 +49,13 @@ fn plants() -> Vec<(&'static str, GeneralPlant)> {
                     expr("2*exp(-x)"),
                     expr("1 + 2*cos(4*x)"),
                 ],
-                ..GeneralPlant::default()
+                ..VaryingPlant::default()
             },
         ),
     ]
 }
 
-fn config(plant: GeneralPlant) -> SimConfig {
+fn config(plant: VaryingPlant) -> SimConfig {
     SimConfig {
         plant,
         n: 100,
@@ -75,14 +75,15 @@ fn time_below(tr: &Trajectory, level: f64) -> Option<f64> {
     tr.t.get(k).copied()
 }
 
-fn exact_run(plant: &GeneralPlant, n: usize) -> Trajectory {
+fn exact_run(plant: &VaryingPlant, n: usize) -> Trajectory {
     let cfg = SimConfig {
         n,
         dt: 0.4 / n as f64,
         ..config(plant.clone())
     };
     let sim = ClosedLoop::new(cfg).unwrap();
-    let source = GeneralGains::actual(plant, n).unwrap();
+    let source =
+        VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), n).unwrap()).unwrap();
     let mut c = ExactBackstepping::new(sim.setup(), &[1.0; 4], source).unwrap();
     sim.run(&mut c).unwrap()
 }

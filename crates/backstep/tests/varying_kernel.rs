@@ -1,8 +1,8 @@
 //! Accuracy of the kernel solver for coefficients that vary in x: agreement with the constant
 //! solver, the travel-time identity, the target-system identity, convergence order.
 
-use backstep::kernel::{solve_general_kernels, VaryingSolver};
-use backstep::plant::{Coefficient, GeneralPlant, PlantGrid};
+use backstep::kernel::{solve_varying_kernels, VaryingSolver};
+use backstep::plant::{Coefficient, VaryingGrid, VaryingPlant};
 use backstep::{solve_kernels, Error, Kernels, PlantParams};
 
 fn expr(s: &str) -> Coefficient {
@@ -11,11 +11,11 @@ fn expr(s: &str) -> Coefficient {
 
 /// Three varying plants: a sloped channel (linear speeds, varying m), speeds only, and
 /// λ = μ varying with a strongly varying m4.
-fn varying_cases() -> Vec<(&'static str, GeneralPlant)> {
+fn varying_cases() -> Vec<(&'static str, VaryingPlant)> {
     vec![
         (
             "channel",
-            GeneralPlant {
+            VaryingPlant {
                 lambda: expr("1.5 + 0.5*x"),
                 mu: expr("1 - 0.4*x"),
                 q: 0.8,
@@ -25,20 +25,20 @@ fn varying_cases() -> Vec<(&'static str, GeneralPlant)> {
                     expr("-0.8*cos(x)"),
                     expr("0.3*x"),
                 ],
-                ..GeneralPlant::default()
+                ..VaryingPlant::default()
             },
         ),
         (
             "speeds",
-            GeneralPlant {
+            VaryingPlant {
                 lambda: expr("exp(0.5*x)"),
                 mu: expr("2 + sin(3*x)"),
-                ..GeneralPlant::default()
+                ..VaryingPlant::default()
             },
         ),
         (
             "m4",
-            GeneralPlant {
+            VaryingPlant {
                 lambda: expr("1 + 0.3*sin(2*x)"),
                 mu: expr("1 + 0.3*sin(2*x)"),
                 q: -0.7,
@@ -48,7 +48,7 @@ fn varying_cases() -> Vec<(&'static str, GeneralPlant)> {
                     expr("2*exp(-x)"),
                     expr("3*cos(4*x)"),
                 ],
-                ..GeneralPlant::default()
+                ..VaryingPlant::default()
             },
         ),
     ]
@@ -74,9 +74,9 @@ fn constant_cases() -> Vec<(&'static str, PlantParams)> {
 }
 
 /// The general marcher, forced, for the true couplings of `p` (θ = 1).
-fn varying_kernels(p: &GeneralPlant, n: usize) -> Kernels {
+fn varying_kernels(p: &VaryingPlant, n: usize) -> Kernels {
     let mut solver =
-        VaryingSolver::new(PlantGrid::actual(&p.compile().unwrap(), n).unwrap()).unwrap();
+        VaryingSolver::new(VaryingGrid::actual(&p.compile().unwrap(), n).unwrap()).unwrap();
     let mut k = Kernels::zeros(n);
     solver.kernels(&[1.0; 4], &mut k).unwrap();
     k
@@ -113,7 +113,7 @@ fn on_coarse(k: &Kernels, n0: usize) -> Vec<f64> {
 fn general_marcher_with_constant_coefficients_agrees_with_the_constant_solver_to_rounding() {
     for (name, p) in constant_cases() {
         for n in [16, 50, 201] {
-            let grid = PlantGrid::constant(&p.known(), p.m, n).unwrap();
+            let grid = VaryingGrid::constant(&p.known(), p.m, n).unwrap();
             let mut solver = VaryingSolver::new(grid).unwrap();
             let mut k = Kernels::zeros(n);
             solver.kernels(&[1.0; 4], &mut k).unwrap();
@@ -123,7 +123,7 @@ fn general_marcher_with_constant_coefficients_agrees_with_the_constant_solver_to
             eprintln!("{name}, N = {n}: max |general − constant| / max|K| = {rel:.2e}");
             assert!(rel < 1e-12, "{name}, N = {n}: {rel:.2e}");
             // θ scales the shapes: shapes m with θ = 1 equal shapes 1 with θ = m.
-            let grid = PlantGrid::constant(&p.known(), [1.0; 4], n).unwrap();
+            let grid = VaryingGrid::constant(&p.known(), [1.0; 4], n).unwrap();
             let mut solver = VaryingSolver::new(grid).unwrap();
             let mut k2 = Kernels::zeros(n);
             solver.kernels(&p.m, &mut k2).unwrap();
@@ -131,12 +131,12 @@ fn general_marcher_with_constant_coefficients_agrees_with_the_constant_solver_to
         }
     }
     // Constant coefficients written as expressions take the same road.
-    let g = GeneralPlant {
+    let g = VaryingPlant {
         lambda: expr("1.7"),
         mu: expr("0.6"),
         q: 0.8,
         m: [expr("1.5"), expr("-2"), expr("3"), expr("-1")],
-        ..GeneralPlant::default()
+        ..VaryingPlant::default()
     };
     let reference = solve_kernels(&constant_cases()[1].1, 64).unwrap();
     let k = varying_kernels(&g, 64);
@@ -152,7 +152,7 @@ fn travel_time_identity_holds_along_alpha_characteristics() {
     let p = &varying_cases()[0].1;
     let f = p.compile().unwrap();
     let n = 64;
-    let grid = PlantGrid::actual(&f, n).unwrap();
+    let grid = VaryingGrid::actual(&f, n).unwrap();
     let t_lambda = |x: f64| 2.0 * (1.0 + x / 3.0).ln();
     let t_mu = |x: f64| -2.5 * (1.0 - 0.4 * x).ln();
     let mut table_err: f64 = 0.0;
@@ -292,9 +292,9 @@ fn kernel_error_at_n_400_meets_the_aim_for_lambda_over_mu_from_a_quarter_to_4() 
             .iter()
             .map(|&n| solve_kernels(&p, n).unwrap())
             .collect();
-        let g = GeneralPlant {
+        let g = VaryingPlant {
             lambda: expr(&format!("{} + 0*x", p.lambda)),
-            ..GeneralPlant::from(p)
+            ..VaryingPlant::from(p)
         };
         let gs: Vec<Kernels> = [400, 800, 1600]
             .iter()
@@ -323,25 +323,25 @@ fn kernel_error_at_n_400_meets_the_aim_for_lambda_over_mu_from_a_quarter_to_4() 
     // The public entry point takes the same road.
     let p = &varying_cases()[0].1;
     assert_eq!(
-        solve_general_kernels(p, 40).unwrap(),
+        solve_varying_kernels(p, 40).unwrap(),
         varying_kernels(p, 40)
     );
 }
 
 #[test]
 fn too_coarse_grids_are_refused_with_a_grid_that_works() {
-    let p = GeneralPlant {
+    let p = VaryingPlant {
         lambda: expr("1 + x"),
         m: [expr("60*(1 + x)"), 0.0.into(), expr("40"), 0.0.into()],
-        ..GeneralPlant::default()
+        ..VaryingPlant::default()
     };
-    let e = solve_general_kernels(&p, 10).unwrap_err();
+    let e = solve_varying_kernels(&p, 10).unwrap_err();
     let text = e.to_string();
     eprintln!("{text}");
     let Error::GridTooCoarse { remedy, .. } = e else {
         panic!("{text}")
     };
     let n: usize = remedy.rsplit(' ').next().unwrap().parse().unwrap();
-    let k = solve_general_kernels(&p, n).unwrap();
+    let k = solve_varying_kernels(&p, n).unwrap();
     assert!(k.alpha.iter().all(|v| v.is_finite()));
 }

@@ -106,7 +106,7 @@ pub fn run(args: &KernelArgs) -> Result<()> {
 }
 
 /// The observer gains p1, p2 of `plant` for `sensor`, timed, as JSON or CSV `x,p1,p2`.
-fn observer(plant: &backstep::GeneralPlant, sensor: Sensor, args: &KernelArgs) -> Result<()> {
+fn observer(plant: &backstep::VaryingPlant, sensor: Sensor, args: &KernelArgs) -> Result<()> {
     if args.full {
         bail!("--observer prints the injection gains p1, p2 only (no --full)");
     }
@@ -133,7 +133,7 @@ fn observer(plant: &backstep::GeneralPlant, sensor: Sensor, args: &KernelArgs) -
 }
 
 /// ρ, θ, κ and g of `plant`, as JSON or CSV `x,theta,kappa,g,rho`.
-fn canonical(plant: &backstep::GeneralPlant, args: &KernelArgs) -> Result<()> {
+fn canonical(plant: &backstep::VaryingPlant, args: &KernelArgs) -> Result<()> {
     let r = canonical_form(plant, args.n)?;
     let text = match args.format {
         Format::Json => format!("{}\n", serde_json::to_string(&r)?),

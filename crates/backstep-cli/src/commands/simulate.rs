@@ -9,7 +9,7 @@ use backstep::adaptive::{AdaptiveController, Estimator};
 use backstep::kernel::Sensor;
 use backstep::sim::Trajectory;
 use backstep::transport::Scheme;
-use backstep::{GainSource, GeneralGains};
+use backstep::GainSource;
 use backstep_experiment::{
     run as run_experiment, ControllerKind, Experiment, Overrides, RunResult, RunSpec, Spelling,
 };
@@ -319,7 +319,7 @@ fn figures_of(
             }
         }
         None => {
-            let mut numerical = GeneralGains::known_checked(r.spec.sim.plant(), exp.sim.n)?;
+            let mut numerical = r.spec.sim.setup().known_gains()?;
             let mut applied = |k: usize, g: &mut backstep::Gains| {
                 numerical.gains(&tr.m_hat[k], g).map_err(Into::into)
             };

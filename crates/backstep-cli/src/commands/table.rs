@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use backstep::adaptive::AdaptiveController;
-use backstep::plant::PlantFamily;
+use backstep::plant::VaryingFamily;
 use backstep::sim::{ClosedLoop, Trajectory};
 use backstep::{GainSource, NumericalGains, Timed};
 use backstep_neural::metrics::{kernel_errors, Sampling};
@@ -120,7 +120,7 @@ pub fn run(args: &TableArgs) -> Result<()> {
         .known_constant()
         .filter(|_| base.sim.plant.as_constant().is_some())
         .context("the table compares against the neural operator, which is trained for constant coefficients: [sim.plant] must hold numbers")?;
-    let family = PlantFamily::from(known);
+    let family = VaryingFamily::from(known);
     let neural_for = |exp: &Experiment| {
         NeuralSource::load(
             args.model.as_deref(),

@@ -16,9 +16,9 @@ use std::path::Path;
 
 use anyhow::Result;
 use backstep::kernel::Canonical;
-use backstep::plant::PlantFamily;
+use backstep::plant::VaryingFamily;
 use backstep::sim::Trajectory;
-use backstep::{GainSource, Gains, GeneralGains, Kernels};
+use backstep::{GainSource, Gains, Kernels, VaryingGains};
 use backstep_neural::metrics::KernelErrors;
 use backstep_neural::{GuardedGains, KernelOperator};
 
@@ -527,7 +527,7 @@ pub fn write_guard_plots(
 /// the final estimate. `done` is called with each figure's name once written.
 pub fn write_neural_plots(
     dir: &Path,
-    family: &PlantFamily,
+    family: &VaryingFamily,
     neural: &mut dyn KernelOperator,
     tr: &Trajectory,
     err: &KernelErrors,
@@ -558,7 +558,7 @@ pub fn write_neural_plots(
         return Ok(());
     };
     let mut exact = Kernels::zeros(n);
-    GeneralGains::family(family, n)?.kernels(&m, &mut exact)?;
+    VaryingGains::family(family, n)?.kernels(&m, &mut exact)?;
     let mut approx = Kernels::zeros(n);
     neural.kernels(&m, &mut approx)?;
     // At most MAX_COLUMNS + 1 rows and columns (the first and last among them).

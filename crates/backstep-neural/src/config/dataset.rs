@@ -1,6 +1,6 @@
 //! How a kernel data set is drawn: [`DatasetConfig`].
 
-use backstep::plant::{KnownPlant, PlantFamily};
+use backstep::plant::{KnownPlant, VaryingFamily};
 use backstep::Theta;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -32,7 +32,7 @@ pub struct DatasetConfig {
     /// m_i(x) = θ_i g_i(x) with θ drawn from the box (the `m` of the data), and `lambda`, `mu`,
     /// `q` must be the family's values at x = 0. Default none: constant λ, μ, unit shapes.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub family: Option<PlantFamily>,
+    pub family: Option<VaryingFamily>,
 }
 
 impl Default for DatasetConfig {
@@ -74,7 +74,7 @@ impl DatasetConfig {
     }
 
     /// The family's coefficients when they vary in x (`None` for a constant family).
-    pub fn varying_family(&self) -> Option<&PlantFamily> {
+    pub fn varying_family(&self) -> Option<&VaryingFamily> {
         self.family.as_ref().filter(|f| f.as_constant().is_none())
     }
 

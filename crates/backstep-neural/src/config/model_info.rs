@@ -1,7 +1,7 @@
 //! The saved model's description (`config.json`): [`ModelInfo`], [`HeadInfo`], and the
 //! input scaling training and inference share ([`InputScaling`]).
 
-use backstep::plant::{KnownPlant, PlantFamily};
+use backstep::plant::{KnownPlant, VaryingFamily};
 use backstep::Theta;
 use serde::{Deserialize, Serialize};
 
@@ -153,13 +153,13 @@ impl ModelInfo {
 
     /// Check that the model was trained for this plant family: `None` asks for constant λ, μ
     /// and unit shapes (then [`ModelInfo::check_plant`] compares λ, μ, q).
-    pub fn check_family(&self, family: Option<&PlantFamily>) -> Result<()> {
+    pub fn check_family(&self, family: Option<&VaryingFamily>) -> Result<()> {
         let requested = family.filter(|f| f.as_constant().is_none());
         let trained = self.dataset.varying_family();
         if trained == requested {
             return Ok(());
         }
-        let show = |f: Option<&PlantFamily>| match f {
+        let show = |f: Option<&VaryingFamily>| match f {
             Some(f) => format!(
                 "lambda = {}, mu = {}, q = {}, g = [{}]",
                 f.lambda,

@@ -7,7 +7,7 @@
 //! ```
 //!
 //! so that ψ = m1 n1 + m2 n2 + q n3 after 1/λ and φ = m3 z1 + m4 z2 + z3 after 1/μ. When the
-//! setup has a profile (speeds λ(x), μ(x), couplings m_i = θ_i g_i(x)), the filters transport
+//! setup's coefficients vary (speeds λ(x), μ(x), couplings m_i = θ_i g_i(x)), the filters transport
 //! with the varying speeds and their sources carry the shapes: n1 takes g1 ψ, n2 g2 φ, z1 g3 ψ,
 //! z2 g4 φ (docs/model.md#spatially-varying-coefficients).
 
@@ -54,38 +54,33 @@ struct Shaped {
 impl Filters {
     /// Filters for the setup's λ, μ, N, dt and scheme, all starting at `initial`.
     pub fn new(setup: &Setup, initial: f64) -> Result<Self> {
-        let Setup {
-            plant,
-            profile,
-            n,
-            dt,
-            scheme,
-        } = setup.check()?;
+        let setup = setup.check()?;
+        let (n, dt, scheme, grid) = (setup.n, setup.dt, setup.scheme, &setup.grid);
         let v = vec![initial; n + 1];
-        let max_speed = profile
-            .as_ref()
-            .map_or(plant.lambda.max(plant.mu), |p| p.max_speed());
+        let constant = setup.as_constant();
+        let max_speed = match constant {
+            Some((plant, _)) => plant.lambda.max(plant.mu),
+            None => grid.max_speed(),
+        };
         let substeps = substeps(max_speed, n, dt, scheme);
         let h = dt / substeps as f64;
-        let (right, left) = match &profile {
-            Some(p) => (
-                Advection::varying(&p.lambda, &p.t_lambda, true, h, scheme)?,
-                Advection::varying(&p.mu, &p.t_mu, false, h, scheme)?,
-            ),
-            None => (
+        let (right, left) = match constant {
+            Some((plant, _)) => (
                 Advection::new(plant.lambda, n, h, scheme)?,
                 Advection::new(-plant.mu, n, h, scheme)?,
             ),
+            None => (
+                Advection::varying(&grid.lambda, &grid.t_lambda, true, h, scheme)?,
+                Advection::varying(&grid.mu, &grid.t_mu, false, h, scheme)?,
+            ),
         };
-        let shapes = profile
-            .filter(|p| p.shape.iter().flatten().any(|&g| g != 1.0))
-            .map(|p| {
-                Box::new(Shaped {
-                    g: p.shape.clone(),
-                    old: std::array::from_fn(|_| vec![0.0; n + 1]),
-                    new: std::array::from_fn(|_| vec![0.0; n + 1]),
-                })
-            });
+        let shapes = grid.shape.iter().flatten().any(|&g| g != 1.0).then(|| {
+            Box::new(Shaped {
+                g: grid.shape.clone(),
+                old: std::array::from_fn(|_| vec![0.0; n + 1]),
+                new: std::array::from_fn(|_| vec![0.0; n + 1]),
+            })
+        });
         let z = PlantState {
             psi: vec![0.0; n + 1],
             phi: vec![0.0; n + 1],

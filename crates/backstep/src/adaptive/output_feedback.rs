@@ -264,7 +264,7 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
     pub fn new(setup: &Setup, cfg: AdaptiveOutputConfig, source: S) -> Result<Self> {
         let setup = setup.check()?;
         cfg.check()?;
-        if setup.profile.is_some() {
+        if !matches!(setup.as_constant(), Some((_, g)) if g == [1.0; 4]) {
             return Err(Error::InvalidCoefficient {
                 name: "plant".into(),
                 text: "λ(x), μ(x) or shapes g(x)".into(),

@@ -2,14 +2,14 @@
 //!
 //! The closed loop asks a [`GainSource`] for α(1,·), β(1,·) from the current parameter
 //! estimate and applies [`backstepping_u`]. It does not know whether the gains come from the
-//! numerical solver ([`NumericalGains`], [`GeneralGains`] for coefficients that vary in x) or a
+//! numerical solver ([`NumericalGains`], [`VaryingGains`] for coefficients that vary in x) or a
 //! trained operator.
 
-mod general;
 mod timed;
+mod varying;
 
-pub use general::{GeneralGains, TRUE_PLANT};
 pub use timed::{KernelClock, Timed};
+pub use varying::VaryingGains;
 
 use crate::error::{Error, Result};
 use crate::grid::check_grid_len;

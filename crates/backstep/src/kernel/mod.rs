@@ -7,7 +7,7 @@
 //!
 //! [`march`] solves the Goursat problem by marching in x; [`inverse`] gives α_I, β_I;
 //! [`closed_form`] holds the exact solution for m2 = 0 used by the tests; [`varying`] solves
-//! the equations of the general plant, whose coefficients vary in x; [`observer_gains`] gives the
+//! the equations of the varying plant, whose coefficients vary in x; [`observer_gains`] gives the
 //! observer gains p1, p2 from the same marches on a dual plant; [`canonical`] the observer
 //! canonical form (ρ, θ, κ) of the input–output map and [`convolution`] its control kernel g.
 
@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::grid::{check_grid_len, check_n, Triangle};
-use crate::plant::{GeneralPlant, PlantGrid, PlantParams};
+use crate::plant::{PlantParams, VaryingGrid, VaryingPlant, TRUE_PLANT};
 
 /// The gains α(1, ξ_j), β(1, ξ_j), j = 0..=N: the only part of the kernels the control law uses.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -175,25 +175,25 @@ pub fn solve_gains(params: &PlantParams, n: usize) -> Result<Gains> {
     Ok(out)
 }
 
-/// Both kernels of a general plant on the full triangle: the constant solver when every
-/// coefficient is a number, else [`VaryingSolver`] (allocates).
-pub fn solve_general_kernels(plant: &GeneralPlant, n: usize) -> Result<Kernels> {
-    if let Some(p) = plant.as_constant() {
-        return solve_kernels(&p, n);
+/// Both kernels of a varying plant on the full triangle: the constant solver when its
+/// coefficients are constant ([`VaryingGrid::as_constant`]), else [`VaryingSolver`] (allocates).
+pub fn solve_varying_kernels(plant: &VaryingPlant, n: usize) -> Result<Kernels> {
+    let grid = VaryingGrid::actual(&plant.compile()?, n)?;
+    if let Some((known, m)) = grid.as_constant() {
+        return solve_kernels(&known.with_m(m)?, n);
     }
-    let mut solver = VaryingSolver::new(PlantGrid::actual(&plant.compile()?, n)?)?;
     let mut out = Kernels::zeros(n);
-    solver.kernels(&crate::TRUE_PLANT, &mut out)?;
+    VaryingSolver::new(grid)?.kernels(&TRUE_PLANT, &mut out)?;
     Ok(out)
 }
 
-/// The gains of a general plant in O(N) memory (see [`solve_general_kernels`]).
-pub fn solve_general_gains(plant: &GeneralPlant, n: usize) -> Result<Gains> {
-    if let Some(p) = plant.as_constant() {
-        return solve_gains(&p, n);
+/// The gains of a varying plant in O(N) memory (see [`solve_varying_kernels`]).
+pub fn solve_varying_gains(plant: &VaryingPlant, n: usize) -> Result<Gains> {
+    let grid = VaryingGrid::actual(&plant.compile()?, n)?;
+    if let Some((known, m)) = grid.as_constant() {
+        return solve_gains(&known.with_m(m)?, n);
     }
-    let mut solver = VaryingSolver::new(PlantGrid::actual(&plant.compile()?, n)?)?;
     let mut out = Gains::zeros(n);
-    solver.gains(&crate::TRUE_PLANT, &mut out)?;
+    VaryingSolver::new(grid)?.gains(&TRUE_PLANT, &mut out)?;
     Ok(out)
 }

@@ -35,7 +35,7 @@ use super::{Gains, KernelSolver, VaryingSolver};
 use crate::error::{Error, Result};
 use crate::grid::check_grid_len;
 use crate::plant::Theta;
-use crate::plant::{CheckedPlant, GeneralPlant, KnownPlant, PlantGrid, PlantParams};
+use crate::plant::{CheckedPlant, KnownPlant, PlantParams, VaryingGrid, VaryingPlant};
 use crate::TRUE_PLANT;
 
 /// Where the observer's single boundary measurement is taken.
@@ -149,8 +149,8 @@ pub fn dual_m(m: &Theta, sensor: Sensor) -> Theta {
 }
 
 /// The dual plant of a sampled plant whose shapes are its couplings (a
-/// [`PlantGrid::actual`]); its couplings are again its shapes (θ = 1).
-pub fn dual_grid(g: &PlantGrid, sensor: Sensor) -> PlantGrid {
+/// [`VaryingGrid::actual`]); its couplings are again its shapes (θ = 1).
+pub fn dual_grid(g: &VaryingGrid, sensor: Sensor) -> VaryingGrid {
     let n = g.n;
     let [m1, m2, m3, m4] = &g.shape;
     let plus = |a: &[f64], b: &[f64], s: f64| -> Vec<f64> {
@@ -161,7 +161,7 @@ pub fn dual_grid(g: &PlantGrid, sensor: Sensor) -> PlantGrid {
             let rev = |v: &[f64]| -> Vec<f64> { v.iter().rev().copied().collect() };
             let neg_rev = |v: &[f64]| -> Vec<f64> { v.iter().rev().map(|x| -x).collect() };
             let travel = |t: &[f64]| -> Vec<f64> { (0..=n).map(|k| t[n] - t[n - k]).collect() };
-            PlantGrid {
+            VaryingGrid {
                 n,
                 q: 0.0,
                 lambda: rev(&g.lambda),
@@ -178,7 +178,7 @@ pub fn dual_grid(g: &PlantGrid, sensor: Sensor) -> PlantGrid {
                 t_mu: travel(&g.t_mu),
             }
         }
-        Sensor::Collocated => PlantGrid {
+        Sensor::Collocated => VaryingGrid {
             n,
             q: g.q * g.lambda[0] / g.mu[0],
             lambda: g.mu.clone(),
@@ -201,7 +201,7 @@ pub fn dual_grid(g: &PlantGrid, sensor: Sensor) -> PlantGrid {
 ///
 /// `theta` scales the couplings of the plant the source was built for: m_i(x) θ_i, so that
 /// θ = [`crate::TRUE_PLANT`] gives the plant itself (the convention of
-/// [`crate::GeneralGains::actual`]); an operator built for (λ, μ, q) alone takes θ = m.
+/// [`crate::Setup::actual_gains`]); an operator built for (λ, μ, q) alone takes θ = m.
 pub trait ObserverGainSource {
     /// Intervals N of the grid.
     fn n(&self) -> usize;
@@ -228,40 +228,40 @@ pub struct ObserverSolver {
 enum Dual {
     Constant(PlantParams, KernelSolver),
     /// The dual's solver and the sampled plant itself (for couplings scaled by θ ≠ 1).
-    Varying(Box<VaryingSolver>, Box<PlantGrid>),
+    Varying(Box<VaryingSolver>, Box<VaryingGrid>),
 }
 
 impl ObserverSolver {
     /// Solver for the true `plant` (all of its coefficients are known to the observer) on
     /// N intervals.
-    pub fn new(plant: &GeneralPlant, sensor: Sensor, n: usize) -> Result<Self> {
+    pub fn new(plant: &VaryingPlant, sensor: Sensor, n: usize) -> Result<Self> {
         Self::for_checked(&plant.checked()?, sensor, n)
     }
 
     /// [`ObserverSolver::new`] of a plant compiled once.
     pub fn for_checked(plant: &CheckedPlant, sensor: Sensor, n: usize) -> Result<Self> {
-        if let Some(p) = plant.plant().as_constant() {
-            let p = p.check()?;
-            return Ok(Self {
-                sensor,
-                lambda1: p.lambda,
-                mu0: p.mu,
-                dual: Dual::Constant(dual_params(&p, sensor)?, KernelSolver::new(n)?),
-                out: Gains::zeros(n),
-            });
-        }
-        Self::on_grid(&PlantGrid::actual(plant.fns(), n)?, sensor)
+        Self::on_grid(&VaryingGrid::actual(plant.fns(), n)?, sensor)
     }
 
-    /// Solver for a sampled plant whose shapes are its couplings ([`PlantGrid::actual`]).
-    pub fn on_grid(grid: &PlantGrid, sensor: Sensor) -> Result<Self> {
+    /// Solver for a sampled plant whose shapes are its couplings ([`VaryingGrid::actual`]):
+    /// the constant solver when [`VaryingGrid::as_constant`] says so.
+    pub fn on_grid(grid: &VaryingGrid, sensor: Sensor) -> Result<Self> {
         let n = grid.n;
-        let dual = dual_grid(grid, sensor);
+        let dual = match grid.as_constant() {
+            Some((known, m)) => {
+                let p = known.with_m(m)?;
+                Dual::Constant(dual_params(&p, sensor)?, KernelSolver::new(n)?)
+            }
+            None => Dual::Varying(
+                Box::new(VaryingSolver::new(dual_grid(grid, sensor))?),
+                Box::new(grid.clone()),
+            ),
+        };
         Ok(Self {
             sensor,
             lambda1: grid.lambda[n],
             mu0: grid.mu[0],
-            dual: Dual::Varying(Box::new(VaryingSolver::new(dual)?), Box::new(grid.clone())),
+            dual,
             out: Gains::zeros(n),
         })
     }
@@ -341,7 +341,7 @@ impl ObserverGainSource for ObserverSolver {
 
 /// The observer gains of `plant` for `sensor` on N intervals (allocates).
 pub fn solve_observer_gains(
-    plant: &GeneralPlant,
+    plant: &VaryingPlant,
     sensor: Sensor,
     n: usize,
 ) -> Result<ObserverGains> {

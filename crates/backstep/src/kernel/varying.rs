@@ -7,7 +7,7 @@
 //! μ(x) β_x + μ(ξ) β_ξ = m2(ξ) α + (m4(ξ) − m4(x) − μ′(ξ)) β,       β(x, 0) = q λ(0)/μ(0) α(x, 0)
 //! ```
 //!
-//! with m_i = θ_i g_i for the shapes g_i of a [`PlantGrid`].
+//! with m_i = θ_i g_i for the shapes g_i of a [`VaryingGrid`].
 //!
 //! **Characteristics in travel time.** Along both families dx/ds = μ(x), so one row step
 //! x_{i−1} → x_i takes s = Δ_i = T_μ(x_i) − T_μ(x_{i−1}). Along α, T_μ(x) + T_λ(ξ) is
@@ -20,7 +20,7 @@
 //!
 //! Values at a foot are quadratic Lagrange interpolants in the travel-time variable itself
 //! (T_λ on a row for α, T_μ for β, T_μ + T_λ on the diagonal, T_μ on the column ξ = 0), whose
-//! nodes come from the exact tables of [`PlantGrid`]: no characteristic is integrated and no
+//! nodes come from the exact tables of [`VaryingGrid`]: no characteristic is integrated and no
 //! equation is solved for a foot. Along each characteristic the right-hand side is integrated by
 //! the third-order Adams–Moulton rule over the points on rows i−1 and i−2 (steps Δ_i, Δ_{i−1}),
 //! by the trapezoid rule where the point on row i−2 is missing (near the diagonal and ξ = 0, and
@@ -35,8 +35,8 @@
 use super::{Gains, Kernels};
 use crate::error::{Error, Result};
 use crate::grid::{check_n, Triangle};
-use crate::plant::PlantGrid;
 use crate::plant::Theta;
+use crate::plant::VaryingGrid;
 
 /// Smallest pivot of a local trapezoid system that the march accepts (as in [`super::march`]).
 const MIN_PIVOT: f64 = 1e-3;
@@ -142,11 +142,11 @@ struct RhsRows {
     cur_b: Vec<f64>,
 }
 
-/// Reusable workspace for one known general plant on one grid: after
+/// Reusable workspace for one known varying plant on one grid: after
 /// [`VaryingSolver::new`] no solve allocates.
 #[derive(Debug, Clone)]
 pub struct VaryingSolver {
-    grid: PlantGrid,
+    grid: VaryingGrid,
     /// T_μ + T_λ on the nodes (the diagonal's travel-time coordinate).
     t_diag: Vec<f64>,
     den_lambda: Vec<[f64; 3]>,
@@ -186,7 +186,7 @@ fn cumulative_integral(f: &[f64], out: &mut [f64]) {
 
 impl VaryingSolver {
     /// Workspace for the known plant `grid` (λ, μ, q, shapes g_i on N ≥ 2 intervals).
-    pub fn new(grid: PlantGrid) -> Result<Self> {
+    pub fn new(grid: VaryingGrid) -> Result<Self> {
         let n = check_n(grid.n)?;
         let t_diag: Vec<f64> = grid
             .t_mu
@@ -234,7 +234,7 @@ impl VaryingSolver {
     }
 
     /// The known plant on the grid.
-    pub fn grid(&self) -> &PlantGrid {
+    pub fn grid(&self) -> &VaryingGrid {
         &self.grid
     }
 

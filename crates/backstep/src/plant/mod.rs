@@ -5,21 +5,26 @@
 //! φ_t − μ φ_x = m3 ψ + m4 φ,   φ(1,t) = U(t)
 //! ```
 //!
-//! [`PlantParams`] holds constant coefficients; [`GeneralPlant`] lets each coefficient be an
-//! expression of x ([`coefficient`]), and [`PlantGrid`] is its known part sampled on a grid.
+//! [`PlantParams`] holds constant coefficients; [`VaryingPlant`] lets each coefficient be an
+//! expression of x ([`coefficient`]), and [`VaryingGrid`] is its known part sampled on a grid.
 
 pub mod coefficient;
-pub mod general;
 pub mod on_grid;
+pub mod varying;
 
 pub use coefficient::{Coefficient, CoefficientFn};
-pub use general::{compilations, CheckedPlant, GeneralPlant, PlantFamily, PlantFns};
-pub use on_grid::PlantGrid;
+pub use on_grid::VaryingGrid;
+pub use varying::{compilations, CheckedPlant, VaryingFamily, VaryingFns, VaryingPlant};
 
 /// The parameter vector θ = (θ1, θ2, θ3, θ4) of the couplings m_i(x) = θ_i g_i(x) (m itself
 /// for unit shapes): what the adaptive law estimates (m̂), what every gain source and operator
 /// takes, and the shape of its bounds m̄. The one place the system's arity is spelled out.
 pub type Theta = [f64; 4];
+
+/// θ of the true plant for a source built on its grid ([`VaryingGrid::actual`]), whose shapes
+/// are the plant's couplings m_i(x) g_i(x): the true plant's gains are asked for as
+/// `TRUE_PLANT`.
+pub const TRUE_PLANT: Theta = [1.0; 4];
 
 use serde::{Deserialize, Serialize};
 

@@ -1,4 +1,4 @@
-//! The known part of a general plant sampled on the grid x_k = k/N, with its travel times
+//! The known part of a varying plant sampled on the grid x_k = k/N, with its travel times
 //!
 //! ```text
 //! T_λ(x) = ∫₀ˣ dy/λ(y),   T_μ(x) = ∫₀ˣ dy/μ(y)
@@ -8,7 +8,7 @@
 //! the kernel march and the transport schemes read characteristic positions off exact-to-
 //! rounding tables instead of integrating them again.
 
-use super::general::{GeneralPlant, PlantFamily, PlantFns};
+use super::varying::{VaryingFamily, VaryingFns, VaryingPlant};
 use super::KnownPlant;
 use super::Theta;
 use crate::error::{Error, Result};
@@ -16,7 +16,7 @@ use crate::grid::check_n;
 
 /// λ, μ, their derivatives, the shapes g_i and the travel times on x_k = k/N, k = 0..=N.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlantGrid {
+pub struct VaryingGrid {
     /// Intervals N.
     pub n: usize,
     /// Reflection q at x = 0.
@@ -44,14 +44,14 @@ const GAUSS3: [(f64, f64); 3] = [
     (0.887_298_334_620_741_7, 5.0 / 18.0),
 ];
 
-impl PlantGrid {
+impl VaryingGrid {
     /// What the controller knows: λ, μ, q and the shapes g_i.
-    pub fn known(f: &PlantFns, n: usize) -> Result<Self> {
+    pub fn known(f: &VaryingFns, n: usize) -> Result<Self> {
         Self::build(f, n, |i, x| f.g[i].eval(x))
     }
 
     /// The true plant: shapes m_i(x) g_i(x), so that θ = (1, 1, 1, 1) gives the couplings.
-    pub fn actual(f: &PlantFns, n: usize) -> Result<Self> {
+    pub fn actual(f: &VaryingFns, n: usize) -> Result<Self> {
         Self::build(f, n, |i, x| f.coupling(i, x))
     }
 
@@ -74,7 +74,7 @@ impl PlantGrid {
         })
     }
 
-    fn build(f: &PlantFns, n: usize, shape: impl Fn(usize, f64) -> f64) -> Result<Self> {
+    fn build(f: &VaryingFns, n: usize, shape: impl Fn(usize, f64) -> f64) -> Result<Self> {
         check_n(n)?;
         let xs: Vec<f64> = (0..=n).map(|k| k as f64 / n as f64).collect();
         let sample = |name: &str, g: &dyn Fn(f64) -> f64| -> Result<Vec<f64>> {
@@ -148,6 +148,28 @@ impl PlantGrid {
         Ok(grid)
     }
 
+    /// The one test of constant coefficients, which picks the constant-coefficient fast path
+    /// for the controller, the observer, the stepper and `backstep kernel`: λ, μ and every
+    /// shape the same at every grid point, with λ′ = μ′ = 0. Gives (λ, μ, q) and the four
+    /// constant shapes; on the true plant's grid ([`VaryingGrid::actual`]) those are its m.
+    pub fn as_constant(&self) -> Option<(KnownPlant, Theta)> {
+        let same = |v: &[f64]| v.iter().all(|&c| c == v[0]);
+        let zero = |v: &[f64]| v.iter().all(|&c| c == 0.0);
+        let constant = same(&self.lambda)
+            && same(&self.mu)
+            && zero(&self.dlambda)
+            && zero(&self.dmu)
+            && self.shape.iter().all(|g| same(g));
+        constant.then(|| {
+            let plant = KnownPlant {
+                lambda: self.lambda[0],
+                mu: self.mu[0],
+                q: self.q,
+            };
+            (plant, std::array::from_fn(|i| self.shape[i][0]))
+        })
+    }
+
     /// Largest speed max_k max(λ(x_k), μ(x_k)).
     pub fn max_speed(&self) -> f64 {
         self.lambda
@@ -162,21 +184,21 @@ impl PlantGrid {
     }
 }
 
-impl GeneralPlant {
+impl VaryingPlant {
     /// t_F = ∫₀¹ dx/μ(x) + ∫₀¹ dx/λ(x): the finite time of the exact closed loop.
     pub fn finite_time(&self) -> Result<f64> {
         if let Some(k) = self.known_constant() {
             let k = k.check()?;
             return Ok(1.0 / k.lambda + 1.0 / k.mu);
         }
-        let grid = PlantGrid::known(&self.compile()?, 64)?;
+        let grid = VaryingGrid::known(&self.compile()?, 64)?;
         Ok(grid.t_lambda[64] + grid.t_mu[64])
     }
 }
 
-impl PlantFamily {
-    /// The family's known part on N intervals, validated (see [`GeneralPlant::compile`]).
-    pub fn grid(&self, n: usize) -> Result<PlantGrid> {
-        PlantGrid::known(&self.with_theta([0.0; 4]).compile()?, n)
+impl VaryingFamily {
+    /// The family's known part on N intervals, validated (see [`VaryingPlant::compile`]).
+    pub fn grid(&self, n: usize) -> Result<VaryingGrid> {
+        VaryingGrid::known(&self.with_theta([0.0; 4]).compile()?, n)
     }
 }

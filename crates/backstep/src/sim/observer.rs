@@ -15,7 +15,7 @@ use super::plant::{estimation_error, Injection, PlantSim, PlantState};
 use super::setup::Setup;
 use crate::error::{Error, Result};
 use crate::kernel::{ObserverGains, Sensor};
-use crate::plant::{CheckedPlant, GeneralPlant};
+use crate::plant::{CheckedPlant, VaryingPlant};
 
 /// A boundary observer of a known plant: its estimate (ψ̂, φ̂) and its stepper.
 #[derive(Debug, Clone)]
@@ -30,7 +30,7 @@ impl Observer {
     /// setup of a loop on this plant), with injection gains `gains` (on the setup's grid),
     /// starting from `initial`.
     pub fn new(
-        plant: &GeneralPlant,
+        plant: &VaryingPlant,
         setup: &Setup,
         gains: ObserverGains,
         initial: PlantState,

@@ -20,7 +20,7 @@ use crate::control::{backstepping_u, GainSource};
 use crate::error::{finite, Error, Result};
 use crate::kernel::{Gains, ObserverGainSource, ObserverSolver, Sensor};
 use crate::plant::Theta;
-use crate::plant::{CheckedPlant, GeneralPlant};
+use crate::plant::{CheckedPlant, VaryingPlant};
 
 /// The observer of an output-feedback run (`[observer]` in an experiment file).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -86,11 +86,11 @@ pub struct OutputFeedback {
 
 impl OutputFeedback {
     /// Controller gains for the couplings `m` from `source` (on the setup's grid; for
-    /// [`crate::GeneralGains::actual`] pass [`crate::TRUE_PLANT`]), observer gains for the true
+    /// [`crate::Setup::actual_gains`] pass [`crate::TRUE_PLANT`]), observer gains for the true
     /// `plant` and `config.sensor` from [`ObserverSolver`]; behind the sensor of `config`.
     pub fn new(
         setup: &Setup,
-        plant: &GeneralPlant,
+        plant: &VaryingPlant,
         m: &Theta,
         source: impl GainSource,
         config: &ObserverConfig,

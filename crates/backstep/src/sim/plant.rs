@@ -8,7 +8,7 @@
 //! With the characteristic scheme the coupling sources are treated by Heun's predictor–corrector
 //! along the characteristics (second order in time); with the upwind scheme by explicit Euler.
 //! The characteristic scheme splits each control step into [`substeps`] internal steps.
-//! For a [`PlantGrid`] the speeds and couplings vary in x (the couplings are node values, the
+//! For a [`VaryingGrid`] the speeds and couplings vary in x (the couplings are node values, the
 //! transport follows the travel times) and the number of internal steps is set by the largest
 //! speed. An observer's stepper ([`super::observer`]) is the same with the output injection
 //! p·(y − ŷ) added to the sources.
@@ -17,7 +17,7 @@ use crate::error::{Error, Result};
 use crate::grid::{check_grid_len, l2_norm};
 use crate::kernel::Sensor;
 use crate::plant::Theta;
-use crate::plant::{PlantGrid, PlantParams};
+use crate::plant::{PlantParams, VaryingGrid};
 use crate::transport::{substeps, Advection, Scheme};
 
 /// The plant state on the grid x_j = j/N.
@@ -97,9 +97,13 @@ impl PlantSim {
     }
 
     /// Stepper for a plant sampled on its grid, with couplings θ_i g_i(x) for θ = 1, i.e. the
-    /// shapes of `grid` are the couplings m_i(x) (see [`PlantGrid::actual`]).
-    pub fn general(grid: &PlantGrid, dt: f64, scheme: Scheme) -> Result<Self> {
+    /// shapes of `grid` are the couplings m_i(x) (see [`VaryingGrid::actual`]).
+    /// The constant stepper when [`VaryingGrid::as_constant`] says so.
+    pub fn varying(grid: &VaryingGrid, dt: f64, scheme: Scheme) -> Result<Self> {
         let n = grid.n;
+        if let Some((plant, m)) = grid.as_constant() {
+            return Self::new(&plant.with_m(m)?, n, dt, scheme);
+        }
         let substeps = substeps(grid.max_speed(), n, dt, scheme);
         let h = dt / substeps as f64;
         let psi_adv = Advection::varying(&grid.lambda, &grid.t_lambda, true, h, scheme)?;
@@ -154,7 +158,7 @@ impl PlantSim {
     /// The stepper of the true plant `plant` (every coefficient known) on N intervals: the
     /// constant one when every coefficient is a number.
     pub fn for_plant(
-        plant: &crate::GeneralPlant,
+        plant: &crate::VaryingPlant,
         n: usize,
         dt: f64,
         scheme: Scheme,
@@ -169,10 +173,7 @@ impl PlantSim {
         dt: f64,
         scheme: Scheme,
     ) -> Result<Self> {
-        match plant.plant().as_constant() {
-            Some(p) => Self::new(&p, n, dt, scheme),
-            None => Self::general(&PlantGrid::actual(plant.fns(), n)?, dt, scheme),
-        }
+        Self::varying(&VaryingGrid::actual(plant.fns(), n)?, dt, scheme)
     }
 
     /// The same stepper with the output injection of an observer.

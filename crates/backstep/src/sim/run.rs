@@ -10,7 +10,7 @@ use crate::control::KernelClock;
 use crate::error::{positive, Error, Result};
 use crate::grid::l2_norm;
 use crate::plant::Theta;
-use crate::plant::{CheckedPlant, GeneralPlant};
+use crate::plant::{CheckedPlant, VaryingPlant};
 use crate::transport::Scheme;
 
 /// Default largest number of control steps of one run ([`SimConfig::max_steps`]).
@@ -22,7 +22,7 @@ pub const DEFAULT_MAX_STEPS: usize = 10_000_000;
 pub struct SimConfig {
     /// True plant: λ, μ, q, m (each a number or an expression of x) and shapes g. Default:
     /// the paper's constants ([`crate::PlantParams::paper`]).
-    pub plant: GeneralPlant,
+    pub plant: VaryingPlant,
     /// Intervals of the spatial grid, N ≥ 4. Default 50 (dx = 0.02).
     pub n: usize,
     /// Time step (= control step), > 0. Default 0.005.
@@ -45,7 +45,7 @@ pub struct SimConfig {
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
-            plant: GeneralPlant::default(),
+            plant: VaryingPlant::default(),
             n: 50,
             dt: 0.005,
             t_final: 10.0,

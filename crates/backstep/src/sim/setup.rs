@@ -4,24 +4,24 @@ use crate::error::{positive, Error, Result};
 use crate::grid::check_n;
 use std::sync::Arc;
 
-use crate::plant::general::is_unit_shapes;
-use crate::plant::{CheckedPlant, KnownPlant, PlantGrid};
+use crate::control::VaryingGains;
+use crate::plant::{CheckedPlant, KnownPlant, Theta, VaryingGrid};
 use crate::transport::Scheme;
 
-/// The known plant (λ, μ, q), grid, control step and transport scheme of a closed loop.
+/// The known plant (λ, μ, q, shapes), grid, control step and transport scheme of a closed loop.
 ///
 /// Controllers are built from the [`Setup`] of the loop that runs them
-/// ([`crate::sim::ClosedLoop::setup`]); the loop refuses a controller built for another one.
+/// ([`crate::sim::ClosedLoop::setup`]), and so are their gain sources
+/// ([`Setup::known_gains`]); the loop refuses a controller built for another one.
 /// The true couplings m are not part of it: the adaptive controller never sees them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Setup {
-    /// λ, μ, q; for a plant whose speeds or coupling shapes vary in x, their values at x = 0
-    /// (what the boundary condition β(x, 0) = qλ(0)/μ(0) α(x, 0) reads), the whole known plant
-    /// being in `profile`.
+    /// λ, μ, q; for a plant whose speeds vary in x, their values at x = 0 (what the boundary
+    /// condition β(x, 0) = qλ(0)/μ(0) α(x, 0) reads).
     pub plant: KnownPlant,
-    /// The known plant on the grid (λ(x), μ(x), q, shapes g_i(x), travel times) when its
-    /// speeds or shapes vary in x; `None` for constant speeds and unit shapes.
-    pub profile: Option<Arc<PlantGrid>>,
+    /// The known plant on the grid: λ(x), μ(x), q, shapes g_i(x) and travel times. For
+    /// constant coefficients it is [`VaryingGrid::constant`], whatever way it was built.
+    pub grid: Arc<VaryingGrid>,
     /// Intervals of the grid, 2 ≤ N ≤ [`crate::grid::MAX_N`].
     pub n: usize,
     /// Control (and sampling) step, > 0.
@@ -32,64 +32,66 @@ pub struct Setup {
 
 impl Setup {
     /// A setup for constant speeds λ, μ and unit shapes.
-    pub fn constant(plant: KnownPlant, n: usize, dt: f64, scheme: Scheme) -> Self {
-        Self {
-            plant,
-            profile: None,
-            n,
-            dt,
-            scheme,
-        }
+    pub fn constant(plant: KnownPlant, n: usize, dt: f64, scheme: Scheme) -> Result<Self> {
+        Self::varying(VaryingGrid::constant(&plant, [1.0; 4], n)?, dt, scheme)
     }
 
-    /// The setup of a loop on `plant` (the one place that picks the constant-coefficient
-    /// path): constant when λ, μ are numbers and every shape is 1, else the known plant
-    /// sampled on N intervals. Validates the grid.
+    /// The setup of a loop on `plant`: its known part sampled on N intervals. Validates the grid.
     pub fn for_plant(plant: &CheckedPlant, n: usize, dt: f64, scheme: Scheme) -> Result<Self> {
-        let f = plant.fns();
-        match (
-            f.lambda.constant(),
-            f.mu.constant(),
-            is_unit_shapes(&plant.plant().g),
-        ) {
-            (Some(lambda), Some(mu), true) => {
-                Setup::constant(KnownPlant::new(lambda, mu, f.q)?, n, dt, scheme).check()
-            }
-            _ => Setup::general(PlantGrid::known(f, n)?, dt, scheme),
-        }
+        Self::varying(VaryingGrid::known(plant.fns(), n)?, dt, scheme)
     }
 
-    /// A setup for a known plant sampled on its grid (N = `profile.n`).
-    pub fn general(profile: PlantGrid, dt: f64, scheme: Scheme) -> Result<Self> {
-        let plant = KnownPlant::new(profile.lambda[0], profile.mu[0], profile.q)?;
+    /// A setup for a known plant sampled on its grid (N = `grid.n`).
+    pub fn varying(grid: VaryingGrid, dt: f64, scheme: Scheme) -> Result<Self> {
+        let grid = match grid.as_constant() {
+            Some((plant, g)) => VaryingGrid::constant(&plant, g, grid.n)?,
+            None => grid,
+        };
+        let plant = KnownPlant::new(grid.lambda[0], grid.mu[0], grid.q)?;
         Self {
             plant,
-            n: profile.n,
-            profile: Some(Arc::new(profile)),
+            n: grid.n,
+            grid: Arc::new(grid),
             dt,
             scheme,
         }
         .check()
     }
 
-    /// Validate every field, and that `plant` and `profile` describe one plant on one grid.
+    /// λ, μ, q and the shapes g when the coefficients are constant (the fast path; see
+    /// [`VaryingGrid::as_constant`]).
+    pub fn as_constant(&self) -> Option<(KnownPlant, Theta)> {
+        self.grid.as_constant()
+    }
+
+    /// The numerical gain source of the known plant on this grid: θ̂ ↦ α(1,·), β(1,·).
+    pub fn known_gains(&self) -> Result<VaryingGains> {
+        VaryingGains::new(self.grid.as_ref().clone())
+    }
+
+    /// The numerical gain source of the true `plant` on this grid, asked for at
+    /// [`crate::TRUE_PLANT`] (its couplings m_i(x) g_i(x) are the source's shapes).
+    pub fn actual_gains(&self, plant: &CheckedPlant) -> Result<VaryingGains> {
+        VaryingGains::new(VaryingGrid::actual(plant.fns(), self.n)?)
+    }
+
+    /// Validate every field, and that `plant` and `grid` describe one plant on one grid.
     pub fn check(&self) -> Result<Self> {
         self.plant.check()?;
         check_n(self.n)?;
         positive("dt", self.dt)?;
-        if let Some(p) = &self.profile {
-            let at_zero = KnownPlant {
-                lambda: p.lambda[0],
-                mu: p.mu[0],
-                q: p.q,
-            };
-            if p.n != self.n || at_zero != self.plant {
-                return Err(Error::SetupMismatch {
-                    what: "profile",
-                    controller: format!("N = {}, {at_zero:?} at x = 0", p.n),
-                    closed_loop: format!("N = {}, {:?}", self.n, self.plant),
-                });
-            }
+        let g = &self.grid;
+        let at_zero = KnownPlant {
+            lambda: g.lambda[0],
+            mu: g.mu[0],
+            q: g.q,
+        };
+        if g.n != self.n || at_zero != self.plant {
+            return Err(Error::SetupMismatch {
+                what: "grid",
+                controller: format!("N = {}, {at_zero:?} at x = 0", g.n),
+                closed_loop: format!("N = {}, {:?}", self.n, self.plant),
+            });
         }
         Ok(self.clone())
     }
@@ -111,11 +113,11 @@ impl Setup {
                 format!("{:?}", self.plant),
             );
         }
-        if other.profile != self.profile {
+        if other.grid != self.grid {
             return mismatch(
                 "plant",
-                "another profile λ(x), μ(x), g(x)".into(),
-                "this loop's profile".into(),
+                "another known plant λ(x), μ(x), g(x)".into(),
+                "this loop's".into(),
             );
         }
         if other.n != self.n {

@@ -130,7 +130,7 @@ impl Advection {
     }
 
     /// Operator for a speed that varies in x, |c(x_j)| = `speeds[j]` > 0, with travel times
-    /// `travel[j]` = ∫₀^{x_j} dy/|c(y)| (see [`crate::plant::PlantGrid`]), moving rightwards
+    /// `travel[j]` = ∫₀^{x_j} dy/|c(y)| (see [`crate::plant::VaryingGrid`]), moving rightwards
     /// (inflow at x = 0) or leftwards. The characteristic scheme traces the feet in travel
     /// time; the upwind scheme uses the node speeds and needs CFL ≤ 1 for the largest one.
     pub fn varying(

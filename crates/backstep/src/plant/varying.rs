@@ -1,4 +1,4 @@
-//! The general plant: coefficients that vary in x.
+//! The varying plant: coefficients that vary in x.
 //!
 //! ```text
 //! ψ_t + λ(x) ψ_x = m1(x) g1(x) ψ + m2(x) g2(x) φ,   ψ(0,t) = q φ(0,t)
@@ -21,10 +21,10 @@ pub const CHECK_POINTS: usize = 4096;
 
 /// λ(x), μ(x), q, m_i(x) and the shapes g_i(x), each coefficient a number or an expression of x.
 ///
-/// Unchecked as read from a file: [`GeneralPlant::compile`] validates it.
+/// Unchecked as read from a file: [`VaryingPlant::compile`] validates it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct GeneralPlant {
+pub struct VaryingPlant {
     /// Speed of ψ (rightwards), λ(x) > 0 on [0, 1]. Default 1.
     pub lambda: Coefficient,
     /// Speed of φ (leftwards), μ(x) > 0 on [0, 1]. Default 1.
@@ -49,13 +49,13 @@ pub(crate) fn is_unit_shapes(g: &[Coefficient; 4]) -> bool {
     g.iter().all(|c| c.as_number() == Some(1.0))
 }
 
-impl Default for GeneralPlant {
+impl Default for VaryingPlant {
     fn default() -> Self {
         PlantParams::paper().into()
     }
 }
 
-impl From<PlantParams> for GeneralPlant {
+impl From<PlantParams> for VaryingPlant {
     fn from(p: PlantParams) -> Self {
         Self {
             lambda: p.lambda.into(),
@@ -67,9 +67,9 @@ impl From<PlantParams> for GeneralPlant {
     }
 }
 
-/// The compiled coefficients of a [`GeneralPlant`], checked on [`CHECK_POINTS`] points.
+/// The compiled coefficients of a [`VaryingPlant`], checked on [`CHECK_POINTS`] points.
 #[derive(Debug, Clone)]
-pub struct PlantFns {
+pub struct VaryingFns {
     /// λ(x).
     pub lambda: CoefficientFn,
     /// μ(x).
@@ -86,35 +86,35 @@ thread_local! {
     static COMPILATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
-/// How many times [`GeneralPlant::compile`] has run on this thread (for tests that count the
+/// How many times [`VaryingPlant::compile`] has run on this thread (for tests that count the
 /// work a run repeats).
 pub fn compilations() -> usize {
     COMPILATIONS.with(|c| c.get())
 }
 
-/// A plant whose expressions were parsed and checked once ([`GeneralPlant::checked`]): the
+/// A plant whose expressions were parsed and checked once ([`VaryingPlant::checked`]): the
 /// text and its compiled coefficients travel together, so that the loop, its stepper and the
 /// gain sources built from it compile nothing again.
 #[derive(Debug, Clone)]
 pub struct CheckedPlant {
-    plant: GeneralPlant,
-    fns: std::sync::Arc<PlantFns>,
+    plant: VaryingPlant,
+    fns: std::sync::Arc<VaryingFns>,
 }
 
 impl CheckedPlant {
     /// The plant as written.
-    pub fn plant(&self) -> &GeneralPlant {
+    pub fn plant(&self) -> &VaryingPlant {
         &self.plant
     }
 
     /// Its compiled coefficients.
-    pub fn fns(&self) -> &PlantFns {
+    pub fn fns(&self) -> &VaryingFns {
         &self.fns
     }
 }
 
-impl GeneralPlant {
-    /// Compile and check once ([`GeneralPlant::compile`]), keeping the result.
+impl VaryingPlant {
+    /// Compile and check once ([`VaryingPlant::compile`]), keeping the result.
     pub fn checked(&self) -> Result<CheckedPlant> {
         Ok(CheckedPlant {
             fns: std::sync::Arc::new(self.compile()?),
@@ -125,10 +125,10 @@ impl GeneralPlant {
     /// Parse every expression and check it on x = k/[`CHECK_POINTS`]: λ, μ > 0 and
     /// finite with finite derivatives, m_i and g_i finite. Errors name the coefficient and
     /// the point.
-    pub fn compile(&self) -> Result<PlantFns> {
+    pub fn compile(&self) -> Result<VaryingFns> {
         COMPILATIONS.with(|c| c.set(c.get() + 1));
         finite("q", self.q)?;
-        let fns = PlantFns {
+        let fns = VaryingFns {
             lambda: self.lambda.compile("lambda")?,
             mu: self.mu.compile("mu")?,
             q: self.q,
@@ -184,7 +184,7 @@ impl GeneralPlant {
         Ok(fns)
     }
 
-    /// Validate (see [`GeneralPlant::compile`]).
+    /// Validate (see [`VaryingPlant::compile`]).
     pub fn check(&self) -> Result<()> {
         self.compile().map(|_| ())
     }
@@ -219,11 +219,11 @@ impl GeneralPlant {
     }
 }
 
-/// A family of general plants: the known λ(x), μ(x), q and shapes g_i(x), with the couplings
+/// A family of varying plant: the known λ(x), μ(x), q and shapes g_i(x), with the couplings
 /// m_i(x) = θ_i g_i(x) for constants θ (what a data set for an operator fixes while θ varies).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct PlantFamily {
+pub struct VaryingFamily {
     /// λ(x) > 0.
     pub lambda: Coefficient,
     /// μ(x) > 0.
@@ -235,10 +235,10 @@ pub struct PlantFamily {
     pub g: [Coefficient; 4],
 }
 
-impl GeneralPlant {
+impl VaryingPlant {
     /// The family this plant belongs to (its m left out).
-    pub fn family(&self) -> PlantFamily {
-        PlantFamily {
+    pub fn family(&self) -> VaryingFamily {
+        VaryingFamily {
             lambda: self.lambda.clone(),
             mu: self.mu.clone(),
             q: self.q,
@@ -247,7 +247,7 @@ impl GeneralPlant {
     }
 }
 
-impl From<KnownPlant> for PlantFamily {
+impl From<KnownPlant> for VaryingFamily {
     /// The constant family: numbers λ, μ and unit shapes.
     fn from(k: KnownPlant) -> Self {
         Self {
@@ -259,10 +259,10 @@ impl From<KnownPlant> for PlantFamily {
     }
 }
 
-impl PlantFamily {
+impl VaryingFamily {
     /// The member with couplings θ_i g_i(x).
-    pub fn with_theta(&self, theta: Theta) -> GeneralPlant {
-        GeneralPlant {
+    pub fn with_theta(&self, theta: Theta) -> VaryingPlant {
+        VaryingPlant {
             lambda: self.lambda.clone(),
             mu: self.mu.clone(),
             q: self.q,
@@ -277,7 +277,7 @@ impl PlantFamily {
     }
 }
 
-impl PlantFns {
+impl VaryingFns {
     /// The true couplings m_i(x) g_i(x) at x.
     pub fn coupling(&self, i: usize, x: f64) -> f64 {
         self.m[i].eval(x) * self.g[i].eval(x)
@@ -339,7 +339,7 @@ fn check_between_points(name: &str, text: &Coefficient, f: &CoefficientFn) -> Re
 pub const MAX_SPEED_RATIO: f64 = 1e8;
 
 /// λ and μ within [`MAX_SPEED_RATIO`] of each other everywhere (checked on the check points).
-fn check_speed_ratio(plant: &GeneralPlant, f: &PlantFns) -> Result<()> {
+fn check_speed_ratio(plant: &VaryingPlant, f: &VaryingFns) -> Result<()> {
     let (mut lo, mut hi) = ((f64::INFINITY, 0.0), (0.0_f64, 0.0));
     for k in 0..=CHECK_POINTS {
         let x = k as f64 / CHECK_POINTS as f64;
@@ -393,35 +393,35 @@ mod tests {
     /// Blow-ups between the check points and speeds far apart are named, with the point.
     #[test]
     fn singularities_between_the_check_points_are_found() {
-        let p = GeneralPlant {
+        let p = VaryingPlant {
             m: [
                 expr("1/abs(x-0.123456)"),
                 0.0.into(),
                 1.0.into(),
                 0.0.into(),
             ],
-            ..GeneralPlant::default()
+            ..VaryingPlant::default()
         };
         let e = p.compile().unwrap_err().to_string();
         assert!(
             e.contains("m1") && e.contains("singularity near x = 0.123456"),
             "{e}"
         );
-        let p = GeneralPlant {
+        let p = VaryingPlant {
             g: [1.0.into(), expr("1/(x - 0.7)^2"), 1.0.into(), 1.0.into()],
-            ..GeneralPlant::default()
+            ..VaryingPlant::default()
         };
         let e = p.compile().unwrap_err().to_string();
         assert!(e.contains("g2") && e.contains("near x = 0.7"), "{e}");
         // Large but smooth coefficients pass.
-        let p = GeneralPlant {
+        let p = VaryingPlant {
             m: [expr("1e3*exp(5*x)"), 0.0.into(), 1.0.into(), 0.0.into()],
-            ..GeneralPlant::default()
+            ..VaryingPlant::default()
         };
         assert!(p.compile().is_ok());
-        let p = GeneralPlant {
+        let p = VaryingPlant {
             lambda: expr("1e-300*(1+x)"),
-            ..GeneralPlant::default()
+            ..VaryingPlant::default()
         };
         let e = p.compile().unwrap_err().to_string();
         assert!(
@@ -432,30 +432,30 @@ mod tests {
 
     #[test]
     fn bad_coefficients_are_named_with_the_point() {
-        let p = GeneralPlant {
+        let p = VaryingPlant {
             mu: expr("0.5 - x"),
-            ..GeneralPlant::default()
+            ..VaryingPlant::default()
         };
         let e = p.check().unwrap_err().to_string();
         assert!(
             e.contains("mu") && e.contains("\"0.5 - x\"") && e.contains("> 0"),
             "{e}"
         );
-        let p = GeneralPlant {
+        let p = VaryingPlant {
             lambda: expr("1 + sqrt(x - 0.5)"),
-            ..GeneralPlant::default()
+            ..VaryingPlant::default()
         };
         let e = p.check().unwrap_err().to_string();
         assert!(e.contains("lambda") && e.contains("x = 0"), "{e}");
-        let mut p = GeneralPlant::default();
+        let mut p = VaryingPlant::default();
         p.m[2] = expr("1/(x - 0.25)");
         let e = p.check().unwrap_err().to_string();
         assert!(e.contains("m3") && e.contains("x = 0.25"), "{e}");
         p.m[2] = expr("sin(");
         assert!(p.check().unwrap_err().to_string().contains("m3"));
-        assert!(GeneralPlant::default().check().is_ok());
+        assert!(VaryingPlant::default().check().is_ok());
         assert_eq!(
-            GeneralPlant::default().as_constant(),
+            VaryingPlant::default().as_constant(),
             Some(PlantParams::paper())
         );
     }
@@ -463,10 +463,10 @@ mod tests {
     #[test]
     fn finite_time_is_the_sum_of_the_travel_times() {
         // ∫₀¹ dx/(1 + x) = ln 2, ∫₀¹ dx/2 = 1/2.
-        let p = GeneralPlant {
+        let p = VaryingPlant {
             lambda: expr("1 + x"),
             mu: 2.0.into(),
-            ..GeneralPlant::default()
+            ..VaryingPlant::default()
         };
         let t = p.finite_time().unwrap();
         assert!((t - (2f64.ln() + 0.5)).abs() < 1e-10, "{t}");

@@ -167,3 +167,25 @@ fn branch_structure(bencher: Bencher, model: &str) {
         black_box(&out);
     });
 }
+
+/// The operator on a batch of 64 parameter vectors (`backstep::control::gains_batch`) at
+/// N = 50 on 1 and 2 threads, beside the solver's batch in `backstep`'s kernel bench.
+#[divan::bench(args = [1, 2])]
+fn gains_batch_64_neural(bencher: Bencher, threads: usize) {
+    let neural = NeuralGains::load(&default_model_dir(), &KnownPlant::paper(), 50).unwrap();
+    let thetas: Vec<[f64; 4]> = (0..64)
+        .map(|k| {
+            let t = k as f64 / 64.0;
+            [4.0 * t - 2.0, 1.0 - t, 0.5 + t, 3.0 * t - 1.0]
+        })
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    bencher
+        .counter(divan::counter::ItemsCount::new(thetas.len()))
+        .bench_local(|| {
+            pool.install(|| backstep::control::gains_batch(&neural, black_box(&thetas)).unwrap())
+        });
+}

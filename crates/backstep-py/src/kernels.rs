@@ -3,9 +3,13 @@
 
 use std::path::PathBuf;
 
+use backstep::control::gains_batch;
 use backstep::grid::check_triangle;
 use backstep::kernel::Sensor;
-use backstep::{Gains, KernelSolver as Solver, Kernels, KnownPlant, PlantParams, VaryingPlant};
+use backstep::{
+    GainSource, Gains, KernelSolver as Solver, Kernels, KnownPlant, NumericalGains, PlantParams,
+    Theta, VaryingPlant,
+};
 use backstep_experiment::report::{
     canonical_form as canonical_form_of, check_model, observer_gains as observer_gains_of,
     solve_kernels, Source,
@@ -233,31 +237,12 @@ impl KernelSolver {
         Ok((triangle(py, n, &k.alpha), triangle(py, n, &k.beta)))
     }
 
-    /// Gains for each row of an S × 4 array of couplings: two S × (N+1) arrays. The GIL is
-    /// released for the whole batch.
+    /// Gains for each row of an S × 4 array of couplings: two S × (N+1) arrays, solved in
+    /// parallel on the threads of the rayon pool (``RAYON_NUM_THREADS`` sets their number),
+    /// each row the same bits as ``gains``. The GIL is released for the whole batch.
     fn gains_batch<'py>(&mut self, py: Python<'py>, m: Rows4) -> PyResult<Pair2<'py>> {
-        let ms = m.0;
-        let n = self.solver.n();
-        let (plant, solver) = (self.plant, &mut self.solver);
-        let (a, b) = py
-            .detach(|| -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
-                let mut a = Vec::with_capacity(ms.len() * (n + 1));
-                let mut b = Vec::with_capacity(ms.len() * (n + 1));
-                let mut g = Gains::zeros(n);
-                for (index, mi) in ms.iter().enumerate() {
-                    plant
-                        .with_m(*mi)
-                        .and_then(|p| solver.gains(&p, &mut g))
-                        .map_err(|e| {
-                            anyhow::Error::from(e).context(format!("row {index}, m = {mi:?}"))
-                        })?;
-                    a.extend_from_slice(&g.alpha);
-                    b.extend_from_slice(&g.beta);
-                }
-                Ok((a, b))
-            })
-            .py()?;
-        Ok((rows(py, a, n + 1)?, rows(py, b, n + 1)?))
+        let source = NumericalGains::new(&self.plant, self.solver.n()).py()?;
+        batch_rows(py, &source, &m.0)
     }
 
     fn __repr__(&self) -> String {
@@ -269,4 +254,20 @@ impl KernelSolver {
             self.plant.q
         )
     }
+}
+
+/// `gains_batch` of `source` for the rows `ms`, as two S × (N+1) arrays; a failing row is
+/// named with its couplings.
+pub(crate) fn batch_rows<'py, S>(py: Python<'py>, source: &S, ms: &[Theta]) -> PyResult<Pair2<'py>>
+where
+    S: GainSource + Clone + Send + Sync,
+{
+    let n = source.n();
+    let batch = py.detach(|| gains_batch(source, ms)).map_err(|e| match e {
+        backstep::Error::BatchRow { row, source } => {
+            PyValueError::new_err(format!("row {row}, m = {:?}: {source}", ms[row]))
+        }
+        e => crate::errors::to_py(e.into()),
+    })?;
+    Ok((rows(py, batch.alpha, n + 1)?, rows(py, batch.beta, n + 1)?))
 }

@@ -11,8 +11,9 @@ use backstep_neural::KernelOperator;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::arrays::{count, four, rows, triangle, vec1, Floats, Pair1, Pair2, Rows4};
+use crate::arrays::{count, four, triangle, vec1, Floats, Pair1, Pair2, Rows4};
 use crate::errors::{warn, IntoPy};
+use crate::kernels::batch_rows;
 use backstep::Theta;
 
 /// A trained operator loaded from a model folder, evaluated on N intervals.
@@ -114,28 +115,13 @@ impl NeuralOperator {
         ))
     }
 
-    /// Gains for each row of an S × 4 array of couplings: two S × (N+1) arrays.
+    /// Gains for each row of an S × 4 array of couplings: two S × (N+1) arrays, evaluated in
+    /// parallel on the threads of the rayon pool, each row the same bits as ``gains``.
     fn gains_batch<'py>(&mut self, py: Python<'py>, m: Rows4) -> PyResult<Pair2<'py>> {
-        let ms = m.0;
-        for mi in &ms {
+        for mi in &m.0 {
             self.inside(py, mi)?;
         }
-        let n = self.n;
-        let neural = &mut self.neural;
-        let (a, b) = py
-            .detach(|| -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
-                let mut a = Vec::with_capacity(ms.len() * (n + 1));
-                let mut b = Vec::with_capacity(ms.len() * (n + 1));
-                let mut g = Gains::zeros(n);
-                for mi in &ms {
-                    neural.gains(mi, &mut g)?;
-                    a.extend_from_slice(&g.alpha);
-                    b.extend_from_slice(&g.beta);
-                }
-                Ok((a, b))
-            })
-            .py()?;
-        Ok((rows(py, a, n + 1)?, rows(py, b, n + 1)?))
+        batch_rows(py, &self.neural, &m.0)
     }
 
     fn __repr__(&self) -> String {

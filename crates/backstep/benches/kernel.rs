@@ -8,12 +8,13 @@
 use backstep::adaptive::{
     AdaptiveConfig, AdaptiveController, AdaptiveOutputConfig, AdaptiveOutputFeedback,
 };
+use backstep::control::gains_batch;
 use backstep::kernel::{Canonical, ControlKernelSource, ConvolutionSolver};
 use backstep::plant::{Coefficient, VaryingPlant};
 use backstep::sim::{Controller, Measured, NoisySensor, SimConfig};
 use backstep::{
-    GainSource, Gains, KernelSolver, Kernels, NumericalGains, ObserverSolver, PlantParams, Sensor,
-    VaryingGains, VaryingGrid,
+    GainSource, Gains, KernelSolver, Kernels, KnownPlant, NumericalGains, ObserverSolver,
+    PlantParams, Sensor, Theta, VaryingGains, VaryingGrid,
 };
 use divan::{black_box, Bencher};
 
@@ -199,4 +200,29 @@ fn adaptive_output_step(bencher: Bencher, n: usize) {
         step(&mut state, &mut old);
     }
     bencher.bench_local(|| step(&mut state, &mut old));
+}
+
+/// A batch of 64 parameter vectors through `gains_batch` on 1 and 2 threads: the throughput
+/// is 64 / median, and the ratio of the two medians is the scaling from 1 to 2 threads.
+#[divan::bench(consts = [50, 200], args = [1, 2])]
+fn gains_batch_64<const N: usize>(bencher: Bencher, threads: usize) {
+    let source = NumericalGains::new(&KnownPlant::paper(), N).unwrap();
+    let thetas = batch_thetas(64);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    bencher
+        .counter(divan::counter::ItemsCount::new(thetas.len()))
+        .bench_local(|| pool.install(|| gains_batch(&source, black_box(&thetas)).unwrap()));
+}
+
+/// S parameter vectors spread over the paper's box |θ_i| ≤ 4.
+fn batch_thetas(s: usize) -> Vec<Theta> {
+    (0..s)
+        .map(|k| {
+            let t = k as f64 / s as f64;
+            [4.0 * t - 2.0, 1.0 - t, 0.5 + t, 3.0 * t - 1.0]
+        })
+        .collect()
 }

@@ -124,6 +124,14 @@ pub enum Error {
         /// What was observed.
         what: String,
     },
+    /// One row of a batch of gains failed ([`crate::control::gains_batch`]).
+    #[error("row {row}: {source}")]
+    BatchRow {
+        /// Index of the row in the batch.
+        row: usize,
+        /// Why it failed.
+        source: Box<Error>,
+    },
     /// A gain source failed (e.g. a neural model could not evaluate); the cause is kept.
     #[error(transparent)]
     GainSource(Arc<dyn std::error::Error + Send + Sync>),

@@ -319,7 +319,9 @@ class KernelSolver:
     def kernels(self, m: Sequence[float]) -> Tuple[Array, Array]:
         """Both kernels as (N+1, N+1) arrays, NaN above the diagonal."""
     def gains_batch(self, m: Array) -> Tuple[Array, Array]:
-        """Gains for each row of an (S, 4) array: two (S, N+1) arrays. Releases the GIL."""
+        """Gains for each row of an (S, 4) array: two (S, N+1) arrays, solved in parallel on
+        the threads of the rayon pool (``RAYON_NUM_THREADS`` sets their number), each row the
+        same bits as :meth:`gains`. Releases the GIL."""
 
 class NeuralOperator:
     """A trained DeepONet from a model folder (default: the bundled ``models/deeponet``),
@@ -350,7 +352,9 @@ class NeuralOperator:
     def kernels(self, m: Sequence[float]) -> Tuple[Array, Array]:
         """The operator's kernels as (N+1, N+1) arrays, NaN above the diagonal."""
     def gains_batch(self, m: Array) -> Tuple[Array, Array]:
-        """Gains for each row of an (S, 4) array: two (S, N+1) arrays. Releases the GIL."""
+        """Gains for each row of an (S, 4) array: two (S, N+1) arrays, solved in parallel on
+        the threads of the rayon pool (``RAYON_NUM_THREADS`` sets their number), each row the
+        same bits as :meth:`gains`. Releases the GIL."""
 
 class Plant:
     """The plant (lam, mu, q, m) on N intervals, advanced one control step dt per

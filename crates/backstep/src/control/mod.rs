@@ -5,9 +5,11 @@
 //! numerical solver ([`NumericalGains`], [`VaryingGains`] for coefficients that vary in x) or a
 //! trained operator.
 
+mod batch;
 mod timed;
 mod varying;
 
+pub use batch::{gains_batch, GainsBatch};
 pub use timed::{KernelClock, Timed};
 pub use varying::VaryingGains;
 

@@ -66,6 +66,103 @@ pub(super) fn foot_varying(j: usize, travel: &[f64], rightwards: bool, dt: f64) 
     Foot::Interior { start, w }
 }
 
+/// The longest stretch of interior feet whose stencils start a fixed number of nodes behind
+/// their point (foot j on nodes j − `offset` .. j − `offset` + 4): for a constant speed, every
+/// point away from the ends. Its weights are kept as four arrays, so that the step over it
+/// reads contiguous memory and vectorises, with the same arithmetic, point for point, as
+/// [`Foot::Interior`].
+#[derive(Debug, Clone)]
+pub(super) struct Shifted {
+    first: usize,
+    offset: usize,
+    w: [Vec<f64>; 4],
+}
+
+/// Stretches shorter than this are left to the per-point loop.
+const MIN_SHIFTED: usize = 8;
+
+impl Shifted {
+    pub(super) fn find(feet: &[Foot]) -> Option<Self> {
+        let lag = |j: usize| match feet[j] {
+            Foot::Interior { start, .. } if start <= j => Some(j - start),
+            _ => None,
+        };
+        let (mut best, mut first) = ((0, 0), 0);
+        for j in 0..=feet.len() {
+            let ends = j == feet.len() || lag(j).is_none() || lag(j) != lag(first);
+            if ends {
+                if lag(first).is_some() && j - first > best.1 - best.0 {
+                    best = (first, j);
+                }
+                first = j;
+            }
+        }
+        let (first, end) = best;
+        if end - first < MIN_SHIFTED {
+            return None;
+        }
+        let w = std::array::from_fn(|k| {
+            feet[first..end]
+                .iter()
+                .map(|f| match f {
+                    Foot::Interior { w, .. } => w[k],
+                    Foot::Inflow { .. } => unreachable!("the stretch holds interior feet only"),
+                })
+                .collect()
+        });
+        Some(Self {
+            first,
+            offset: lag(first)?,
+            w,
+        })
+    }
+
+    /// Points `first..first + len` of the step.
+    pub(super) fn range(&self) -> std::ops::Range<usize> {
+        self.first..self.first + self.w[0].len()
+    }
+
+    /// The step over the stretch, with AVX (four lanes) where the processor has it: the
+    /// same IEEE operations in the same order per point, so the same bits either way.
+    fn step(&self, dt: f64, u_old: &[f64], s_old: &[f64], s_new: &[f64], out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the processor supports AVX, checked just above.
+            unsafe { self.step_avx(dt, u_old, s_old, s_new, out) };
+            return;
+        }
+        self.step_portable(dt, u_old, s_old, s_new, out);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn step_avx(
+        &self,
+        dt: f64,
+        u_old: &[f64],
+        s_old: &[f64],
+        s_new: &[f64],
+        out: &mut [f64],
+    ) {
+        self.step_portable(dt, u_old, s_old, s_new, out);
+    }
+
+    #[inline(always)]
+    fn step_portable(&self, dt: f64, u_old: &[f64], s_old: &[f64], s_new: &[f64], out: &mut [f64]) {
+        let len = self.w[0].len();
+        let from = self.first - self.offset;
+        let (u, s) = (&u_old[from..from + len + 3], &s_old[from..from + len + 3]);
+        let (s_new, out) = (&s_new[self.first..][..len], &mut out[self.first..][..len]);
+        let [w0, w1, w2, w3] = &self.w;
+        let (w0, w1, w2, w3) = (&w0[..len], &w1[..len], &w2[..len], &w3[..len]);
+        for k in 0..len {
+            let uf = w0[k] * u[k] + w1[k] * u[k + 1] + w2[k] * u[k + 2] + w3[k] * u[k + 3];
+            let sf = w0[k] * s[k] + w1[k] * s[k + 1] + w2[k] * s[k + 2] + w3[k] * s[k + 3];
+            out[k] = uf + 0.5 * dt * (sf + s_new[k]);
+        }
+    }
+}
+
 pub(super) fn step(
     adv: &Advection,
     u_old: &[f64],
@@ -77,8 +174,10 @@ pub(super) fn step(
 ) {
     let dt = adv.dt;
     let b = adv.inflow_node();
-    for (j, foot) in adv.feet.iter().enumerate() {
-        out[j] = match *foot {
+    let skip = adv.shifted.as_ref().map_or(0..0, |r| r.range());
+    let rest = (0..skip.start).chain(skip.end.max(skip.start)..adv.feet.len());
+    for j in rest {
+        out[j] = match adv.feet[j] {
             Foot::Interior { start, w } => {
                 let u = &u_old[start..start + 4];
                 let s = &s_old[start..start + 4];
@@ -94,5 +193,8 @@ pub(super) fn step(
                 g + 0.5 * tau * (sb + s_new[j])
             }
         };
+    }
+    if let Some(r) = &adv.shifted {
+        r.step(dt, u_old, s_old, s_new, out);
     }
 }

@@ -82,6 +82,8 @@ pub struct Advection {
     dt: f64,
     scheme: Scheme,
     feet: Vec<Foot>,
+    /// The feet of `feet` that form one shifted stencil, for the vectorised loop.
+    shifted: Option<Box<characteristic::Shifted>>,
     /// |c(x_j)| dt/dx per node for the upwind scheme with a speed that varies in x.
     nu: Option<Vec<f64>>,
 }
@@ -116,7 +118,7 @@ impl Advection {
                 dt,
             });
         }
-        let feet = (0..=n)
+        let feet: Vec<Foot> = (0..=n)
             .map(|j| characteristic::foot(j, n, speed, dt))
             .collect();
         Ok(Self {
@@ -124,6 +126,7 @@ impl Advection {
             speed,
             dt,
             scheme,
+            shifted: characteristic::Shifted::find(&feet).map(Box::new),
             feet,
             nu: None,
         })
@@ -156,6 +159,7 @@ impl Advection {
         adv.feet = (0..=n)
             .map(|j| characteristic::foot_varying(j, travel, rightwards, dt))
             .collect();
+        adv.shifted = characteristic::Shifted::find(&adv.feet).map(Box::new);
         adv.nu = Some(speeds.iter().map(|c| c * dt * n as f64).collect());
         Ok(adv)
     }

@@ -151,3 +151,55 @@ fn schemes_keep_their_order_when_the_speed_varies_in_x() {
     let err = Advection::varying(&speeds, &travel, true, 0.02, Scheme::Upwind).unwrap_err();
     assert!(err.to_string().contains("CFL number 1.2000"), "{err}");
 }
+
+/// The shifted stretch (the vectorised loop) covers every point but the few next to the ends
+/// for a constant speed, in both directions and at CFL numbers above and below one, and gives
+/// the per-point loop's values bit for bit; with a varying speed it covers what it can.
+#[test]
+fn the_shifted_stretch_gives_the_per_point_loop_bit_for_bit() {
+    let n = 200;
+    let x: Vec<f64> = (0..=n).map(|j| j as f64 / n as f64).collect();
+    let u: Vec<f64> = x.iter().map(|x| (7.0 * x).sin() + x * x).collect();
+    let s0: Vec<f64> = x.iter().map(|x| (3.0 * x).cos()).collect();
+    let s1: Vec<f64> = x.iter().map(|x| (3.0 * x).cos() - 0.1 * x).collect();
+    let speeds: Vec<f64> = x.iter().map(|x| 1.0 + 0.5 * x).collect();
+    // T(x) = ∫₀ˣ dy/(1 + y/2) = 2 ln(1 + x/2).
+    let travel: Vec<f64> = x.iter().map(|x| 2.0 * (0.5 * x).ln_1p()).collect();
+    let mut cases = Vec::new();
+    for (speed, dt) in [
+        (1.0, 0.3 / n as f64),
+        (-1.7, 0.45 / n as f64),
+        (2.0, 3.3 / n as f64),
+    ] {
+        cases.push((
+            Advection::new(speed, n, dt, Scheme::Characteristic).unwrap(),
+            true,
+        ));
+    }
+    for rightwards in [true, false] {
+        let adv = Advection::varying(
+            &speeds,
+            &travel,
+            rightwards,
+            0.4 / n as f64,
+            Scheme::Characteristic,
+        )
+        .unwrap();
+        cases.push((adv, false));
+    }
+    for (adv, constant) in cases {
+        let covered = adv.shifted.as_ref().map_or(0, |r| r.range().len());
+        if constant {
+            assert!(covered >= n + 1 - 12, "{covered} of {}", n + 1);
+        }
+        let mut fast = vec![0.0; n + 1];
+        adv.step(&u, &s0, &s1, 0.3, -0.2, &mut fast);
+        let per_point = Advection {
+            shifted: None,
+            ..adv.clone()
+        };
+        let mut slow = vec![0.0; n + 1];
+        per_point.step(&u, &s0, &s1, 0.3, -0.2, &mut slow);
+        assert_eq!(fast, slow);
+    }
+}

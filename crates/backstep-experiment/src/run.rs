@@ -214,20 +214,17 @@ pub fn run(
                 ),
                 // The true plant: its couplings are the exact source's shapes.
                 ControllerKind::Exact => {
-                    let source = gain_source(spec, neural.as_mut())?;
-                    let (clock, name) = (source.clock(), source.name().to_string());
+                    let (source, clock, name) = gain_source(spec, neural.as_mut())?;
                     let c = ExactBackstepping::new(&setup, &TRUE_PLANT, source)?;
                     (Box::new(c), clock, name)
                 }
                 ControllerKind::Adaptive | ControllerKind::AdaptiveNeural => {
-                    let source = gain_source(spec, neural.as_mut())?;
-                    let (clock, name) = (source.clock(), source.name().to_string());
+                    let (source, clock, name) = gain_source(spec, neural.as_mut())?;
                     let c = AdaptiveController::new(&setup, exp.adaptive, source)?;
                     (Box::new(c), clock, name)
                 }
                 ControllerKind::OutputFeedback => {
-                    let source = gain_source(spec, neural.as_mut())?;
-                    let (clock, name) = (source.clock(), source.name().to_string());
+                    let (source, clock, name) = gain_source(spec, neural.as_mut())?;
                     let observer =
                         ObserverSolver::for_checked(sim.plant(), exp.observer.sensor, setup.n)?;
                     let c = OutputFeedback::with_observer_gains(
@@ -302,21 +299,26 @@ pub fn run(
     })
 }
 
-/// The timed gain source of a state-feedback controller, built from the loop's setup: the
-/// operator of an `adaptive-neural` run, else the numerical solver of the true plant (exact,
-/// output feedback) or of the known plant (adaptive).
+/// A gain source behind the clock that feeds `kernel_seconds`.
+type TimedSource<'a> = Timed<Box<dyn GainSource + 'a>>;
+
+/// The timed gain source of a state-feedback controller, built from the loop's setup, with its
+/// clock and its name: the operator of an `adaptive-neural` run, else the numerical solver of
+/// the true plant (exact, output feedback) or of the known plant (adaptive).
 fn gain_source<'a>(
     spec: &RunSpec,
     neural: Option<&'a mut NeuralSource>,
-) -> Result<Timed<Box<dyn GainSource + 'a>>> {
+) -> Result<(TimedSource<'a>, KernelClock, String)> {
     let setup = spec.sim.setup();
-    Ok(Timed::new(match neural {
+    let source = Timed::new(match neural {
         Some(nn) => nn.source(),
         None if spec.controller.uses_true_plant() => {
             Box::new(setup.actual_gains(spec.sim.plant())?)
         }
         None => Box::new(setup.known_gains()?),
-    }))
+    });
+    let (clock, name) = (source.clock(), source.name().to_string());
+    Ok((source, clock, name))
 }
 
 /// The `diagnostics` object of a summary: how the kernel error was sampled.

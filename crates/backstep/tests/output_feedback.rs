@@ -31,9 +31,7 @@ fn config(plant: &VaryingPlant) -> SimConfig {
 fn output_feedback(plant: &VaryingPlant, observer: &ObserverConfig) -> Trajectory {
     let sim = ClosedLoop::new(config(plant)).unwrap();
     let setup = sim.setup().clone();
-    let source =
-        VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), setup.n).unwrap())
-            .unwrap();
+    let source = setup.actual_gains(sim.plant()).unwrap();
     let mut c = OutputFeedback::new(&setup, plant, &[1.0; 4], source, observer).unwrap();
     sim.run(&mut c).unwrap()
 }
@@ -41,9 +39,7 @@ fn output_feedback(plant: &VaryingPlant, observer: &ObserverConfig) -> Trajector
 fn state_feedback(plant: &VaryingPlant) -> Trajectory {
     let sim = ClosedLoop::new(config(plant)).unwrap();
     let setup = sim.setup().clone();
-    let source =
-        VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), setup.n).unwrap())
-            .unwrap();
+    let source = setup.actual_gains(sim.plant()).unwrap();
     let mut c = ExactBackstepping::new(&setup, &[1.0; 4], source).unwrap();
     sim.run(&mut c).unwrap()
 }
@@ -160,9 +156,7 @@ fn bad_observer_settings_are_errors() {
             noise,
             ..ObserverConfig::default()
         };
-        let source =
-            VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), setup.n).unwrap())
-                .unwrap();
+        let source = setup.actual_gains(sim.plant()).unwrap();
         let e = OutputFeedback::new(&setup, &plant, &[1.0; 4], source, &cfg).unwrap_err();
         assert!(e.to_string().contains("noise"), "{e}");
     }
@@ -200,8 +194,7 @@ fn output_feedback_converges_with_the_upwind_scheme() {
             ..config(&plant)
         };
         let sim = ClosedLoop::new(cfg).unwrap();
-        let source =
-            VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), 50).unwrap()).unwrap();
+        let source = sim.setup().actual_gains(sim.plant()).unwrap();
         let observer = ObserverConfig {
             sensor,
             ..ObserverConfig::default()
@@ -323,8 +316,7 @@ fn observer_gains_for_scaled_couplings_equal_those_of_the_scaled_plant() {
 fn observer_gains_for_another_sensor_are_refused() {
     let plant = VaryingPlant::default();
     let sim = ClosedLoop::new(config(&plant)).unwrap();
-    let source =
-        VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), 100).unwrap()).unwrap();
+    let source = sim.setup().actual_gains(sim.plant()).unwrap();
     let observer = ObserverSolver::new(&plant, Sensor::Collocated, 100).unwrap();
     let e = OutputFeedback::with_observer_gains(
         sim.setup(),

@@ -5,10 +5,19 @@ use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
 use backstep::grid::l2_norm;
 use backstep::plant::{Coefficient, VaryingPlant};
 use backstep::sim::{ClosedLoop, Controller, PlantState, Setup, SimConfig, Trajectory};
-use backstep::{GainSource, NumericalGains, VaryingGains, VaryingGrid};
+use backstep::{GainSource, NumericalGains, VaryingGains};
 
 fn expr(s: &str) -> Coefficient {
     Coefficient::Expression(s.into())
+}
+
+/// The numerical gain source of the loop of `cfg`, built from its setup.
+fn known_gains(cfg: &SimConfig) -> VaryingGains {
+    ClosedLoop::new(cfg.clone())
+        .unwrap()
+        .setup()
+        .known_gains()
+        .unwrap()
 }
 
 fn run(cfg: &SimConfig, source: impl GainSource) -> Trajectory {
@@ -41,11 +50,7 @@ fn unit_shapes_reproduce_the_paper_run_exactly() {
     let cfg = SimConfig::default();
     let setup = ClosedLoop::new(cfg.clone()).unwrap().setup().clone();
     let numerical = run(&cfg, NumericalGains::new(&setup.plant, setup.n).unwrap());
-    let general = run(
-        &cfg,
-        VaryingGains::new(VaryingGrid::known(&cfg.plant.compile().unwrap(), cfg.n).unwrap())
-            .unwrap(),
-    );
+    let general = run(&cfg, known_gains(&cfg));
     assert_eq!(numerical, general);
     let last = *general.norm.last().unwrap();
     assert_eq!(format!("{last:.3e}"), "1.696e-9");
@@ -129,9 +134,7 @@ fn shaped_filters_predict_the_plant_with_the_true_theta() {
             m_hat0: theta,
             ..AdaptiveConfig::default()
         };
-        let source =
-            VaryingGains::new(VaryingGrid::known(&cfg.plant.compile().unwrap(), n).unwrap())
-                .unwrap();
+        let source = sim.setup().known_gains().unwrap();
         let mut probe = Probe {
             inner: AdaptiveController::new(sim.setup(), acfg, source).unwrap(),
             errors: vec![],
@@ -163,11 +166,7 @@ fn shaped_filters_predict_the_plant_with_the_true_theta() {
 fn adaptive_control_of_the_sloped_channel_converges() {
     let cfg = channel();
     let theta = cfg.plant.theta().unwrap();
-    let tr = run(
-        &cfg,
-        VaryingGains::new(VaryingGrid::known(&cfg.plant.compile().unwrap(), cfg.n).unwrap())
-            .unwrap(),
-    );
+    let tr = run(&cfg, known_gains(&cfg));
     let m = *tr.m_hat.last().unwrap();
     let n_end = *tr.norm.last().unwrap();
     eprintln!("sloped channel, adaptive: ‖·‖(15) = {n_end:.2e}, θ̂(15) = {m:.4?}, θ = {theta:?}");
@@ -203,11 +202,7 @@ fn adaptive_control_converges_on_twenty_seeded_varying_plants() {
             t_final: 20.0,
             ..SimConfig::default()
         };
-        let tr = run(
-            &cfg,
-            VaryingGains::new(VaryingGrid::known(&plant.compile().unwrap(), cfg.n).unwrap())
-                .unwrap(),
-        );
+        let tr = run(&cfg, known_gains(&cfg));
         let ratio = tr.norm.last().unwrap() / tr.norm[0];
         let open = ClosedLoop::new(cfg.clone())
             .unwrap()

@@ -3,7 +3,6 @@
 
 use backstep::plant::{Coefficient, VaryingPlant};
 use backstep::sim::{ClosedLoop, ExactBackstepping, OpenLoop, SimConfig, Trajectory};
-use backstep::{VaryingGains, VaryingGrid};
 
 fn expr(s: &str) -> Coefficient {
     Coefficient::Expression(s.into())
@@ -82,8 +81,7 @@ fn exact_run(plant: &VaryingPlant, n: usize) -> Trajectory {
         ..config(plant.clone())
     };
     let sim = ClosedLoop::new(cfg).unwrap();
-    let source =
-        VaryingGains::new(VaryingGrid::actual(&plant.compile().unwrap(), n).unwrap()).unwrap();
+    let source = sim.setup().actual_gains(sim.plant()).unwrap();
     let mut c = ExactBackstepping::new(sim.setup(), &[1.0; 4], source).unwrap();
     sim.run(&mut c).unwrap()
 }

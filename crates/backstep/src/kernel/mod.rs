@@ -178,22 +178,38 @@ pub fn solve_gains(params: &PlantParams, n: usize) -> Result<Gains> {
 /// Both kernels of a varying plant on the full triangle: the constant solver when its
 /// coefficients are constant ([`VaryingGrid::as_constant`]), else [`VaryingSolver`] (allocates).
 pub fn solve_varying_kernels(plant: &VaryingPlant, n: usize) -> Result<Kernels> {
-    let grid = VaryingGrid::actual(&plant.compile()?, n)?;
-    if let Some((known, m)) = grid.as_constant() {
-        return solve_kernels(&known.with_m(m)?, n);
+    match true_plant(plant, n)? {
+        TruePlant::Constant(p) => solve_kernels(&p, n),
+        TruePlant::Varying(mut solver) => {
+            let mut out = Kernels::zeros(n);
+            solver.kernels(&TRUE_PLANT, &mut out)?;
+            Ok(out)
+        }
     }
-    let mut out = Kernels::zeros(n);
-    VaryingSolver::new(grid)?.kernels(&TRUE_PLANT, &mut out)?;
-    Ok(out)
 }
 
 /// The gains of a varying plant in O(N) memory (see [`solve_varying_kernels`]).
 pub fn solve_varying_gains(plant: &VaryingPlant, n: usize) -> Result<Gains> {
-    let grid = VaryingGrid::actual(&plant.compile()?, n)?;
-    if let Some((known, m)) = grid.as_constant() {
-        return solve_gains(&known.with_m(m)?, n);
+    match true_plant(plant, n)? {
+        TruePlant::Constant(p) => solve_gains(&p, n),
+        TruePlant::Varying(mut solver) => {
+            let mut out = Gains::zeros(n);
+            solver.gains(&TRUE_PLANT, &mut out)?;
+            Ok(out)
+        }
     }
-    let mut out = Gains::zeros(n);
-    VaryingSolver::new(grid)?.gains(&TRUE_PLANT, &mut out)?;
-    Ok(out)
+}
+
+/// The true plant on N intervals, as the constant solver or the varying march takes it.
+enum TruePlant {
+    Constant(PlantParams),
+    Varying(Box<VaryingSolver>),
+}
+
+fn true_plant(plant: &VaryingPlant, n: usize) -> Result<TruePlant> {
+    let grid = VaryingGrid::actual(&plant.compile()?, n)?;
+    Ok(match grid.as_constant() {
+        Some((known, m)) => TruePlant::Constant(known.with_m(m)?),
+        None => TruePlant::Varying(Box::new(VaryingSolver::new(grid)?)),
+    })
 }

@@ -15,7 +15,7 @@ use std::process::ExitCode;
 use clap::error::ErrorKind;
 use clap::{Parser, Subcommand};
 
-use commands::{dataset, kernel, linearize, simulate, table, train};
+use commands::{dataset, kernel, linearize, simulate, table, train, train_control_kernel};
 
 /// Backstepping boundary control of 2×2 hyperbolic PDEs with numerical or neural gain kernels.
 #[derive(Debug, Parser)]
@@ -39,6 +39,8 @@ enum Command {
     Dataset(dataset::DatasetArgs),
     /// Train a DeepONet on a dataset and save it with its config.
     Train(train::TrainArgs),
+    /// Train the operator θ ↦ g of adaptive output feedback and save it with its config.
+    TrainControlKernel(train_control_kernel::TrainControlKernelArgs),
     /// The paper's Table 1: kernel time and error, numerical vs neural, across grid sizes.
     Table(table::TableArgs),
     /// The linear 2×2 plant of a nonlinear model (traffic, channel) as an experiment file.
@@ -77,11 +79,12 @@ fn one_line(e: &clap::Error) -> String {
 
 /// `backstep SUBCOMMAND --help` for the subcommand on the command line, else `backstep --help`.
 fn help_command() -> String {
-    const SUBCOMMANDS: [&str; 6] = [
+    const SUBCOMMANDS: [&str; 7] = [
         "kernel",
         "simulate",
         "dataset",
         "train",
+        "train-control-kernel",
         "table",
         "linearize",
     ];
@@ -120,6 +123,7 @@ fn main() -> ExitCode {
         Command::Simulate(a) => simulate::run(a),
         Command::Dataset(a) => dataset::run(a),
         Command::Train(a) => train::run(a),
+        Command::TrainControlKernel(a) => train_control_kernel::run(a),
         Command::Table(a) => table::run(a),
         Command::Linearize(a) => linearize::run(a),
     };

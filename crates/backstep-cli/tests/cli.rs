@@ -924,6 +924,45 @@ fn adaptive_output_feedback_writes_the_canonical_estimates() {
     assert_ne!(a["norm"], v["norm"]);
 }
 
+/// The control kernel from the guarded operator: the guard's report, the warning about the
+/// projection bound, figures; a wrong model folder and another μ are clear errors.
+#[test]
+fn adaptive_output_feedback_with_the_operator_is_guarded() {
+    let dir = scratch("aof-neural");
+    let out = dir.to_str().unwrap();
+    let args = [
+        "simulate",
+        "--controller",
+        "adaptive-output-feedback-neural",
+        "--t-final",
+        "4",
+        "--plots",
+        "--out",
+        out,
+    ];
+    let o = backstep(&args);
+    assert_ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("projection bound"), "{err}");
+    let v = read_json(dir.join("summary.json"));
+    assert_eq!(v["gain_source"], "neural");
+    assert_eq!(v["guard"]["checks"], v["steps"].as_u64().unwrap() + 1);
+    assert_eq!(v["guard"]["fallbacks"], 0);
+    assert!(v["rho_hat"].as_array().is_some());
+    assert!(dir.join("theta_kappa.png").is_file());
+    let with = |extra: &[&str], needle: &str| {
+        let mut a: Vec<&str> = args.to_vec();
+        a.extend_from_slice(extra);
+        assert_fails_with(&a, needle);
+    };
+    with(
+        &["--mu", "2", "--allow-extrapolation"],
+        "trained for mu = 1",
+    );
+    with(&["--model", "models/deeponet"], "control-kernel");
+    with(&["--model", "no/such/folder"], "no/such/folder");
+}
+
 #[test]
 fn adaptive_output_feedback_refuses_what_it_cannot_do() {
     let dir = scratch("aof-bad");

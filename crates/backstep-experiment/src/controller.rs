@@ -17,23 +17,27 @@ pub enum ControllerKind {
     AdaptiveNeural,
     /// Adaptive output feedback: couplings unknown, the measurement y = φ(0) alone.
     AdaptiveOutputFeedback,
+    /// Adaptive output feedback, the control kernel ĝ from the trained operator θ̂ ↦ ĝ.
+    AdaptiveOutputFeedbackNeural,
     /// Backstepping with the true parameters on the state of a boundary observer.
     OutputFeedback,
 }
 
 impl ControllerKind {
     /// Every controller, in the order the Python package lists them (`CONTROLLERS`).
-    pub const ALL: [Self; 6] = [
+    pub const ALL: [Self; 7] = [
         Self::Adaptive,
         Self::AdaptiveNeural,
         Self::AdaptiveOutputFeedback,
+        Self::AdaptiveOutputFeedbackNeural,
         Self::Exact,
         Self::OpenLoop,
         Self::OutputFeedback,
     ];
 
     /// The name used on the command line and in reports (`exact`, `open-loop`, `adaptive`,
-    /// `adaptive-neural`, `adaptive-output-feedback`, `output-feedback`).
+    /// `adaptive-neural`, `adaptive-output-feedback`, `adaptive-output-feedback-neural`,
+    /// `output-feedback`).
     pub fn name(self) -> &'static str {
         match self {
             Self::Exact => "exact",
@@ -41,6 +45,7 @@ impl ControllerKind {
             Self::Adaptive => "adaptive",
             Self::AdaptiveNeural => "adaptive-neural",
             Self::AdaptiveOutputFeedback => "adaptive-output-feedback",
+            Self::AdaptiveOutputFeedbackNeural => "adaptive-output-feedback-neural",
             Self::OutputFeedback => "output-feedback",
         }
     }
@@ -52,7 +57,29 @@ impl ControllerKind {
 
     /// Whether the controller reads the plant through its boundary sensor only.
     pub fn is_output_feedback(self) -> bool {
-        matches!(self, Self::OutputFeedback | Self::AdaptiveOutputFeedback)
+        matches!(
+            self,
+            Self::OutputFeedback
+                | Self::AdaptiveOutputFeedback
+                | Self::AdaptiveOutputFeedbackNeural
+        )
+    }
+
+    /// Whether the controller is adaptive output feedback (its control kernel from the
+    /// numerical solve or the operator).
+    pub fn is_adaptive_output(self) -> bool {
+        matches!(
+            self,
+            Self::AdaptiveOutputFeedback | Self::AdaptiveOutputFeedbackNeural
+        )
+    }
+
+    /// Whether the controller reads a trained operator (`--model`, the guard's settings).
+    pub fn is_neural(self) -> bool {
+        matches!(
+            self,
+            Self::AdaptiveNeural | Self::AdaptiveOutputFeedbackNeural
+        )
     }
 
     /// Whether the controller applies the true plant's gains.
@@ -86,7 +113,7 @@ mod tests {
         }
         let e = "adaptiv".parse::<ControllerKind>().unwrap_err();
         assert!(
-            e.contains("adaptive, adaptive-neural, adaptive-output-feedback, exact"),
+            e.contains("adaptive, adaptive-neural, adaptive-output-feedback, adaptive-output-feedback-neural, exact"),
             "{e}"
         );
     }

@@ -175,22 +175,39 @@ impl Overrides {
             ("seed", "--seed", self.seed.is_some()),
         ];
         let canonical = [("estimator", "--estimator", self.estimator.is_some())];
-        use ControllerKind::{AdaptiveNeural, AdaptiveOutputFeedback, OutputFeedback};
+        use ControllerKind::{
+            AdaptiveNeural, AdaptiveOutputFeedback, AdaptiveOutputFeedbackNeural, OutputFeedback,
+        };
+        let aof = [AdaptiveOutputFeedback, AdaptiveOutputFeedbackNeural];
         for (readers, settings) in [
-            (&[AdaptiveNeural][..], &neural[..]),
+            (
+                &[AdaptiveNeural, AdaptiveOutputFeedbackNeural][..],
+                &neural[..],
+            ),
             (&[OutputFeedback][..], &observer[..]),
-            (&[OutputFeedback, AdaptiveOutputFeedback][..], &sensor[..]),
-            (&[AdaptiveOutputFeedback][..], &canonical[..]),
+            (
+                &[
+                    OutputFeedback,
+                    AdaptiveOutputFeedback,
+                    AdaptiveOutputFeedbackNeural,
+                ][..],
+                &sensor[..],
+            ),
+            (&aof[..], &canonical[..]),
         ] {
             if readers.contains(&controller) {
                 continue;
             }
             if let Some((keyword, flag, _)) = settings.iter().find(|s| s.2) {
                 let names: Vec<String> = readers.iter().map(|&r| spelling.controller(r)).collect();
+                let (last, rest) = names.split_last().expect("every setting has a reader");
+                let readers = match rest {
+                    [] => last.clone(),
+                    _ => format!("{} and {last}", rest.join(", ")),
+                };
                 bail!(
-                    "{} is only read by {}",
+                    "{} is only read by {readers}",
                     spelling.setting(keyword, flag),
-                    names.join(" and ")
                 );
             }
         }
@@ -254,14 +271,14 @@ mod tests {
             .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "--guard-every is only read by --controller adaptive-neural"
+            "--guard-every is only read by --controller adaptive-neural and --controller adaptive-output-feedback-neural"
         );
         let e = o
             .check_for(ControllerKind::Exact, Spelling::Keyword)
             .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "guard_every is only read by controller=\"adaptive-neural\""
+            "guard_every is only read by controller=\"adaptive-neural\" and controller=\"adaptive-output-feedback-neural\""
         );
         assert!(o
             .check_for(ControllerKind::AdaptiveNeural, Spelling::Flag)
@@ -275,7 +292,7 @@ mod tests {
             .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "--seed is only read by --controller output-feedback and --controller adaptive-output-feedback"
+            "--seed is only read by --controller output-feedback, --controller adaptive-output-feedback and --controller adaptive-output-feedback-neural"
         );
     }
 

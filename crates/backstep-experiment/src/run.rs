@@ -15,13 +15,14 @@ use backstep::sim::{
 };
 use backstep::transport::Scheme;
 use backstep::{GainSource, KernelClock, ParamBounds, Timed, TRUE_PLANT};
+use backstep_neural::control_kernel::ControlKernelInfo;
 use backstep_neural::guard::{model_claim, GuardReport, GuardStep, TOLERANCE_CAP};
 use backstep_neural::metrics::{kernel_errors_observed, KernelErrors, Sampling};
 use serde::Serialize;
 
 use crate::limits::check_kernel_work;
 use crate::nonlinear::Quantity;
-use crate::source::{model_dir, NeuralSource};
+use crate::source::{control_kernel_model_dir, model_dir, ControlKernelOperator, NeuralSource};
 use crate::{ControllerKind, Experiment, Overrides, PlantKind, Spelling};
 use backstep::nonlinear::NonlinearRecord;
 use backstep::Theta;
@@ -97,7 +98,7 @@ impl RunSpec {
                 ));
             }
         }
-        if controller == ControllerKind::AdaptiveOutputFeedback {
+        if controller.is_adaptive_output() {
             check_kernel_work(experiment.sim.steps(), experiment.sim.n)?;
             if experiment.sim.plant.as_constant().is_none() {
                 bail!("adaptive output feedback is built for constant coefficients: write λ, μ and m as numbers and leave the shapes g at 1");
@@ -106,7 +107,22 @@ impl RunSpec {
                 bail!("adaptive output feedback measures y = φ(0): set [observer] sensor = \"anti-collocated\" (or leave it out)");
             }
             // Builds the bounds (and so checks q ≠ 0 and the initial estimates against them).
-            experiment.adaptive_output.bounds(sim.setup())?;
+            let bounds = experiment.adaptive_output.bounds(sim.setup())?;
+            if controller == ControllerKind::AdaptiveOutputFeedbackNeural
+                && !experiment.guard.allow_extrapolation
+            {
+                let dir = control_kernel_model_dir(overrides.model.as_deref());
+                if let Ok(info) = ControlKernelInfo::load(&dir) {
+                    if bounds.theta > info.theta_max {
+                        warnings.push(format!(
+                            "the projection bound θ̄ = {:.3} of [adaptive_output] exceeds the largest |θ| = {:.3} the operator in {} was trained on: steps with max |θ̂| beyond it use the numerical solve (set [adaptive_output] theta_bound, or pass --allow-extrapolation to silence this)",
+                            bounds.theta,
+                            info.theta_max,
+                            dir.display()
+                        ));
+                    }
+                }
+            }
         }
         let plant_kind = overrides.plant_kind.unwrap_or_default();
         if plant_kind == PlantKind::Nonlinear {
@@ -176,6 +192,8 @@ pub struct RunResult {
     pub failure: Option<backstep::Error>,
     /// `adaptive-neural`: the operator (bare or guarded), for the guard's log and the figures.
     pub neural: Option<NeuralSource>,
+    /// `adaptive-output-feedback-neural`: the control-kernel operator (bare or guarded).
+    pub control_kernel: Option<ControlKernelOperator>,
     /// `adaptive-neural` runs that did not fail: the kernel error along the estimates.
     pub kernel_error: Option<KernelErrors>,
     /// `adaptive-output-feedback`: the true plant's canonical form (ρ, θ, κ), for comparison.
@@ -226,6 +244,15 @@ pub fn run(
         )?),
         _ => None,
     };
+    let mut control_kernel = match spec.controller {
+        ControllerKind::AdaptiveOutputFeedbackNeural => Some(ControlKernelOperator::load(
+            spec.model.as_deref(),
+            setup.plant.mu,
+            setup.n,
+            &exp.guard,
+        )?),
+        _ => None,
+    };
     let start = Instant::now();
     // The controller borrows the operator; the block ends the borrow for the evaluation after.
     let (trajectory, outcome, gain_source, nonlinear) = {
@@ -262,8 +289,13 @@ pub fn run(
                     )?;
                     (Box::new(c), clock, name)
                 }
-                ControllerKind::AdaptiveOutputFeedback => {
-                    let kernel = Timed::new(ConvolutionSolver::new(setup.plant.mu, setup.n)?);
+                ControllerKind::AdaptiveOutputFeedback
+                | ControllerKind::AdaptiveOutputFeedbackNeural => {
+                    let source: Box<dyn ControlKernelSource + '_> = match control_kernel.as_mut() {
+                        Some(op) => Box::new(op.source()),
+                        None => Box::new(ConvolutionSolver::new(setup.plant.mu, setup.n)?),
+                    };
+                    let kernel = Timed::new(source);
                     let (clock, name) = (kernel.clock(), kernel.inner().name().to_string());
                     let c = AdaptiveOutputFeedback::new(&setup, exp.adaptive_output, kernel)?;
                     let sensor = NoisySensor::new(
@@ -341,7 +373,7 @@ pub fn run(
         .as_ref()
         .map(|_| evaluation.elapsed().as_secs_f64());
     let canonical = match (spec.controller, plant.as_constant()) {
-        (ControllerKind::AdaptiveOutputFeedback, Some(p)) => Some(Canonical::of(&p, setup.n)?),
+        (c, Some(p)) if c.is_adaptive_output() => Some(Canonical::of(&p, setup.n)?),
         _ => None,
     };
     Ok(RunResult {
@@ -351,6 +383,7 @@ pub fn run(
         trajectory,
         failure,
         neural,
+        control_kernel,
         kernel_error,
         canonical,
         run_seconds,
@@ -506,16 +539,30 @@ impl RunResult {
             .map(|g| g.steps())
     }
 
+    /// The guard's per-step log of either operator, gains or control kernel (guarded runs).
+    pub fn guard_log(&self) -> Option<&[GuardStep]> {
+        match &self.control_kernel {
+            Some(op) => op.steps(),
+            None => self.guard_steps(),
+        }
+    }
+
     /// The guard's summary (guarded neural runs).
     pub fn guard_report(&self) -> Option<GuardReport> {
-        self.neural.as_ref().and_then(NeuralSource::report)
+        match &self.control_kernel {
+            Some(op) => op.report(),
+            None => self.neural.as_ref().and_then(NeuralSource::report),
+        }
     }
 
     /// The operator's folder (neural runs).
     pub fn model_dir(&self) -> Option<PathBuf> {
-        self.neural
-            .as_ref()
-            .map(|_| model_dir(self.spec.model.as_deref()))
+        let model = self.spec.model.as_deref();
+        match (&self.neural, &self.control_kernel) {
+            (Some(_), _) => Some(model_dir(model)),
+            (_, Some(_)) => Some(control_kernel_model_dir(model)),
+            _ => None,
+        }
     }
 
     /// The warning to print when the guard fell back to the numerical solver.

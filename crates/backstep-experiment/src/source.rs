@@ -4,13 +4,18 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use backstep::kernel::ControlKernelSource;
 use backstep::kernel::Sensor;
 use backstep::plant::VaryingFamily;
 use backstep::Theta;
 use backstep::{GainSource, Gains};
+use backstep_neural::control_kernel::guard::tolerance_for;
+use backstep_neural::control_kernel::CONTROL_KERNEL_MODEL;
+use backstep_neural::guard::GuardStep;
 use backstep_neural::operator::load_operator;
 use backstep_neural::{
-    bundled_model_dir, default_model_dir, GuardConfig, GuardReport, GuardedGains, KernelOperator,
+    bundled_model_dir, default_model_dir, GuardConfig, GuardReport, GuardedControlKernel,
+    GuardedGains, KernelOperator, NeuralControlKernel,
 };
 
 /// The model folder: `--model` if given, else the bundled one.
@@ -139,5 +144,81 @@ impl NeuralSource {
             Self::Guarded(g) => g.applied(k, m_hat, out)?,
         }
         Ok(())
+    }
+}
+
+/// The folder of the control-kernel operator: `--model` if given, else the bundled
+/// `models/deeponet-control-kernel`.
+pub fn control_kernel_model_dir(model: Option<&Path>) -> PathBuf {
+    model
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| bundled_model_dir(CONTROL_KERNEL_MODEL))
+}
+
+/// The operator θ̂ ↦ ĝ of an `adaptive-output-feedback-neural` run: guarded (the default) or
+/// bare.
+#[derive(Debug)]
+pub enum ControlKernelOperator {
+    /// `[guard] enabled = false`: the operator's ĝ at every step.
+    Bare(Box<NeuralControlKernel>),
+    /// Checked on line against two coarse solves, with the numerical solve as fallback.
+    Guarded(Box<GuardedControlKernel>),
+}
+
+impl ControlKernelOperator {
+    /// Load the operator in `model` (default: the bundled one) for speed μ on N intervals,
+    /// guarded as `guard` says.
+    pub fn load(model: Option<&Path>, mu: f64, n: usize, guard: &GuardConfig) -> Result<Self> {
+        guard.check()?;
+        let dir = control_kernel_model_dir(model);
+        let neural = NeuralControlKernel::load(&dir, mu, n).with_context(|| {
+            format!(
+                "cannot use the control-kernel operator in {}",
+                dir.display()
+            )
+        })?;
+        if !guard.enabled {
+            return Ok(Self::Bare(Box::new(neural)));
+        }
+        let tolerance = tolerance_for(guard, &dir).with_context(|| {
+            format!(
+                "no default guard tolerance for {} (set --guard-tolerance)",
+                dir.display()
+            )
+        })?;
+        let guarded = GuardedControlKernel::new(neural, *guard, tolerance)?;
+        Ok(Self::Guarded(Box::new(guarded)))
+    }
+
+    /// The largest max |θ| of the operator's training set.
+    pub fn theta_max(&self) -> f64 {
+        match self {
+            Self::Bare(nn) => nn.info().theta_max,
+            Self::Guarded(g) => g.neural().info().theta_max,
+        }
+    }
+
+    /// The control-kernel source for the controller.
+    pub fn source(&mut self) -> &mut dyn ControlKernelSource {
+        match self {
+            Self::Bare(nn) => nn.as_mut(),
+            Self::Guarded(g) => g.as_mut(),
+        }
+    }
+
+    /// The guard's summary, if any.
+    pub fn report(&self) -> Option<GuardReport> {
+        match self {
+            Self::Bare(_) => None,
+            Self::Guarded(g) => Some(g.report()),
+        }
+    }
+
+    /// The guard's per-step log, if any.
+    pub fn steps(&self) -> Option<&[GuardStep]> {
+        match self {
+            Self::Bare(_) => None,
+            Self::Guarded(g) => Some(g.steps()),
+        }
     }
 }

@@ -65,7 +65,7 @@ fn settings_for_another_controller_and_bad_values_are_refused_before_any_work() 
     .unwrap_err();
     assert_eq!(
         e.to_string(),
-        "sensor_noise is only read by controller=\"output-feedback\" and controller=\"adaptive-output-feedback\""
+        "sensor_noise is only read by controller=\"output-feedback\", controller=\"adaptive-output-feedback\" and controller=\"adaptive-output-feedback-neural\""
     );
     assert_eq!(compilations(), before);
     let o = Overrides {

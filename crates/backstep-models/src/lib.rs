@@ -1,4 +1,4 @@
-//! The trained operators bundled with backstep, embedded in the library (about 1.6 MB).
+//! The trained operators bundled with backstep, embedded in the library (about 1.8 MB).
 //!
 //! The loaders read model folders, so [`extract`] writes a model's files into a folder of a
 //! cache ([`cache_root`]) on first use; a folder already there with the same files is reused.
@@ -29,6 +29,7 @@ pub const MODELS: &[(&str, &[File])] = &[
     files!("deeponet": "config.json", "model.safetensors", "head.safetensors", "accuracy.json", "README.md"),
     files!("deeponet-conv1d": "config.json", "model.safetensors", "accuracy.json"),
     files!("deeponet-conv2d": "config.json", "model.safetensors", "accuracy.json"),
+    files!("deeponet-control-kernel": "config.json", "model.safetensors", "accuracy.json", "README.md"),
     files!("deeponet-observer": "config.json", "model.safetensors", "head.safetensors", "accuracy.json", "README.md"),
     files!("deeponet-varying": "config.json", "model.safetensors", "head.safetensors", "accuracy.json", "README.md"),
 ];

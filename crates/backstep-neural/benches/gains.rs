@@ -9,14 +9,22 @@
 //! three gain sources for the sloped channel of experiments/varying.toml (coefficients that
 //! vary in x; the varying march against models/deeponet-varying). `observer_*`: the
 //! anti-collocated observer gains p1, p2 of the paper's plant, from the observer solver and
-//! from the operator of the dual plant (models/deeponet-observer). Run with
+//! from the operator of the dual plant (models/deeponet-observer). `control_kernel_*`: the
+//! control kernel ĝ of adaptive output feedback from the Volterra solve, the operator θ ↦ g
+//! (models/deeponet-control-kernel) and the guarded operator; `adaptive_output_step_*`: one
+//! whole step of that controller with the solve or the guarded operator. Run with
 //! `cargo bench -p backstep-pde-neural --bench gains`.
 
-use backstep::kernel::{ObserverSolver, Sensor};
+use backstep::adaptive::{AdaptiveOutputConfig, AdaptiveOutputFeedback};
+use backstep::kernel::{Canonical, ControlKernelSource, ConvolutionSolver, ObserverSolver, Sensor};
 use backstep::plant::{Coefficient, KnownPlant, VaryingFamily};
+use backstep::sim::{Controller, Measured, NoisySensor, PlantState, SimConfig};
 use backstep::{GainSource, Gains, KernelSolver, Kernels, PlantParams, VaryingGains};
+use backstep_neural::control_kernel::guard::tolerance_for;
+use backstep_neural::control_kernel::CONTROL_KERNEL_MODEL;
 use backstep_neural::{
-    default_model_dir, GuardConfig, GuardedGains, NeuralGains, NeuralObserverGains,
+    bundled_model_dir, default_model_dir, GuardConfig, GuardedControlKernel, GuardedGains,
+    NeuralControlKernel, NeuralGains, NeuralObserverGains,
 };
 use divan::{black_box, Bencher};
 
@@ -188,4 +196,87 @@ fn gains_batch_64_neural(bencher: Bencher, threads: usize) {
         .bench_local(|| {
             pool.install(|| backstep::control::gains_batch(&neural, black_box(&thetas)).unwrap())
         });
+}
+
+/// θ of the paper plant on N intervals (the target of the adaptive output-feedback run).
+fn paper_theta(n: usize) -> Vec<f64> {
+    Canonical::of(&PlantParams::paper(), n).unwrap().theta
+}
+
+fn control_kernel_dir() -> std::path::PathBuf {
+    bundled_model_dir(CONTROL_KERNEL_MODEL)
+}
+
+/// The Volterra solve of ĝ that adaptive output feedback pays at every step.
+#[divan::bench(args = [50, 200, 1000])]
+fn control_kernel_numerical(bencher: Bencher, n: usize) {
+    let theta = paper_theta(n);
+    let mut solver = ConvolutionSolver::new(1.0, n).unwrap();
+    let mut g = vec![0.0; n + 1];
+    bencher.bench_local(|| solver.control_kernel(black_box(&theta), &mut g).unwrap());
+}
+
+/// The same ĝ from the operator θ ↦ g (models/deeponet-control-kernel).
+#[divan::bench(args = [50, 200, 1000])]
+fn control_kernel_neural(bencher: Bencher, n: usize) {
+    let theta = paper_theta(n);
+    let mut op = NeuralControlKernel::load(&control_kernel_dir(), 1.0, n).unwrap();
+    let mut g = vec![0.0; n + 1];
+    bencher.bench_local(|| op.control_kernel(black_box(&theta), &mut g).unwrap());
+}
+
+/// The operator checked against the N_c = 32 and 16 solves at every call.
+#[divan::bench(args = [50, 200, 1000])]
+fn control_kernel_guarded(bencher: Bencher, n: usize) {
+    let theta = paper_theta(n);
+    let mut guarded = guarded_control_kernel(n);
+    let mut g = vec![0.0; n + 1];
+    bencher.bench_local(|| guarded.control_kernel(black_box(&theta), &mut g).unwrap());
+    assert_eq!(guarded.report().fallbacks, 0);
+}
+
+fn guarded_control_kernel(n: usize) -> GuardedControlKernel {
+    let op = NeuralControlKernel::load(&control_kernel_dir(), 1.0, n).unwrap();
+    let config = GuardConfig::default();
+    let tolerance = tolerance_for(&config, &control_kernel_dir()).unwrap();
+    GuardedControlKernel::new(op, config, tolerance).unwrap()
+}
+
+/// One adaptive output-feedback step (control law with its ĝ, plant, filters, update) after
+/// the loop has run past t_F, with ĝ from the solve or the guarded operator.
+fn adaptive_output_step<S: ControlKernelSource>(bencher: Bencher, n: usize, source: S) {
+    let cfg = SimConfig {
+        n,
+        ..SimConfig::default()
+    };
+    let setup = cfg.setup().unwrap();
+    let c = AdaptiveOutputFeedback::new(&setup, AdaptiveOutputConfig::default(), source).unwrap();
+    let mut c = Measured::new(c, NoisySensor::new(Sensor::AntiCollocated, 0.0, 0));
+    let mut plant = cfg.plant_sim().unwrap();
+    let mut state = cfg.initial_state();
+    let mut old = state.clone();
+    let mut k = 0usize;
+    let mut step = |state: &mut PlantState, old: &mut PlantState| {
+        let t = k as f64 * cfg.dt;
+        let u = c.control(t, state).unwrap();
+        state.phi[n] = u;
+        old.clone_from(state);
+        plant.step(state, u);
+        c.observe(t, old, state, u).unwrap();
+        k += 1;
+    };
+    for _ in 0..420 {
+        step(&mut state, &mut old);
+    }
+    bencher.bench_local(|| step(&mut state, &mut old));
+}
+
+#[divan::bench(args = [50, 200, 1000])]
+fn adaptive_output_step_numerical(bencher: Bencher, n: usize) {
+    adaptive_output_step(bencher, n, ConvolutionSolver::new(1.0, n).unwrap());
+}
+
+#[divan::bench(args = [50, 200, 1000])]
+fn adaptive_output_step_guarded(bencher: Bencher, n: usize) {
+    adaptive_output_step(bencher, n, guarded_control_kernel(n));
 }

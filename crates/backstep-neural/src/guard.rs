@@ -155,6 +155,30 @@ pub struct GuardReport {
     pub every: usize,
 }
 
+impl GuardReport {
+    /// The report of `steps` under `config` and `tolerance`.
+    pub fn of(steps: &[GuardStep], config: &GuardConfig, tolerance: f64) -> Self {
+        let mut d: Vec<f64> = steps.iter().filter_map(|s| s.discrepancy).collect();
+        d.sort_by(f64::total_cmp);
+        let fallbacks = |pred: fn(Fallback) -> bool| {
+            steps
+                .iter()
+                .filter(|s| s.fallback.is_some_and(pred))
+                .count()
+        };
+        Self {
+            checks: d.len(),
+            fallbacks: fallbacks(|_| true),
+            domain_fallbacks: fallbacks(|f| f == Fallback::Domain),
+            max_discrepancy: d.last().copied().unwrap_or(0.0),
+            median_discrepancy: if d.is_empty() { 0.0 } else { d[d.len() / 2] },
+            n_coarse: config.n_coarse,
+            tolerance,
+            every: config.every,
+        }
+    }
+}
+
 /// Operator gains checked on line, with the numerical solver as fallback.
 #[derive(Debug, Clone)]
 pub struct GuardedGains {
@@ -232,24 +256,7 @@ impl GuardedGains {
 
     /// Counts and discrepancy statistics of the steps so far.
     pub fn report(&self) -> GuardReport {
-        let mut d: Vec<f64> = self.steps.iter().filter_map(|s| s.discrepancy).collect();
-        d.sort_by(f64::total_cmp);
-        let fallbacks = |pred: fn(Fallback) -> bool| {
-            self.steps
-                .iter()
-                .filter(|s| s.fallback.is_some_and(pred))
-                .count()
-        };
-        GuardReport {
-            checks: d.len(),
-            fallbacks: fallbacks(|_| true),
-            domain_fallbacks: fallbacks(|f| f == Fallback::Domain),
-            max_discrepancy: d.last().copied().unwrap_or(0.0),
-            median_discrepancy: if d.is_empty() { 0.0 } else { d[d.len() / 2] },
-            n_coarse: self.config.n_coarse,
-            tolerance: self.tolerance,
-            every: self.config.every,
-        }
+        GuardReport::of(&self.steps, &self.config, self.tolerance)
     }
 
     /// The gains a past step applied: the numerical gains for m̂ if step `k` fell back, else

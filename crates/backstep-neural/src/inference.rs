@@ -20,13 +20,13 @@ use backstep::Theta;
 /// The weights of a dense layer, row-major `[n_out][n_in]`: f32 when every entry is an f32
 /// (as trained; half the memory traffic, widened exactly on use), else f64.
 #[derive(Debug, Clone)]
-enum Weights {
+pub(crate) enum Weights {
     Single(Vec<f32>),
     Double(Vec<f64>),
 }
 
 impl Weights {
-    fn new(w: Vec<f64>) -> Self {
+    pub(crate) fn new(w: Vec<f64>) -> Self {
         if w.iter().all(|&v| (v as f32) as f64 == v) {
             Weights::Single(w.into_iter().map(|v| v as f32).collect())
         } else {
@@ -37,16 +37,16 @@ impl Weights {
 
 /// A dense layer y = W x + b (activations in f64).
 #[derive(Debug, Clone)]
-struct Dense {
-    n_in: usize,
-    n_out: usize,
-    w: Weights,
-    b: Vec<f64>,
+pub(crate) struct Dense {
+    pub(crate) n_in: usize,
+    pub(crate) n_out: usize,
+    pub(crate) w: Weights,
+    pub(crate) b: Vec<f64>,
 }
 
 impl Dense {
     #[inline]
-    fn apply(&self, x: &[f64], y: &mut [f64], act: Option<Activation>) {
+    pub(crate) fn apply(&self, x: &[f64], y: &mut [f64], act: Option<Activation>) {
         let y = &mut y[..self.n_out];
         match &self.w {
             Weights::Single(w) => matvec(w, self.n_in, x, y),

@@ -18,6 +18,8 @@
 //!   its training box, with the numerical solver as fallback.
 //! * [`observer_gains`] — [`NeuralObserverGains`]: observer gains p1, p2 from the operator of the
 //!   plant's dual.
+//! * [`control_kernel`] — the operator θ ↦ g of adaptive output feedback
+//!   ([`NeuralControlKernel`], guarded: [`GuardedControlKernel`]).
 //! * [`metrics`] — relative L² errors and kernel errors against the numerical solver.
 //! * `train` (feature `train`) — MSE, Adam, step learning rate, two phases.
 //!
@@ -38,6 +40,7 @@
 use std::path::{Path, PathBuf};
 
 pub mod config;
+pub mod control_kernel;
 pub mod dataset;
 pub mod error;
 pub mod gains;
@@ -58,6 +61,7 @@ pub mod train;
 pub use config::{
     Activation, BranchKind, DatasetConfig, DeepOnetConfig, InputScaling, ModelInfo, TrainConfig,
 };
+pub use control_kernel::{GuardedControlKernel, NeuralControlKernel};
 pub use dataset::{KernelDataset, Shard};
 pub use error::{Error, Result};
 pub use gains::NeuralGains;

@@ -215,3 +215,59 @@ fn the_least_squares_head_beats_the_trained_layer_and_round_trips() {
         assert!((u - v).abs() <= 1e-9 * (1.0 + v.abs()), "{u} vs {v}");
     }
 }
+
+/// The control-kernel operator trains (the test loss falls by a factor 10), saves, loads back
+/// with the same outputs as the operator its accuracy was measured on, and a second run with
+/// the same seed writes the same bytes.
+#[test]
+fn control_kernel_operator_trains_saves_and_loads() {
+    use backstep::kernel::convolution::control_kernel;
+    use backstep::kernel::ControlKernelSource;
+    use backstep_neural::control_kernel::guard::ControlKernelAccuracy;
+    use backstep_neural::control_kernel::train::train;
+    use backstep_neural::control_kernel::ControlKernelConfig;
+    use backstep_neural::metrics::relative_l2;
+    use backstep_neural::NeuralControlKernel;
+
+    let config = ControlKernelConfig {
+        samples: 400,
+        n: 40,
+        sensors: 17,
+        width: 32,
+        modes: 12,
+        epochs: 60,
+        batch_size: 32,
+        lr_step_epochs: 30,
+        ..Default::default()
+    };
+    let trained = train(&config, &ProgressBar::hidden()).unwrap();
+    let curve = &trained.curve;
+    assert_eq!(curve.len(), 60);
+    let (first, last) = (curve[0].test_loss, curve[59].test_loss);
+    assert!(last < 0.1 * first, "test loss {first:.3e} → {last:.3e}");
+    assert!(trained.info.summary.pod_residual < 1e-6);
+
+    let dir = common::temp_dir("control-kernel");
+    trained.save(&dir).unwrap();
+    assert_eq!(ControlKernelAccuracy::load(&dir).unwrap(), trained.accuracy);
+    let mut loaded = NeuralControlKernel::load(&dir, 1.0, 40).unwrap();
+    let mut fresh =
+        NeuralControlKernel::from_parts(trained.info.clone(), &trained.weights, 40).unwrap();
+    let theta: Vec<f64> = (0..=40).map(|j| 0.8 + 0.3 * (j as f64 / 40.0)).collect();
+    let (mut a, mut b, mut exact) = (vec![0.0; 41], vec![0.0; 41], vec![0.0; 41]);
+    loaded.control_kernel(&theta, &mut a).unwrap();
+    fresh.control_kernel(&theta, &mut b).unwrap();
+    assert_eq!(a, b);
+    control_kernel(1.0, &theta, &mut exact).unwrap();
+    let e = relative_l2(&a, &exact);
+    assert!(e < 0.2, "{e:.3e}");
+    assert!(
+        trained.accuracy.canonical.median < 0.2,
+        "{:?}",
+        trained.accuracy
+    );
+
+    let again = train(&config, &ProgressBar::hidden()).unwrap();
+    assert_eq!(again.weights, trained.weights);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -60,7 +60,7 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
     if let Some(e) = &r.kernel_error {
         d.set_item("kernel_error", vec1(py, pick(&e.per_step(tr.t.len()))))?;
     }
-    if let Some(steps) = r.guard_steps() {
+    if let Some(steps) = r.guard_log() {
         let steps: Vec<_> = saved.iter().filter_map(|&k| steps.get(k)).collect();
         let discrepancy = steps
             .iter()

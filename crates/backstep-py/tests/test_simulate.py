@@ -141,3 +141,22 @@ def test_adaptive_output_feedback_reports_the_canonical_estimates():
         backstep.simulate("adaptive-output-feedback", q=0.0)
     with pytest.raises(ValueError, match="constant coefficients"):
         backstep.simulate("adaptive-output-feedback", ROOT / "experiments" / "varying.toml")
+
+
+def test_adaptive_output_feedback_with_the_control_kernel_operator():
+    """The guarded operator θ̂ ↦ ĝ in place of the Volterra solve: the same loop, converging
+    beside the numerical one, with the guard's report."""
+    kw = dict(n=100, t_final=30, allow_extrapolation=True)
+    r = backstep.simulate("adaptive-output-feedback-neural", **kw)
+    exact = backstep.simulate("adaptive-output-feedback", n=100, t_final=30)
+    assert r["controller"] == "adaptive-output-feedback-neural" and r["gain_source"] == "neural"
+    assert r["guard"]["checks"] == len(r["t"]) and r["guard"]["fallbacks"] == 0
+    assert r["final_norm"] < 1e-6 and exact["final_norm"] < 1e-6
+    # The transients agree while the norm is large (0.24 % and 0.47 % apart at t = 5 and 10).
+    for t in (5.0, 10.0):
+        k = int(np.argmin(abs(r["t"] - t)))
+        assert abs(r["norm"][k] / exact["norm"][k] - 1) < 0.02, (t, r["norm"][k], exact["norm"][k])
+    bare = backstep.simulate("adaptive-output-feedback-neural", guard=False, **kw)
+    assert "guard" not in bare and np.array_equal(bare["norm"], r["norm"])
+    with pytest.raises(ValueError, match="guard_every is only read by"):
+        backstep.simulate("adaptive-output-feedback", guard_every=2)

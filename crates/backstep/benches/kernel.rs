@@ -1,17 +1,16 @@
 //! One kernel solve (gains-only and full triangle) across grid sizes, single-threaded,
 //! one full adaptive control step (filters + laws + kernel + U), and the observer gains
-//! beside the controller gains of the same plants; the canonical form, its control kernel
-//! and one adaptive output-feedback step.
+//! beside the controller gains of the same plants; the canonical form of adaptive output
+//! feedback (its control kernel and one whole step, beside the operator's, are in
+//! `backstep-pde-neural`'s `gains` bench).
 //!
 //! `cargo bench -p backstep-pde --bench kernel` (`-- observer` for the observer group)
 
-use backstep::adaptive::{
-    AdaptiveConfig, AdaptiveController, AdaptiveOutputConfig, AdaptiveOutputFeedback,
-};
+use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
 use backstep::control::gains_batch;
-use backstep::kernel::{Canonical, ControlKernelSource, ConvolutionSolver};
+use backstep::kernel::Canonical;
 use backstep::plant::{Coefficient, VaryingPlant};
-use backstep::sim::{Controller, Measured, NoisySensor, SimConfig};
+use backstep::sim::{Controller, SimConfig};
 use backstep::{
     GainSource, Gains, KernelSolver, Kernels, KnownPlant, NumericalGains, ObserverSolver,
     PlantParams, Sensor, Theta, VaryingGains, VaryingGrid,
@@ -154,52 +153,11 @@ fn observer_plant_controller_gains(bencher: Bencher, n: usize) {
     bencher.bench_local(|| source.gains(black_box(&[1.0; 4]), &mut out).unwrap());
 }
 
-/// The control kernel g of the paper plant's θ (the Volterra solve of adaptive output
-/// feedback, every step).
-#[divan::bench(args = [50, 200, 1000])]
-fn control_kernel(bencher: Bencher, n: usize) {
-    let theta = Canonical::of(&PlantParams::paper(), n).unwrap().theta;
-    let mut solver = ConvolutionSolver::new(1.0, n).unwrap();
-    let mut g = vec![0.0; n + 1];
-    bencher.bench_local(|| solver.control_kernel(black_box(&theta), &mut g).unwrap());
-}
-
 /// ρ, θ, κ of the paper plant (the canonical form's Goursat solve).
 #[divan::bench(args = [50, 200, 1000])]
 fn canonical_form(bencher: Bencher, n: usize) {
     let p = PlantParams::paper();
     bencher.bench_local(|| Canonical::of(black_box(&p), n).unwrap());
-}
-
-/// One adaptive output-feedback step (control law with its Volterra solve, plant, filters and
-/// update), adapting: the loop first runs past t_F.
-#[divan::bench(args = [50, 200, 1000])]
-fn adaptive_output_step(bencher: Bencher, n: usize) {
-    let cfg = SimConfig {
-        n,
-        ..SimConfig::default()
-    };
-    let setup = cfg.setup().unwrap();
-    let source = ConvolutionSolver::new(setup.plant.mu, n).unwrap();
-    let c = AdaptiveOutputFeedback::new(&setup, AdaptiveOutputConfig::default(), source).unwrap();
-    let mut c = Measured::new(c, NoisySensor::new(Sensor::AntiCollocated, 0.0, 0));
-    let mut plant = cfg.plant_sim().unwrap();
-    let mut state = cfg.initial_state();
-    let mut old = state.clone();
-    let mut k = 0usize;
-    let mut step = |state: &mut backstep::sim::PlantState, old: &mut backstep::sim::PlantState| {
-        let t = k as f64 * cfg.dt;
-        let u = c.control(t, state).unwrap();
-        state.phi[n] = u;
-        old.clone_from(state);
-        plant.step(state, u);
-        c.observe(t, old, state, u).unwrap();
-        k += 1;
-    };
-    for _ in 0..420 {
-        step(&mut state, &mut old);
-    }
-    bencher.bench_local(|| step(&mut state, &mut old));
 }
 
 /// A batch of 64 parameter vectors through `gains_batch` on 1 and 2 threads: the throughput

@@ -6,3 +6,4 @@ pub mod linearize;
 pub mod simulate;
 pub mod table;
 pub mod train;
+pub mod train_control_kernel;

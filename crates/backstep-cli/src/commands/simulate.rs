@@ -218,7 +218,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             &r.trajectory,
             &r.saved(),
             per_step.as_deref(),
-            r.guard_steps(),
+            r.guard_log(),
             r.nonlinear.as_ref().map(|n| (n, actuation_factor(exp))),
         )
         .as_bytes(),

@@ -36,6 +36,18 @@ impl<S: ControlKernelSource + ?Sized> ControlKernelSource for Box<S> {
     }
 }
 
+impl<S: ControlKernelSource + ?Sized> ControlKernelSource for &mut S {
+    fn name(&self) -> &str {
+        (**self).name()
+    }
+    fn n(&self) -> usize {
+        (**self).n()
+    }
+    fn control_kernel(&mut self, theta: &[f64], g: &mut [f64]) -> Result<()> {
+        (**self).control_kernel(theta, g)
+    }
+}
+
 /// The numerical control kernel: the trapezoidal Volterra solve for one μ and grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConvolutionSolver {

@@ -1,0 +1,353 @@
+//! Training the control-kernel operator (feature `train`): the POD basis of the training
+//! shapes, then the branch by Adam on their coefficients and log-gains.
+//!
+//! With the trapezoidal weights w_j of the training grid, a sample's shape is
+//! u = g/‖g‖_w and its log-gain ℓ = ln(‖g‖_w μ/r). The modes are the leading eigenvectors
+//! v_k of Σ_s (√w ∘ u_s)(√w ∘ u_s)ᵀ over the training samples, φ_k = v_k/√w, so the
+//! targets c_k = ⟨φ_k, u⟩_w are orthonormal coordinates: the loss
+//!
+//! ```text
+//! Σ_k (ĉ_k − c_k)² + (ℓ̂ − ℓ)²
+//! ```
+//!
+//! is the squared relative L² error of the shape plus that of the size, to first order.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::time::Instant;
+
+use burn::lr_scheduler::step::StepLrSchedulerConfig;
+use burn::module::Module;
+use burn::nn::{Linear, LinearConfig};
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use indicatif::ProgressBar;
+use nalgebra::{DMatrix, SymmetricEigen};
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use safetensors::tensor::TensorView;
+use safetensors::Dtype;
+
+use super::data::{ControlKernelConfig, ControlKernelData};
+use super::guard::ControlKernelAccuracy;
+use super::operator::{
+    branch_input, sensor_values, ControlKernelInfo, ControlKernelSummary, NeuralControlKernel,
+    CONTROL_KERNEL_FORMAT,
+};
+use crate::error::{Error, Result};
+use crate::io;
+use crate::store::{weights_path, CONFIG_FILE};
+use crate::train::curve::{loss_curve_csv, EpochRecord};
+use crate::train::split_indices;
+
+/// Samples of the fresh set `accuracy.json` is measured on.
+pub const ACCURACY_SAMPLES: usize = 1000;
+
+/// The branch as a burn module: three dense layers.
+#[derive(Module, Debug)]
+struct Branch {
+    layers: Vec<Linear>,
+}
+
+impl Branch {
+    fn forward(&self, x: Tensor<2>, act: crate::config::Activation) -> Tensor<2> {
+        let last = self.layers.len() - 1;
+        let mut h = x;
+        for (k, layer) in self.layers.iter().enumerate() {
+            h = layer.forward(h);
+            if k < last {
+                h = act.forward(h);
+            }
+        }
+        h
+    }
+}
+
+/// A trained control-kernel operator: its files' contents.
+#[derive(Debug, Clone)]
+pub struct TrainedControlKernel {
+    /// `config.json`.
+    pub info: ControlKernelInfo,
+    /// `model.safetensors`.
+    pub weights: Vec<u8>,
+    /// Losses per epoch (`loss_curve.csv`).
+    pub curve: Vec<EpochRecord>,
+    /// `accuracy.json`.
+    pub accuracy: ControlKernelAccuracy,
+}
+
+impl TrainedControlKernel {
+    /// Write `config.json`, `model.safetensors`, `loss_curve.csv` and `accuracy.json` into
+    /// `dir` (created if needed), each atomically.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        io::write_atomic(&weights_path(dir), &self.weights)?;
+        let json = serde_json::to_vec_pretty(&self.info).expect("model info serialises");
+        io::write_atomic(&dir.join(CONFIG_FILE), &json)?;
+        io::write_atomic(
+            &dir.join("loss_curve.csv"),
+            loss_curve_csv(&self.curve).as_bytes(),
+        )?;
+        self.accuracy.save(dir)
+    }
+}
+
+/// Branch inputs, targets and the POD basis of a data set.
+struct Prepared {
+    /// `[samples][S + 1]`.
+    input: Vec<f32>,
+    /// `[samples][p + 1]`: c_1..c_p, ℓ.
+    target: Vec<f32>,
+    /// `[p][n + 1]`.
+    basis: Vec<f64>,
+    r_scale: f64,
+    theta_max: f64,
+    pod_residual: f64,
+}
+
+fn prepare(data: &ControlKernelData, train: &[usize]) -> Result<Prepared> {
+    let c = &data.config;
+    let (n, s, p) = (c.n, c.sensors, c.modes);
+    let w = backstep::grid::trapezoid_weights(n);
+    let sqrt_w: Vec<f64> = w.iter().map(|v| v.sqrt()).collect();
+    let mut inputs = vec![0.0; data.len() * (s + 1)];
+    let mut r = vec![0.0; data.len()];
+    let mut theta_max: f64 = 0.0;
+    for k in 0..data.len() {
+        let row = &mut inputs[k * (s + 1)..(k + 1) * (s + 1)];
+        sensor_values(data.theta(k), s, row);
+        r[k] = branch_input(row, s, 1.0);
+    }
+    for &k in train {
+        theta_max = data.theta(k).iter().fold(theta_max, |m, v| m.max(v.abs()));
+    }
+    let r_scale = train.iter().map(|&k| r[k]).fold(0.0, f64::max);
+    if r_scale <= 0.0 {
+        return Err(Error::InvalidConfig {
+            name: "samples",
+            value: data.len().to_string(),
+            reason: "every training θ is zero",
+        });
+    }
+    for k in 0..data.len() {
+        inputs[k * (s + 1) + s] = r[k] / r_scale;
+    }
+    // Weighted shapes √w ∘ g/‖g‖_w and log-gains.
+    let mut shapes = vec![0.0; data.len() * (n + 1)];
+    let mut log_gain = vec![0.0; data.len()];
+    for k in 0..data.len() {
+        let g = data.g(k);
+        let norm = g.iter().zip(&w).map(|(g, w)| w * g * g).sum::<f64>().sqrt();
+        if norm > 0.0 && r[k] > 0.0 {
+            for j in 0..=n {
+                shapes[k * (n + 1) + j] = sqrt_w[j] * g[j] / norm;
+            }
+            log_gain[k] = (norm * c.mu / r[k]).ln();
+        }
+    }
+    let mut gram = DMatrix::<f64>::zeros(n + 1, n + 1);
+    for &k in train {
+        let v = nalgebra::DVectorView::from_slice(&shapes[k * (n + 1)..(k + 1) * (n + 1)], n + 1);
+        gram.ger(1.0, &v, &v, 1.0);
+    }
+    let eig = SymmetricEigen::new(gram);
+    let mut order: Vec<usize> = (0..=n).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let total: f64 = eig.eigenvalues.iter().map(|v| v.max(0.0)).sum();
+    let kept: f64 = order[..p]
+        .iter()
+        .map(|&i| eig.eigenvalues[i].max(0.0))
+        .sum();
+    let mut basis = vec![0.0; p * (n + 1)];
+    let mut target = vec![0.0f32; data.len() * (p + 1)];
+    for (m, &i) in order[..p].iter().enumerate() {
+        let v = eig.eigenvectors.column(i);
+        for j in 0..=n {
+            basis[m * (n + 1) + j] = v[j] / sqrt_w[j];
+        }
+        for k in 0..data.len() {
+            let u = &shapes[k * (n + 1)..(k + 1) * (n + 1)];
+            target[k * (p + 1) + m] = v.iter().zip(u).map(|(a, b)| a * b).sum::<f64>() as f32;
+        }
+    }
+    for k in 0..data.len() {
+        target[k * (p + 1) + p] = log_gain[k] as f32;
+    }
+    Ok(Prepared {
+        input: inputs.iter().map(|&v| v as f32).collect(),
+        target,
+        basis,
+        r_scale,
+        theta_max,
+        pod_residual: if total > 0.0 { 1.0 - kept / total } else { 0.0 },
+    })
+}
+
+/// Rows `idx` of the row-major `v` with `width` columns, as a tensor.
+fn rows(v: &[f32], width: usize, idx: &[usize], device: &Device) -> Tensor<2> {
+    let d: Vec<f32> = idx
+        .iter()
+        .flat_map(|&s| v[s * width..(s + 1) * width].iter().copied())
+        .collect();
+    Tensor::from_data(TensorData::new(d, [idx.len(), width]), device)
+}
+
+/// Train the operator of `config`, advancing `progress` once per epoch.
+pub fn train(config: &ControlKernelConfig, progress: &ProgressBar) -> Result<TrainedControlKernel> {
+    let data = ControlKernelData::generate(config)?;
+    let (train_idx, test_idx) = split_indices(data.len(), config.test_fraction, config.seed)?;
+    let prep = prepare(&data, &train_idx)?;
+    let (s, w, p) = (config.sensors, config.width, config.modes);
+
+    let plain = Device::flex();
+    plain.seed(config.seed);
+    let device = plain.clone().autodiff();
+    device.seed(config.seed);
+    let lin = |i, o| LinearConfig::new(i, o).init(&device);
+    let mut branch = Branch {
+        layers: vec![lin(s + 1, w), lin(w, w), lin(w, p + 1)],
+    };
+    let parameters = branch.num_params();
+    let act = config.activation;
+    let loss = |b: &Branch, idx: &[usize], device: &Device| -> Tensor<1> {
+        let x = rows(&prep.input, s + 1, idx, device);
+        let y = rows(&prep.target, p + 1, idx, device);
+        let d = b.forward(x, act) - y;
+        (d.clone() * d).sum_dim(1).mean()
+    };
+
+    let steps_per_epoch = train_idx.len().div_ceil(config.batch_size);
+    let mut optim = AdamConfig::new().init();
+    let mut scheduler = StepLrSchedulerConfig::new(
+        config.learning_rate,
+        config.lr_step_epochs.saturating_mul(steps_per_epoch),
+    )
+    .with_gamma(config.lr_gamma)
+    .init()
+    .map_err(|e| Error::burn("step learning-rate scheduler", e))?;
+    let mut order = train_idx.clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0xc0_4e1);
+    let mut curve = Vec::with_capacity(config.epochs);
+    let start = Instant::now();
+    progress.set_length(config.epochs as u64);
+    for epoch in 1..=config.epochs {
+        order.shuffle(&mut rng);
+        let (mut sum, mut lr_used) = (0.0, config.learning_rate);
+        for batch in order.chunks(config.batch_size) {
+            let l = loss(&branch, batch, &device);
+            let value = l.clone().into_scalar::<f32>() as f64;
+            if !value.is_finite() {
+                return Err(Error::Diverged { epoch, loss: value });
+            }
+            sum += value * batch.len() as f64;
+            let grads = GradientsParams::from_grads(l.backward(), &branch);
+            let lr = scheduler.step();
+            lr_used = lr.base();
+            branch = optim.step(lr, branch, grads);
+        }
+        let train_loss = sum / order.len() as f64;
+        let test_loss = loss(&branch.valid(), &test_idx, &plain).into_scalar::<f32>() as f64;
+        if !test_loss.is_finite() {
+            return Err(Error::Diverged {
+                epoch,
+                loss: test_loss,
+            });
+        }
+        curve.push(EpochRecord {
+            epoch,
+            phase: 1,
+            learning_rate: lr_used,
+            train_loss,
+            test_loss,
+            seconds: start.elapsed().as_secs_f64(),
+        });
+        progress.set_message(format!("train {train_loss:.3e}  test {test_loss:.3e}"));
+        progress.inc(1);
+    }
+    progress.finish();
+
+    let weights = safetensors_bytes(&branch.valid(), &prep.basis, config)?;
+    let last = *curve.last().expect("config.check: at least one epoch");
+    let info = ControlKernelInfo {
+        format: CONTROL_KERNEL_FORMAT.to_string(),
+        config: config.clone(),
+        theta_max: prep.theta_max,
+        r_scale: prep.r_scale,
+        summary: ControlKernelSummary {
+            seconds: last.seconds,
+            final_train_loss: last.train_loss,
+            final_test_loss: last.test_loss,
+            pod_residual: prep.pod_residual,
+            train_samples: train_idx.len(),
+            test_samples: test_idx.len(),
+            parameters,
+        },
+    };
+    let mut op =
+        NeuralControlKernel::from_parts(info.clone(), &weights, config.n).map_err(|reason| {
+            Error::InvalidConfig {
+                name: "trained weights",
+                value: reason,
+                reason: "do not load back",
+            }
+        })?;
+    let accuracy = ControlKernelAccuracy::measure(&mut op, ACCURACY_SAMPLES)?;
+    Ok(TrainedControlKernel {
+        info,
+        weights,
+        curve,
+        accuracy,
+    })
+}
+
+/// The branch's layers `[out, in]` as F32 (as trained) and the basis as F64.
+fn safetensors_bytes(
+    branch: &Branch,
+    basis: &[f64],
+    config: &ControlKernelConfig,
+) -> Result<Vec<u8>> {
+    let mut tensors: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
+    for (k, layer) in branch.layers.iter().enumerate() {
+        let data = |t: Tensor<2>| t.into_data().try_to_vec::<f32>();
+        // burn stores Linear weights as [in, out].
+        let w_in_out = data(layer.weight.val())
+            .map_err(|e| Error::burn("branch weights", format!("{e:?}")))?;
+        let [n_in, n_out] = layer.weight.val().dims();
+        let mut w = Vec::with_capacity(n_in * n_out * 4);
+        for o in 0..n_out {
+            for i in 0..n_in {
+                w.extend(w_in_out[i * n_out + o].to_le_bytes());
+            }
+        }
+        tensors.push((format!("layer{k}.weight"), Dtype::F32, vec![n_out, n_in], w));
+        let b = layer
+            .bias
+            .as_ref()
+            .expect("Linear layers have a bias")
+            .val()
+            .into_data()
+            .try_to_vec::<f32>()
+            .map_err(|e| Error::burn("branch biases", format!("{e:?}")))?;
+        tensors.push((
+            format!("layer{k}.bias"),
+            Dtype::F32,
+            vec![n_out],
+            b.iter().flat_map(|v| v.to_le_bytes()).collect(),
+        ));
+    }
+    tensors.push((
+        "basis".into(),
+        Dtype::F64,
+        vec![config.modes, config.n + 1],
+        basis.iter().flat_map(|v| v.to_le_bytes()).collect(),
+    ));
+    let views = tensors
+        .iter()
+        .map(|(name, dtype, shape, bytes)| {
+            TensorView::new(*dtype, shape.clone(), bytes).map(|v| (name.as_str(), v))
+        })
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(|e| Error::burn("safetensors views", e))?;
+    safetensors::serialize(views, Some(HashMap::new())).map_err(|e| Error::burn("safetensors", e))
+}

@@ -44,6 +44,13 @@ pub fn load_neural(
     n: usize,
 ) -> Result<Box<dyn KernelOperator>> {
     let dir = model_dir(model);
+    check_folder(&dir)?;
+    load_operator(&dir, family, n)
+        .with_context(|| format!("cannot use the model in {}", dir.display()))
+}
+
+/// A model is a folder: name the folder when given one of its files.
+fn check_folder(dir: &Path) -> Result<()> {
     if dir.is_file() {
         let folder = dir.parent().unwrap_or(Path::new("."));
         bail!(
@@ -52,8 +59,7 @@ pub fn load_neural(
             folder.display()
         );
     }
-    load_operator(&dir, family, n)
-        .with_context(|| format!("cannot use the model in {}", dir.display()))
+    Ok(())
 }
 
 /// Whether θ lies outside the box |θ_i| ≤ m̄_i an operator was trained on. Unlike
@@ -171,6 +177,7 @@ impl ControlKernelOperator {
     pub fn load(model: Option<&Path>, mu: f64, n: usize, guard: &GuardConfig) -> Result<Self> {
         guard.check()?;
         let dir = control_kernel_model_dir(model);
+        check_folder(&dir)?;
         let neural = NeuralControlKernel::load(&dir, mu, n).with_context(|| {
             format!(
                 "cannot use the control-kernel operator in {}",

@@ -136,7 +136,7 @@ impl ControlKernelConfig {
         ];
         for (name, v, min) in counts {
             if v < min {
-                return bad(name, v.to_string(), "is too small (see the defaults)");
+                return bad(name, format!("{v} (at least {min})"), "is too small");
             }
         }
         backstep::grid::check_n(self.n)?;

@@ -84,7 +84,7 @@ fn channel() -> VaryingFamily {
 }
 
 fn family_model() -> std::path::PathBuf {
-    default_model_dir().with_file_name("deeponet-varying")
+    bundled_model_dir("deeponet-varying")
 }
 
 /// θ of experiments/varying.toml.
@@ -134,7 +134,7 @@ fn observer_numerical(bencher: Bencher, n: usize) {
 
 #[divan::bench(args = [50, 200, 1000])]
 fn observer_neural(bencher: Bencher, n: usize) {
-    let dir = default_model_dir().with_file_name("deeponet-observer");
+    let dir = bundled_model_dir("deeponet-observer");
     let sensor = Sensor::AntiCollocated;
     let mut neural = NeuralObserverGains::load(&dir, &KnownPlant::paper(), sensor, n).unwrap();
     bencher.bench_local(|| black_box(neural.gains(black_box(&M_HAT)).unwrap()));

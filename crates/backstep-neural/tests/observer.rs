@@ -5,7 +5,7 @@ use backstep::kernel::Sensor;
 use backstep::plant::KnownPlant;
 use backstep::{PlantParams, VaryingPlant};
 use backstep_neural::metrics::{relative_l2, Quantiles};
-use backstep_neural::{default_model_dir, Error, NeuralObserverGains};
+use backstep_neural::{bundled_model_dir, default_model_dir, Error, NeuralObserverGains};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -15,7 +15,7 @@ use rand_chacha::ChaCha8Rng;
 fn model(sensor: Sensor) -> std::path::PathBuf {
     match sensor {
         Sensor::Collocated => default_model_dir(),
-        Sensor::AntiCollocated => default_model_dir().with_file_name("deeponet-observer"),
+        Sensor::AntiCollocated => bundled_model_dir("deeponet-observer"),
     }
 }
 

@@ -55,7 +55,7 @@ fn denominators(t: &[f64]) -> Vec<[f64; 3]> {
 }
 
 /// Quadratic (or, on two nodes, linear) interpolation weights at one point.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Stencil {
     k: usize,
     w: [f64; 3],
@@ -131,6 +131,61 @@ struct Foot {
     f: f64,
 }
 
+/// Where one characteristic of a point starts: on the previous row (`on_row`), else on the
+/// diagonal (α) or on ξ = 0 (β); the interpolation there and the step s from it. Depends on
+/// the grid alone.
+#[derive(Debug, Clone, Copy, Default)]
+struct FootPlan {
+    st: Stencil,
+    s: f64,
+    on_row: bool,
+}
+
+/// The feet of both characteristics of one point and their points on row i−2, if any.
+#[derive(Debug, Clone, Copy, Default)]
+struct PointPlan {
+    alpha: FootPlan,
+    beta: FootPlan,
+    alpha2: Option<Stencil>,
+    beta2: Option<Stencil>,
+}
+
+/// The plans of every point, kept when they fit in [`PLAN_BYTES`] (they depend on the grid
+/// alone, so each solve only does the θ-dependent arithmetic), else one row's, recomputed as
+/// the march reaches it.
+#[derive(Debug, Clone)]
+enum Plans {
+    /// Row i (i ≥ 1) at `(i − 1) i / 2 ..` (i points).
+    Full(Vec<PointPlan>),
+    /// A buffer for the current row.
+    Row(Vec<PointPlan>),
+}
+
+impl Default for Plans {
+    fn default() -> Self {
+        Plans::Row(Vec::new())
+    }
+}
+
+/// Largest memory of the kept plans (about 48 000 points, N ≈ 300).
+const PLAN_BYTES: usize = 8 << 20;
+
+impl Plans {
+    /// The plans of row i's points.
+    fn row<'a>(&'a mut self, solver: &VaryingSolver, i: usize) -> &'a [PointPlan] {
+        match self {
+            Plans::Full(v) => {
+                let o = (i - 1) * i / 2;
+                &v[o..o + i]
+            }
+            Plans::Row(buf) => {
+                solver.plan_row(i, buf);
+                &buf[..i]
+            }
+        }
+    }
+}
+
 /// Right-hand-side rows of the march.
 #[derive(Debug, Clone)]
 struct RhsRows {
@@ -162,6 +217,8 @@ pub struct VaryingSolver {
     cur_beta: Vec<f64>,
     /// α(x_k, 0), k ≤ current row.
     col0: Vec<f64>,
+    /// The feet of the characteristics.
+    plans: Plans,
 }
 
 /// ∫₀^{x_k} f for node values f (k = 0..=N), fourth order: each cell by the cubic through
@@ -225,7 +282,24 @@ impl VaryingSolver {
             cur_alpha: z.clone(),
             cur_beta: z.clone(),
             col0: z,
-        })
+            plans: Plans::Row(vec![PointPlan::default(); n]),
+        }
+        .with_plans())
+    }
+
+    /// Keep every point's plans when they fit in [`PLAN_BYTES`].
+    fn with_plans(mut self) -> Self {
+        let n = self.grid.n;
+        let points = n * (n + 1) / 2;
+        if points * std::mem::size_of::<PointPlan>() <= PLAN_BYTES {
+            let mut full = vec![PointPlan::default(); points];
+            for i in 1..=n {
+                let o = (i - 1) * i / 2;
+                self.plan_row(i, &mut full[o..o + i]);
+            }
+            self.plans = Plans::Full(full);
+        }
+        self
     }
 
     /// Intervals per side.
@@ -335,19 +409,10 @@ impl VaryingSolver {
         self.col0[0] = self.cur_alpha[0];
         self.rhs_row(0);
         on_row(0, &self.cur_alpha[..1], &self.cur_beta[..1]);
-        for i in 1..=n {
-            // prev2 ← prev, prev ← cur; the old prev2 becomes the new cur.
-            let f = &mut *self.rhs;
-            std::mem::swap(&mut f.prev2_a, &mut f.prev_a);
-            std::mem::swap(&mut f.prev2_b, &mut f.prev_b);
-            std::mem::swap(&mut f.prev_a, &mut f.cur_a);
-            std::mem::swap(&mut f.prev_b, &mut f.cur_b);
-            std::mem::swap(&mut self.prev_alpha, &mut self.cur_alpha);
-            std::mem::swap(&mut self.prev_beta, &mut self.cur_beta);
-            self.row(i)?;
-            self.rhs_row(i);
-            on_row(i, &self.cur_alpha[..=i], &self.cur_beta[..=i]);
-        }
+        let mut plans = std::mem::take(&mut self.plans);
+        let rows = self.rows(&mut plans, on_row);
+        self.plans = plans;
+        rows?;
         if self
             .cur_alpha
             .iter()
@@ -360,11 +425,34 @@ impl VaryingSolver {
         }
     }
 
-    /// α-foot of (x_i, ξ_j) with `ka`, `kd` the row and diagonal search pointers.
+    /// Rows 1..=N of the march, with the feet from `plans`.
+    fn rows(
+        &mut self,
+        plans: &mut Plans,
+        mut on_row: impl FnMut(usize, &[f64], &[f64]),
+    ) -> Result<()> {
+        for i in 1..=self.grid.n {
+            // prev2 ← prev, prev ← cur; the old prev2 becomes the new cur.
+            let f = &mut *self.rhs;
+            std::mem::swap(&mut f.prev2_a, &mut f.prev_a);
+            std::mem::swap(&mut f.prev2_b, &mut f.prev_b);
+            std::mem::swap(&mut f.prev_a, &mut f.cur_a);
+            std::mem::swap(&mut f.prev_b, &mut f.cur_b);
+            std::mem::swap(&mut self.prev_alpha, &mut self.cur_alpha);
+            std::mem::swap(&mut self.prev_beta, &mut self.cur_beta);
+            let p = plans.row(self, i);
+            self.row(i, p)?;
+            self.rhs_row(i);
+            on_row(i, &self.cur_alpha[..=i], &self.cur_beta[..=i]);
+        }
+        Ok(())
+    }
+
+    /// Where the α characteristic of (x_i, ξ_j) starts, with `ka`, `kd` the row and diagonal
+    /// search pointers.
     #[inline]
-    fn alpha_foot(&self, i: usize, j: usize, ka: &mut usize, kd: &mut usize) -> (Foot, bool) {
+    fn alpha_plan(&self, i: usize, j: usize, ka: &mut usize, kd: &mut usize) -> FootPlan {
         let g = &self.grid;
-        let t = &self.tables;
         let last = i - 1;
         let delta = g.t_mu[i] - g.t_mu[last];
         let tl = &g.t_lambda;
@@ -374,13 +462,11 @@ impl VaryingSolver {
                 *ka += 1;
             }
             let st = Stencil::quadratic(tl, &self.den_lambda, (*ka).min(last - 2), target);
-            let foot = Foot {
+            return FootPlan {
+                st,
                 s: delta,
-                alpha: st.at(&self.prev_alpha),
-                beta: 0.0,
-                f: st.at(&self.rhs.prev_a),
+                on_row: true,
             };
-            return (foot, true);
         }
         // Reaches the diagonal first: T_μ(x_d) + T_λ(x_d) = T_μ(x_i) + T_λ(ξ_j).
         let td = &self.t_diag;
@@ -390,22 +476,40 @@ impl VaryingSolver {
             *kd += 1;
         }
         let st = Stencil::on(td, &self.den_diag, *kd, i, target);
-        let (alpha, beta) = (st.at(&t.alpha_diag), st.at(&t.beta_diag));
-        let foot = Foot {
+        FootPlan {
+            st,
             s: g.t_mu[i] - st.at(&g.t_mu),
+            on_row: false,
+        }
+    }
+
+    /// The α-foot's values from its plan.
+    #[inline]
+    fn alpha_foot(&self, p: &FootPlan) -> Foot {
+        let st = &p.st;
+        if p.on_row {
+            return Foot {
+                s: p.s,
+                alpha: st.at(&self.prev_alpha),
+                beta: 0.0,
+                f: st.at(&self.rhs.prev_a),
+            };
+        }
+        let t = &self.tables;
+        let (alpha, beta) = (st.at(&t.alpha_diag), st.at(&t.beta_diag));
+        Foot {
+            s: p.s,
             alpha,
             beta,
             f: (st.at(&t.a) - st.at(&t.m4)) * alpha + st.at(&t.m3) * beta,
-        };
-        (foot, false)
+        }
     }
 
-    /// β-foot of (x_i, ξ_j), j ≥ 1, with `kb` the row search pointer; α(x_i, 0) must be in
-    /// `col0[i]`.
+    /// Where the β characteristic of (x_i, ξ_j), j ≥ 1, starts, with `kb` the row search
+    /// pointer.
     #[inline]
-    fn beta_foot(&self, i: usize, j: usize, kb: &mut usize) -> (Foot, bool) {
+    fn beta_plan(&self, i: usize, j: usize, kb: &mut usize) -> FootPlan {
         let g = &self.grid;
-        let t = &self.tables;
         let last = i - 1;
         let tm = &g.t_mu;
         let delta = tm[i] - tm[last];
@@ -415,14 +519,11 @@ impl VaryingSolver {
             while *kb + 1 < last && tm[*kb + 1] <= target {
                 *kb += 1;
             }
-            let st = Stencil::on(tm, &self.den_mu, *kb, last, target);
-            let foot = Foot {
+            return FootPlan {
+                st: Stencil::on(tm, &self.den_mu, *kb, last, target),
                 s: delta,
-                alpha: 0.0,
-                beta: st.at(&self.prev_beta),
-                f: st.at(&self.rhs.prev_b),
+                on_row: true,
             };
-            return (foot, true);
         }
         // Starts on ξ = 0 at T_μ(x_b) = T_μ(x_i) − T_μ(ξ_j), between rows i−1 and i.
         let target = tm[i] - tm[j];
@@ -431,22 +532,42 @@ impl VaryingSolver {
         } else {
             Stencil::linear(tm, 0, target)
         };
+        FootPlan {
+            st,
+            s: tm[j],
+            on_row: false,
+        }
+    }
+
+    /// The β-foot's values from its plan; α(x_i, 0) must be in `col0[i]`.
+    #[inline]
+    fn beta_foot(&self, p: &FootPlan) -> Foot {
+        let st = &p.st;
+        if p.on_row {
+            return Foot {
+                s: p.s,
+                alpha: 0.0,
+                beta: st.at(&self.prev_beta),
+                f: st.at(&self.rhs.prev_b),
+            };
+        }
+        let g = &self.grid;
+        let t = &self.tables;
         let alpha = st.at(&self.col0);
         let r = g.q * g.lambda[0] / g.mu[0];
         let beta = r * alpha;
-        let foot = Foot {
-            s: tm[j],
+        Foot {
+            s: p.s,
             alpha,
             beta,
             f: t.m2[0] * alpha + (t.b[0] - st.at(&t.m4)) * beta,
-        };
-        (foot, false)
+        }
     }
 
-    /// Right-hand side along α at the α characteristic's point on row i−2 (i ≥ 4), when it
-    /// lies on that row: T_λ(ξ) = T_λ(ξ_j) + Δ_i + Δ_{i−1}; `ka` is the row search pointer.
+    /// The α characteristic's point on row i−2 (i ≥ 4), when it lies on that row:
+    /// T_λ(ξ) = T_λ(ξ_j) + Δ_i + Δ_{i−1}; `ka` is the row search pointer.
     #[inline]
-    fn alpha_second(&self, i: usize, j: usize, ka: &mut usize) -> Option<f64> {
+    fn alpha_second(&self, i: usize, j: usize, ka: &mut usize) -> Option<Stencil> {
         if i < 4 {
             return None;
         }
@@ -460,14 +581,18 @@ impl VaryingSolver {
         while *ka + 1 < last && tl[*ka + 1] <= target {
             *ka += 1;
         }
-        let st = Stencil::quadratic(tl, &self.den_lambda, (*ka).min(last - 2), target);
-        Some(st.at(&self.rhs.prev2_a))
+        Some(Stencil::quadratic(
+            tl,
+            &self.den_lambda,
+            (*ka).min(last - 2),
+            target,
+        ))
     }
 
-    /// Right-hand side along β at the β characteristic's point on row i−2 (i ≥ 3), when it
-    /// lies on that row: T_μ(ξ) = T_μ(ξ_j) − Δ_i − Δ_{i−1} ≥ 0; `kb` is the row search pointer.
+    /// The β characteristic's point on row i−2 (i ≥ 3), when it lies on that row:
+    /// T_μ(ξ) = T_μ(ξ_j) − Δ_i − Δ_{i−1} ≥ 0; `kb` is the row search pointer.
     #[inline]
-    fn beta_second(&self, i: usize, j: usize, kb: &mut usize) -> Option<f64> {
+    fn beta_second(&self, i: usize, j: usize, kb: &mut usize) -> Option<Stencil> {
         if i < 3 {
             return None;
         }
@@ -482,8 +607,21 @@ impl VaryingSolver {
         while *kb + 1 < last && tm[*kb + 1] <= target {
             *kb += 1;
         }
-        let st = Stencil::on(tm, &self.den_mu, *kb, last, target);
-        Some(st.at(&self.rhs.prev2_b))
+        Some(Stencil::on(tm, &self.den_mu, *kb, last, target))
+    }
+
+    /// The plans of row i's points j = 0..i (β's only for j ≥ 1) into `out[..i]`.
+    fn plan_row(&self, i: usize, out: &mut [PointPlan]) {
+        let (mut ka, mut kd, mut kb) = (0, 0, 0);
+        let (mut ka2, mut kb2) = (0, 0);
+        for (j, p) in out[..i].iter_mut().enumerate() {
+            p.alpha = self.alpha_plan(i, j, &mut ka, &mut kd);
+            p.alpha2 = self.alpha_second(i, j, &mut ka2);
+            if j >= 1 {
+                p.beta = self.beta_plan(i, j, &mut kb);
+                p.beta2 = self.beta_second(i, j, &mut kb2);
+            }
+        }
     }
 
     /// The right-hand sides along α and β on row i (in `cur_*`) into `rhs.cur_*`.
@@ -498,17 +636,16 @@ impl VaryingSolver {
         }
     }
 
-    /// Row i from rows i−1 and i−2 (in `prev_*`, `prev2_*`) into `cur_*`.
+    /// Row i from rows i−1 and i−2 (in `prev_*`, `prev2_*`) into `cur_*`, with the row's
+    /// plans (`plans[j]` for the point j).
     ///
     /// Along each characteristic, with the step s1 = Δ_i from row i−1 and s2 = Δ_{i−1} from
     /// row i−2, the integral of the right-hand side F over [0, s1] is the Adams–Moulton rule
     /// w0 F_ij + w1 F(row i−1) + w2 F(row i−2) of the quadratic through the three points,
     /// when the characteristic's point on row i−2 exists; the trapezoid rule otherwise (and
     /// from the diagonal or from ξ = 0).
-    fn row(&mut self, i: usize) -> Result<()> {
+    fn row(&mut self, i: usize, plans: &[PointPlan]) -> Result<()> {
         let r = self.grid.q * self.grid.lambda[0] / self.grid.mu[0];
-        let (mut ka, mut kd, mut kb) = (0, 0, 0);
-        let (mut ka2, mut kb2) = (0, 0);
         let m4x = self.tables.m4[i];
         let s1 = self.grid.t_mu[i] - self.grid.t_mu[i - 1];
         let s2 = if i >= 2 {
@@ -533,9 +670,10 @@ impl VaryingSolver {
         };
 
         // ξ = 0: β = r α, α from its rule.
-        let (f, on_row) = self.alpha_foot(i, 0, &mut ka, &mut kd);
-        let second = self.alpha_second(i, 0, &mut ka2);
-        let (wa, a0) = rule(&f, on_row, second);
+        let p = &plans[0];
+        let f = self.alpha_foot(&p.alpha);
+        let second = p.alpha2.map(|st| st.at(&self.rhs.prev2_a));
+        let (wa, a0) = rule(&f, p.alpha.on_row, second);
         let pivot = 1.0 - wa * (self.tables.a[0] - m4x) - wa * self.tables.m3[0] * r;
         if pivot.is_nan() || pivot < MIN_PIVOT {
             return Err(self.pivot_error(pivot, i));
@@ -545,13 +683,13 @@ impl VaryingSolver {
         self.cur_beta[0] = r * alpha0;
         self.col0[i] = alpha0;
 
-        for j in 1..i {
-            let (fa, a_on_row) = self.alpha_foot(i, j, &mut ka, &mut kd);
-            let (fb, b_on_row) = self.beta_foot(i, j, &mut kb);
-            let sa = self.alpha_second(i, j, &mut ka2);
-            let sb = self.beta_second(i, j, &mut kb2);
-            let (ha, a0) = rule(&fa, a_on_row, sa);
-            let (hb, b0) = rule_beta(&fb, b_on_row, sb);
+        for (j, p) in plans.iter().enumerate().take(i).skip(1) {
+            let fa = self.alpha_foot(&p.alpha);
+            let fb = self.beta_foot(&p.beta);
+            let sa = p.alpha2.map(|st| st.at(&self.rhs.prev2_a));
+            let sb = p.beta2.map(|st| st.at(&self.rhs.prev2_b));
+            let (ha, a0) = rule(&fa, p.alpha.on_row, sa);
+            let (hb, b0) = rule_beta(&fb, p.beta.on_row, sb);
             let t = &self.tables;
             let c1 = ha * (t.a[j] - m4x);
             let c2 = ha * t.m3[j];
@@ -616,6 +754,48 @@ impl VaryingSolver {
                 "first failing at x = {}; use a finer grid",
                 i as f64 / n as f64
             ),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::{Coefficient, VaryingPlant};
+
+    /// The kept plans and the plans made row by row give the same bits, on a plant whose
+    /// characteristics reach rows, the diagonal and ξ = 0.
+    #[test]
+    fn kept_and_per_row_plans_give_the_same_kernels() {
+        let e = |s: &str| Coefficient::Expression(s.into());
+        let plant = VaryingPlant {
+            lambda: e("2*x + 1"),
+            mu: e("exp(2*x) + 2"),
+            q: -0.7,
+            m: [
+                e("1 + x"),
+                e("-2*x"),
+                e("sin(3*x)"),
+                Coefficient::Constant(0.5),
+            ],
+            ..VaryingPlant::default()
+        };
+        let fns = plant.compile().unwrap();
+        for n in [3, 4, 7, 40] {
+            let grid = VaryingGrid::actual(&fns, n).unwrap();
+            let mut kept = VaryingSolver::new(grid.clone()).unwrap();
+            assert!(matches!(kept.plans, Plans::Full(_)), "N = {n}");
+            let mut per_row = VaryingSolver::new(grid).unwrap();
+            per_row.plans = Plans::Row(vec![PointPlan::default(); n]);
+            let (mut a, mut b) = (Kernels::zeros(n), Kernels::zeros(n));
+            kept.kernels(&[1.0; 4], &mut a).unwrap();
+            per_row.kernels(&[1.0; 4], &mut b).unwrap();
+            assert_eq!(a.alpha, b.alpha, "N = {n}");
+            assert_eq!(a.beta, b.beta, "N = {n}");
+            // A second solve with other θ reuses the plans.
+            kept.kernels(&[-0.5, 2.0, 0.3, 1.0], &mut a).unwrap();
+            per_row.kernels(&[-0.5, 2.0, 0.3, 1.0], &mut b).unwrap();
+            assert_eq!(a.alpha, b.alpha, "N = {n}");
         }
     }
 }

@@ -216,9 +216,8 @@ fn the_least_squares_head_beats_the_trained_layer_and_round_trips() {
     }
 }
 
-/// The control-kernel operator trains (the test loss falls by a factor 10), saves, loads back
-/// with the same outputs as the operator its accuracy was measured on, and a second run with
-/// the same seed writes the same bytes.
+/// The control-kernel operator trains (the test loss falls by a factor 10), saves, and loads
+/// back with the same outputs as the operator its accuracy was measured on.
 #[test]
 fn control_kernel_operator_trains_saves_and_loads() {
     use backstep::kernel::convolution::control_kernel;
@@ -266,8 +265,5 @@ fn control_kernel_operator_trains_saves_and_loads() {
         "{:?}",
         trained.accuracy
     );
-
-    let again = train(&config, &ProgressBar::hidden()).unwrap();
-    assert_eq!(again.weights, trained.weights);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -7,11 +7,12 @@
 //!
 //! ```text
 //! r = RMS of θ at the S sensors s_i = i/(S − 1),   u_i = θ(s_i)/r,
-//! (c_1..c_p, ℓ) = branch(u_1..u_S, r/θ_max),
+//! (c_1..c_p, ℓ) = branch(u_1..u_S, r/r_max),
 //! g(x) = (r/μ) e^ℓ Σ_k c_k φ_k(x)
 //! ```
 //!
-//! with φ_k the first p POD modes of the training kernels' shapes g/‖g‖ (orthonormal in the
+//! with r_max the largest r of the training set (`r_scale` in the model's `config.json`),
+//! φ_k the first p POD modes of the training kernels' shapes g/‖g‖ (orthonormal in the
 //! trapezoidal L² of the training grid) and the branch an MLP. The factor r/μ is exact
 //! structure: g = −θ/μ + O(θ²), so the network only learns a shape of unit size and a
 //! log-gain ℓ that vanishes with θ, and θ ≡ 0 gives g ≡ 0 exactly.

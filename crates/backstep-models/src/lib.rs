@@ -5,6 +5,7 @@
 
 use std::io;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// One file of a bundled model folder.
 #[derive(Debug, Clone, Copy)]
@@ -75,11 +76,19 @@ pub fn extract(name: &str, root: &Path) -> io::Result<PathBuf> {
         return Ok(dir);
     }
     std::fs::create_dir_all(root)?;
-    let staging = root.join(format!(".{name}.{}.tmp", std::process::id()));
+    // Unique per call, not only per process: threads of one process extract concurrently.
+    static CALLS: AtomicU64 = AtomicU64::new(0);
+    let call = CALLS.fetch_add(1, Ordering::Relaxed);
+    let staging = root.join(format!(".{name}.{}.{call}.tmp", std::process::id()));
     let _ = std::fs::remove_dir_all(&staging);
     std::fs::create_dir_all(&staging)?;
     for f in files {
         std::fs::write(staging.join(f.name), f.bytes)?;
+    }
+    if same(&dir) {
+        // Another caller put the same folder in place while this one wrote.
+        let _ = std::fs::remove_dir_all(&staging);
+        return Ok(dir);
     }
     if dir.exists() {
         // A stale or partial copy (another version's files): replace it.
@@ -102,6 +111,30 @@ pub fn extract(name: &str, root: &Path) -> io::Result<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Threads of one process extracting the same model into an empty cache all get the
+    /// whole folder (each writes its own staging folder).
+    #[test]
+    fn concurrent_extractions_in_one_process_all_succeed() {
+        let root =
+            std::env::temp_dir().join(format!("backstep-models-concurrent-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let dirs: Vec<io::Result<PathBuf>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..8)
+                .map(|_| s.spawn(|| extract("deeponet", &root)))
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        for dir in dirs {
+            let dir = dir.unwrap();
+            for f in files("deeponet").unwrap() {
+                assert_eq!(std::fs::read(dir.join(f.name)).unwrap(), f.bytes);
+            }
+        }
+        let leftovers = std::fs::read_dir(&root).unwrap().count();
+        assert_eq!(leftovers, 1, "only the model folder remains");
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 
     #[test]
     fn every_bundled_file_is_the_repositorys_and_extracts_whole() {

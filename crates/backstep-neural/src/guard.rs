@@ -94,9 +94,15 @@ impl GuardConfig {
     /// The tolerance: the configured one, else the model's own largest gains error (its
     /// `accuracy.json`) held to at most [`TOLERANCE_CAP`], whatever the model claims.
     pub fn tolerance_for(&self, model_dir: &Path) -> Result<f64> {
+        self.tolerance_or(|| model_claim(model_dir))
+    }
+
+    /// The configured tolerance, else `claim` (a model's own largest error) held to at most
+    /// [`TOLERANCE_CAP`].
+    pub fn tolerance_or(&self, claim: impl FnOnce() -> Result<f64>) -> Result<f64> {
         match self.tolerance {
             Some(t) => Ok(t),
-            None => Ok(model_claim(model_dir)?.min(TOLERANCE_CAP)),
+            None => Ok(claim()?.min(TOLERANCE_CAP)),
         }
     }
 }
@@ -179,6 +185,97 @@ impl GuardReport {
     }
 }
 
+/// What a guard keeps across steps: its settings and tolerance, whether the last check
+/// failed, and what each step did. The gains guard and the control-kernel guard share it.
+#[derive(Debug, Clone)]
+pub(crate) struct GuardLog {
+    config: GuardConfig,
+    tolerance: f64,
+    /// The last check failed: keep the numerical solve until the next check.
+    failed: bool,
+    steps: Vec<GuardStep>,
+}
+
+impl GuardLog {
+    /// A log for `config` with `tolerance`, both checked (`config.enabled` is not read).
+    pub(crate) fn new(config: GuardConfig, tolerance: f64) -> Result<Self> {
+        GuardConfig {
+            tolerance: Some(tolerance),
+            ..config
+        }
+        .check()?;
+        Ok(Self {
+            config,
+            tolerance,
+            failed: false,
+            steps: Vec::new(),
+        })
+    }
+
+    pub(crate) fn tolerance(&self) -> f64 {
+        self.tolerance
+    }
+
+    pub(crate) fn steps(&self) -> &[GuardStep] {
+        &self.steps
+    }
+
+    pub(crate) fn report(&self) -> GuardReport {
+        GuardReport::of(&self.steps, &self.config, self.tolerance)
+    }
+
+    /// Whether the next step is checked (every `every`-th).
+    pub(crate) fn checks_next(&self) -> bool {
+        self.steps.len().is_multiple_of(self.config.every)
+    }
+
+    /// Log the next step: outside the operator's domain it falls back; inside, a checked
+    /// step (`discrepancy` given) passes or fails by the tolerance, and an unchecked one
+    /// keeps the last check's verdict. Returns whether the step falls back to the solver.
+    pub(crate) fn record(&mut self, inside: bool, discrepancy: Option<f64>) -> bool {
+        let mut step = GuardStep {
+            discrepancy,
+            fallback: None,
+        };
+        if !inside {
+            step.fallback = Some(Fallback::Domain);
+        } else {
+            if let Some(d) = discrepancy {
+                self.failed = d > self.tolerance;
+            }
+            if self.failed {
+                step.fallback = Some(Fallback::Check);
+            }
+        }
+        self.steps.push(step);
+        step.fallback.is_some()
+    }
+}
+
+/// The discrepancy max(0, d − e_c) of the module docs from the operator's values `hat`, the
+/// coarse solve `coarse` (N_c + 1 points) and the half-grid solve `half` (N_c/2 + 1 points),
+/// each as the same list of components (α and β, or g alone) stacked point by point.
+pub(crate) fn discrepancy(hat: &[&[f64]], coarse: &[&[f64]], half: &[&[f64]]) -> f64 {
+    let (mut diff, mut own, mut size) = (0.0, 0.0, 0.0);
+    let sum = |f: &dyn Fn(usize) -> f64| (0..coarse.len()).map(f).fold(0.0, |s, v| s + v);
+    for j in 0..coarse[0].len() {
+        diff += sum(&|c| (hat[c][j] - coarse[c][j]).powi(2));
+        size += sum(&|c| coarse[c][j] * coarse[c][j]);
+        if j % 2 == 0 {
+            own += sum(&|c| (coarse[c][j] - half[c][j / 2]).powi(2));
+        }
+    }
+    // Common points: every second coarse point; scale their sum to the full count.
+    let own = (own * coarse[0].len() as f64 / half[0].len() as f64).sqrt() / 3.0;
+    let (diff, size) = (diff.sqrt(), size.sqrt());
+    let d = if size > 0.0 {
+        (diff - own) / size
+    } else {
+        diff - own
+    };
+    d.max(0.0)
+}
+
 /// Operator gains checked on line, with the numerical solver as fallback.
 #[derive(Debug, Clone)]
 pub struct GuardedGains {
@@ -186,15 +283,11 @@ pub struct GuardedGains {
     fine: VaryingGains,
     coarse: VaryingGains,
     half: VaryingGains,
-    config: GuardConfig,
-    tolerance: f64,
     /// Operator gains at the coarse points, and the two coarse solves.
     g_hat: Gains,
     g_coarse: Gains,
     g_half: Gains,
-    /// The last check failed: keep the numerical gains until the next check.
-    failed: bool,
-    steps: Vec<GuardStep>,
+    log: GuardLog,
 }
 
 impl GuardedGains {
@@ -207,12 +300,7 @@ impl GuardedGains {
         config: GuardConfig,
         tolerance: f64,
     ) -> Result<Self> {
-        // Every field, the given tolerance included.
-        GuardConfig {
-            tolerance: Some(tolerance),
-            ..config
-        }
-        .check()?;
+        let log = GuardLog::new(config, tolerance)?;
         let n = check_n(neural.n())?;
         let n_c = config.n_coarse;
         neural.prepare_coarse(n_c)?;
@@ -227,10 +315,7 @@ impl GuardedGains {
             g_coarse: Gains::zeros(n_c),
             g_half: Gains::zeros(n_c / 2),
             neural,
-            config,
-            tolerance,
-            failed: false,
-            steps: Vec::new(),
+            log,
         })
     }
 
@@ -246,23 +331,23 @@ impl GuardedGains {
 
     /// What the guard did at each call of [`GainSource::gains`] so far.
     pub fn steps(&self) -> &[GuardStep] {
-        &self.steps
+        self.log.steps()
     }
 
     /// The tolerance in force.
     pub fn tolerance(&self) -> f64 {
-        self.tolerance
+        self.log.tolerance()
     }
 
     /// Counts and discrepancy statistics of the steps so far.
     pub fn report(&self) -> GuardReport {
-        GuardReport::of(&self.steps, &self.config, self.tolerance)
+        self.log.report()
     }
 
     /// The gains a past step applied: the numerical gains for m̂ if step `k` fell back, else
     /// the operator's. Not logged (for figures after a run).
     pub fn applied(&mut self, k: usize, m_hat: &Theta, out: &mut Gains) -> Result<()> {
-        match self.steps.get(k).and_then(|s| s.fallback) {
+        match self.log.steps().get(k).and_then(|s| s.fallback) {
             Some(_) => self.fine.gains(m_hat, out)?,
             None => self.neural.gains(m_hat, out)?,
         }
@@ -283,25 +368,11 @@ impl GuardedGains {
         neural.coarse_gains(g_hat);
         coarse.gains(m_hat, g_coarse)?;
         half.gains(m_hat, g_half)?;
-        let (mut diff, mut own, mut size) = (0.0, 0.0, 0.0);
-        for j in 0..g_coarse.alpha.len() {
-            let (a, b) = (g_coarse.alpha[j], g_coarse.beta[j]);
-            diff += (g_hat.alpha[j] - a).powi(2) + (g_hat.beta[j] - b).powi(2);
-            size += a * a + b * b;
-            if j % 2 == 0 {
-                let (ah, bh) = (g_half.alpha[j / 2], g_half.beta[j / 2]);
-                own += (a - ah).powi(2) + (b - bh).powi(2);
-            }
-        }
-        // Common points: every second coarse point; scale their sum to the full count.
-        let own = (own * g_coarse.alpha.len() as f64 / g_half.alpha.len() as f64).sqrt() / 3.0;
-        let (diff, size) = (diff.sqrt(), size.sqrt());
-        let d = if size > 0.0 {
-            (diff - own) / size
-        } else {
-            diff - own
-        };
-        Ok(d.max(0.0))
+        Ok(discrepancy(
+            &[&g_hat.alpha, &g_hat.beta],
+            &[&g_coarse.alpha, &g_coarse.beta],
+            &[&g_half.alpha, &g_half.beta],
+        ))
     }
 }
 
@@ -311,30 +382,18 @@ impl GainSource for GuardedGains {
     }
 
     fn gains(&mut self, m_hat: &Theta, out: &mut Gains) -> backstep::Result<()> {
-        let k = self.steps.len();
         let trained = self.neural.info().m_bar;
         let inside = ParamBounds { m_bar: trained }.contains(m_hat);
-        let mut step = GuardStep {
-            discrepancy: None,
-            fallback: None,
-        };
-        if !inside {
-            step.fallback = Some(Fallback::Domain);
-        } else {
+        let mut discrepancy = None;
+        if inside {
             self.neural.gains(m_hat, out)?;
-            if k.is_multiple_of(self.config.every) {
-                let d = self.discrepancy(m_hat)?;
-                step.discrepancy = Some(d);
-                self.failed = d > self.tolerance;
-            }
-            if self.failed {
-                step.fallback = Some(Fallback::Check);
+            if self.log.checks_next() {
+                discrepancy = Some(self.discrepancy(m_hat)?);
             }
         }
-        if step.fallback.is_some() {
+        if self.log.record(inside, discrepancy) {
             self.fine.gains(m_hat, out)?;
         }
-        self.steps.push(step);
         Ok(())
     }
 

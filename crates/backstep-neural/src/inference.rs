@@ -62,6 +62,31 @@ impl Dense {
     }
 }
 
+/// The entries of the F32 or F64 tensor `name` as f64; other types and non-finite entries
+/// are errors.
+pub(crate) fn tensor_values(
+    name: &str,
+    view: &safetensors::tensor::TensorView<'_>,
+) -> std::result::Result<Vec<f64>, String> {
+    let data: Vec<f64> = match view.dtype() {
+        Dtype::F32 => view
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
+            .collect(),
+        Dtype::F64 => view
+            .data()
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect(),
+        d => return Err(format!("tensor {name} has unsupported dtype {d:?}")),
+    };
+    if data.iter().any(|v| !v.is_finite()) {
+        return Err(format!("tensor {name} has non-finite entries"));
+    }
+    Ok(data)
+}
+
 /// A valid, stride-1 cross-correlation with a 3-wide (1-D) or 3×3 (2-D) kernel.
 #[derive(Debug, Clone)]
 struct Conv {
@@ -246,22 +271,7 @@ impl PlainDeepOnet {
         let mut tensors: HashMap<String, (Vec<usize>, Vec<f64>)> = HashMap::new();
         for (name, view) in st.tensors() {
             let key: Vec<&str> = name.split('.').filter(|s| !variants.contains(s)).collect();
-            let data: Vec<f64> = match view.dtype() {
-                Dtype::F32 => view
-                    .data()
-                    .chunks_exact(4)
-                    .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
-                    .collect(),
-                Dtype::F64 => view
-                    .data()
-                    .chunks_exact(8)
-                    .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-                    .collect(),
-                d => return Err(format!("tensor {name} has unsupported dtype {d:?}")),
-            };
-            if data.iter().any(|v| !v.is_finite()) {
-                return Err(format!("tensor {name} has non-finite entries"));
-            }
+            let data = tensor_values(&name, &view)?;
             tensors.insert(key.join("."), (view.shape().to_vec(), data));
         }
         let get = |name: &str, shape: &[usize]| -> std::result::Result<Vec<f64>, String> {

@@ -9,7 +9,7 @@ use backstep_neural::control_kernel::{
     ControlKernelConfig, ControlKernelData, CONTROL_KERNEL_MODEL,
 };
 use backstep_neural::guard::{Fallback, GuardConfig};
-use backstep_neural::metrics::{relative_l2, Quantiles};
+use backstep_neural::metrics::relative_l2;
 use backstep_neural::{bundled_model_dir, Error, GuardedControlKernel, NeuralControlKernel};
 
 fn dir() -> std::path::PathBuf {
@@ -31,19 +31,8 @@ fn operator_matches_the_solve_on_fresh_samples_at_three_grids() {
             ..op.info().config.clone()
         };
         let data = ControlKernelData::generate(&config).unwrap();
-        let mut g = vec![0.0; n + 1];
-        let (mut canonical, mut random) = (Vec::new(), Vec::new());
-        for s in 0..data.len() {
-            op.control_kernel(data.theta(s), &mut g).unwrap();
-            let e = relative_l2(&g, data.g(s));
-            if data.random[s] {
-                &mut random
-            } else {
-                &mut canonical
-            }
-            .push(e);
-        }
-        let (c, r) = (Quantiles::of(&canonical), Quantiles::of(&random));
+        let accuracy = ControlKernelAccuracy::on(&mut op, &data).unwrap();
+        let (c, r) = (accuracy.canonical, accuracy.random);
         println!("N = {n}: canonical {c:?}, random {r:?}");
         assert!(c.median < 0.006 && c.p95 < 0.012, "N = {n}: {c:?}");
         assert!(r.median < 0.012 && r.p95 < 0.04, "N = {n}: {r:?}");

@@ -49,10 +49,15 @@ fn check_out(args: &TrainArgs) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    if !args.force && config.exists() {
+    refuse_overwrite(&args.out, args.force)
+}
+
+/// Refuse to replace the trained model in `out` (its `config.json`) unless `force`.
+pub(crate) fn refuse_overwrite(out: &std::path::Path, force: bool) -> anyhow::Result<()> {
+    if !force && out.join(backstep_neural::store::CONFIG_FILE).exists() {
         anyhow::bail!(
             "{} already holds a trained model; pass --force to replace it or choose another --out",
-            args.out.display()
+            out.display()
         );
     }
     Ok(())

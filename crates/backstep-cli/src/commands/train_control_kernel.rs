@@ -39,13 +39,7 @@ fn settings(
     config.samples = args.samples.unwrap_or(config.samples);
     config.seed = args.seed.unwrap_or(config.seed);
     config.check()?;
-    let existing = args.out.join(backstep_neural::store::CONFIG_FILE);
-    if !args.force && existing.exists() {
-        anyhow::bail!(
-            "{} already holds a trained model; pass --force to replace it or choose another --out",
-            args.out.display()
-        );
-    }
+    super::train::refuse_overwrite(&args.out, args.force)?;
     Ok(config)
 }
 

@@ -20,9 +20,9 @@ use backstep::kernel::{ControlKernelSource, ConvolutionSolver};
 use serde::{Deserialize, Serialize};
 
 use super::data::{ControlKernelConfig, ControlKernelData};
-use super::operator::NeuralControlKernel;
+use super::operator::{sensor_values, NeuralControlKernel};
 use crate::error::{Error, Result};
-use crate::guard::{Fallback, GuardConfig, GuardReport, GuardStep, TOLERANCE_CAP};
+use crate::guard::{discrepancy, GuardConfig, GuardLog, GuardReport, GuardStep};
 use crate::io;
 use crate::metrics::{relative_l2, Quantiles};
 
@@ -51,16 +51,21 @@ impl ControlKernelAccuracy {
         serde_json::from_slice(&bytes).map_err(|e| Error::corrupt(&path, e.to_string()))
     }
 
-    /// Measure `op` on a fresh set like its training set (seed + 1, `samples` samples), on
-    /// the grid `op` was loaded for.
+    /// Measure `op`, loaded for the training grid, on a fresh set like its training set
+    /// (seed + 1, `samples` samples).
     pub fn measure(op: &mut NeuralControlKernel, samples: usize) -> Result<Self> {
         let config = op.info().config.clone();
         let fresh = ControlKernelData::generate(&ControlKernelConfig {
             samples,
             seed: config.seed.wrapping_add(1),
-            ..config.clone()
+            ..config
         })?;
-        let n = config.n;
+        Self::on(op, &fresh)
+    }
+
+    /// The errors of `op` on `data`, whose grid `op` must be loaded for.
+    pub fn on(op: &mut NeuralControlKernel, data: &ControlKernelData) -> Result<Self> {
+        let n = data.config.n;
         if op.n() != n {
             return Err(Error::GridMismatch {
                 expected: n,
@@ -69,10 +74,10 @@ impl ControlKernelAccuracy {
         }
         let mut g_hat = vec![0.0; n + 1];
         let (mut canonical, mut random) = (Vec::new(), Vec::new());
-        for s in 0..fresh.len() {
-            op.control_kernel(fresh.theta(s), &mut g_hat)?;
-            let e = relative_l2(&g_hat, fresh.g(s));
-            if fresh.random[s] {
+        for s in 0..data.len() {
+            op.control_kernel(data.theta(s), &mut g_hat)?;
+            let e = relative_l2(&g_hat, data.g(s));
+            if data.random[s] {
                 &mut random
             } else {
                 &mut canonical
@@ -91,7 +96,7 @@ impl ControlKernelAccuracy {
             }
         };
         Ok(Self {
-            samples,
+            samples: data.len(),
             n,
             canonical: q(&canonical),
             random: q(&random),
@@ -105,21 +110,16 @@ impl ControlKernelAccuracy {
     }
 
     /// The largest error, canonical or random: the guard's default tolerance (at most
-    /// [`TOLERANCE_CAP`]).
+    /// [`TOLERANCE_CAP`](crate::guard::TOLERANCE_CAP)).
     pub fn claim(&self) -> f64 {
         self.canonical.max.max(self.random.max)
     }
 }
 
 /// The guard's tolerance: the configured one, else the model's own largest error held to at
-/// most [`TOLERANCE_CAP`].
+/// most [`TOLERANCE_CAP`](crate::guard::TOLERANCE_CAP).
 pub fn tolerance_for(config: &GuardConfig, model_dir: &Path) -> Result<f64> {
-    match config.tolerance {
-        Some(t) => Ok(t),
-        None => Ok(ControlKernelAccuracy::load(model_dir)?
-            .claim()
-            .min(TOLERANCE_CAP)),
-    }
+    config.tolerance_or(|| Ok(ControlKernelAccuracy::load(model_dir)?.claim()))
 }
 
 /// The operator's control kernel checked on line, with the numerical solve as fallback.
@@ -127,16 +127,13 @@ pub fn tolerance_for(config: &GuardConfig, model_dir: &Path) -> Result<f64> {
 pub struct GuardedControlKernel {
     neural: NeuralControlKernel,
     fine: ConvolutionSolver,
-    config: GuardConfig,
-    tolerance: f64,
     /// θ̂ at the coarse points of N_c and N_c/2 intervals, the operator's ĝ and the two solves.
     theta_c: Vec<f64>,
     theta_h: Vec<f64>,
     g_hat: Vec<f64>,
     g_c: Vec<f64>,
     g_h: Vec<f64>,
-    failed: bool,
-    steps: Vec<GuardStep>,
+    log: GuardLog,
 }
 
 impl GuardedControlKernel {
@@ -146,26 +143,19 @@ impl GuardedControlKernel {
         config: GuardConfig,
         tolerance: f64,
     ) -> Result<Self> {
-        GuardConfig {
-            tolerance: Some(tolerance),
-            ..config
-        }
-        .check()?;
+        let log = GuardLog::new(config, tolerance)?;
         let n_c = config.n_coarse;
         neural.prepare_coarse(n_c)?;
         let fine = ConvolutionSolver::new(neural.info().config.mu, neural.n())?;
         Ok(Self {
             neural,
             fine,
-            config,
-            tolerance,
             theta_c: vec![0.0; n_c + 1],
             theta_h: vec![0.0; n_c / 2 + 1],
             g_hat: vec![0.0; n_c + 1],
             g_c: vec![0.0; n_c + 1],
             g_h: vec![0.0; n_c / 2 + 1],
-            failed: false,
-            steps: Vec::new(),
+            log,
         })
     }
 
@@ -176,49 +166,23 @@ impl GuardedControlKernel {
 
     /// What the guard did at each call so far.
     pub fn steps(&self) -> &[GuardStep] {
-        &self.steps
+        self.log.steps()
     }
 
     /// Counts and discrepancy statistics of the steps so far (the `guard` object of a run).
     pub fn report(&self) -> GuardReport {
-        GuardReport::of(&self.steps, &self.config, self.tolerance)
+        self.log.report()
     }
 
     /// The discrepancy of the operator's last kernel at θ̂ (module docs).
     fn discrepancy(&mut self, theta: &[f64]) -> backstep::Result<f64> {
         let mu = self.neural.info().config.mu;
-        let n = theta.len() - 1;
-        let sample = |out: &mut [f64]| {
-            let m = out.len() - 1;
-            for (j, o) in out.iter_mut().enumerate() {
-                let p = j as f64 * n as f64 / m as f64;
-                let l = (p.floor() as usize).min(n - 1);
-                let t = p - l as f64;
-                *o = (1.0 - t) * theta[l] + t * theta[l + 1];
-            }
-        };
-        sample(&mut self.theta_c);
-        sample(&mut self.theta_h);
+        sensor_values(theta, self.theta_c.len(), &mut self.theta_c);
+        sensor_values(theta, self.theta_h.len(), &mut self.theta_h);
         self.neural.coarse_kernel(&mut self.g_hat);
         control_kernel(mu, &self.theta_c, &mut self.g_c)?;
         control_kernel(mu, &self.theta_h, &mut self.g_h)?;
-        let (mut diff, mut own, mut size) = (0.0, 0.0, 0.0);
-        for (j, (&a, &g)) in self.g_hat.iter().zip(&self.g_c).enumerate() {
-            diff += (a - g).powi(2);
-            size += g * g;
-            if j % 2 == 0 {
-                own += (g - self.g_h[j / 2]).powi(2);
-            }
-        }
-        // Common points: every second coarse point; scale their sum to the full count.
-        let own = (own * self.g_c.len() as f64 / self.g_h.len() as f64).sqrt() / 3.0;
-        let (diff, size) = (diff.sqrt(), size.sqrt());
-        let d = if size > 0.0 {
-            (diff - own) / size
-        } else {
-            diff - own
-        };
-        Ok(d.max(0.0))
+        Ok(discrepancy(&[&self.g_hat], &[&self.g_c], &[&self.g_h]))
     }
 }
 
@@ -232,29 +196,18 @@ impl ControlKernelSource for GuardedControlKernel {
     }
 
     fn control_kernel(&mut self, theta: &[f64], g: &mut [f64]) -> backstep::Result<()> {
-        let k = self.steps.len();
         let max = theta.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-        let mut step = GuardStep {
-            discrepancy: None,
-            fallback: None,
-        };
-        if max > self.neural.info().theta_max {
-            step.fallback = Some(Fallback::Domain);
-        } else {
+        let inside = max <= self.neural.info().theta_max;
+        let mut discrepancy = None;
+        if inside {
             self.neural.control_kernel(theta, g)?;
-            if k.is_multiple_of(self.config.every) {
-                let d = self.discrepancy(theta)?;
-                step.discrepancy = Some(d);
-                self.failed = d > self.tolerance;
-            }
-            if self.failed {
-                step.fallback = Some(Fallback::Check);
+            if self.log.checks_next() {
+                discrepancy = Some(self.discrepancy(theta)?);
             }
         }
-        if step.fallback.is_some() {
+        if self.log.record(inside, discrepancy) {
             self.fine.control_kernel(theta, g)?;
         }
-        self.steps.push(step);
         Ok(())
     }
 }

@@ -9,12 +9,12 @@
 use std::path::Path;
 
 use backstep::kernel::ControlKernelSource;
-use safetensors::{Dtype, SafeTensors};
+use safetensors::SafeTensors;
 use serde::{Deserialize, Serialize};
 
 use super::data::ControlKernelConfig;
 use crate::error::{Error, Result};
-use crate::inference::{Dense, Weights};
+use crate::inference::{tensor_values, Dense, Weights};
 use crate::io;
 use crate::linalg::matvec;
 use crate::store::{check_dir, weights_path, CONFIG_FILE};
@@ -197,23 +197,7 @@ impl NeuralControlKernel {
                     view.shape()
                 ));
             }
-            let data: Vec<f64> = match view.dtype() {
-                Dtype::F32 => view
-                    .data()
-                    .chunks_exact(4)
-                    .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
-                    .collect(),
-                Dtype::F64 => view
-                    .data()
-                    .chunks_exact(8)
-                    .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-                    .collect(),
-                d => return Err(format!("tensor {name} has unsupported dtype {d:?}")),
-            };
-            if data.iter().any(|v| !v.is_finite()) {
-                return Err(format!("tensor {name} has non-finite entries"));
-            }
-            Ok(data)
+            tensor_values(name, &view)
         };
         let c = &info.config;
         let (s, w, p) = (c.sensors, c.width, c.modes);

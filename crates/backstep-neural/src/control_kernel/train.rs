@@ -16,14 +16,11 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::time::Instant;
 
-use burn::lr_scheduler::step::StepLrSchedulerConfig;
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
-use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
 use indicatif::ProgressBar;
 use nalgebra::{DMatrix, SymmetricEigen};
-use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use safetensors::tensor::TensorView;
@@ -39,6 +36,7 @@ use crate::error::{Error, Result};
 use crate::io;
 use crate::store::{weights_path, CONFIG_FILE};
 use crate::train::curve::{loss_curve_csv, EpochRecord};
+use crate::train::phase::{LoopState, Phase};
 use crate::train::split_indices;
 
 /// Samples of the fresh set `accuracy.json` is measured on.
@@ -205,7 +203,7 @@ pub fn train(config: &ControlKernelConfig, progress: &ProgressBar) -> Result<Tra
     let device = plain.clone().autodiff();
     device.seed(config.seed);
     let lin = |i, o| LinearConfig::new(i, o).init(&device);
-    let mut branch = Branch {
+    let branch = Branch {
         layers: vec![lin(s + 1, w), lin(w, w), lin(w, p + 1)],
     };
     let parameters = branch.num_params();
@@ -217,54 +215,29 @@ pub fn train(config: &ControlKernelConfig, progress: &ProgressBar) -> Result<Tra
         (d.clone() * d).sum_dim(1).mean()
     };
 
-    let steps_per_epoch = train_idx.len().div_ceil(config.batch_size);
-    let mut optim = AdamConfig::new().init();
-    let mut scheduler = StepLrSchedulerConfig::new(
-        config.learning_rate,
-        config.lr_step_epochs.saturating_mul(steps_per_epoch),
-    )
-    .with_gamma(config.lr_gamma)
-    .init()
-    .map_err(|e| Error::burn("step learning-rate scheduler", e))?;
-    let mut order = train_idx.clone();
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0xc0_4e1);
-    let mut curve = Vec::with_capacity(config.epochs);
-    let start = Instant::now();
+    let mut state = LoopState {
+        order: train_idx.clone(),
+        rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0xc0_4e1),
+        batch_size: config.batch_size,
+        curve: Vec::with_capacity(config.epochs),
+        start: Instant::now(),
+        progress,
+    };
     progress.set_length(config.epochs as u64);
-    for epoch in 1..=config.epochs {
-        order.shuffle(&mut rng);
-        let (mut sum, mut lr_used) = (0.0, config.learning_rate);
-        for batch in order.chunks(config.batch_size) {
-            let l = loss(&branch, batch, &device);
-            let value = l.clone().into_scalar::<f32>() as f64;
-            if !value.is_finite() {
-                return Err(Error::Diverged { epoch, loss: value });
-            }
-            sum += value * batch.len() as f64;
-            let grads = GradientsParams::from_grads(l.backward(), &branch);
-            let lr = scheduler.step();
-            lr_used = lr.base();
-            branch = optim.step(lr, branch, grads);
-        }
-        let train_loss = sum / order.len() as f64;
-        let test_loss = loss(&branch.valid(), &test_idx, &plain).into_scalar::<f32>() as f64;
-        if !test_loss.is_finite() {
-            return Err(Error::Diverged {
-                epoch,
-                loss: test_loss,
-            });
-        }
-        curve.push(EpochRecord {
-            epoch,
-            phase: 1,
-            learning_rate: lr_used,
-            train_loss,
-            test_loss,
-            seconds: start.elapsed().as_secs_f64(),
-        });
-        progress.set_message(format!("train {train_loss:.3e}  test {test_loss:.3e}"));
-        progress.inc(1);
-    }
+    let phase = Phase {
+        number: 1,
+        epochs: config.epochs,
+        learning_rate: config.learning_rate,
+        lr_step_epochs: config.lr_step_epochs,
+        gamma: config.lr_gamma,
+    };
+    let branch = phase.run(
+        &mut state,
+        branch,
+        |b, idx| loss(b, idx, &device),
+        |b| loss(b, &test_idx, &plain).into_scalar::<f32>() as f64,
+    )?;
+    let curve = state.curve;
     progress.finish();
 
     let weights = safetensors_bytes(&branch.valid(), &prep.basis, config)?;

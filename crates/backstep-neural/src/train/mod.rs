@@ -26,7 +26,7 @@ mod batch;
 pub mod curve;
 pub mod head;
 mod loss;
-mod phase;
+pub(crate) mod phase;
 mod projection;
 pub mod split;
 mod targets;

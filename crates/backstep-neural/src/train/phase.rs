@@ -12,7 +12,6 @@ use rand_chacha::ChaCha8Rng;
 use super::curve::EpochRecord;
 use crate::config::TrainConfig;
 use crate::error::{Error, Result};
-use crate::model::DeepOnet;
 
 /// A phase of the schedule: which one, how long and at what learning rate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,16 +51,16 @@ impl Phase {
         }
     }
 
-    /// Run the phase's epochs on `model`: each epoch shuffles the training order, takes one
+    /// Run the phase's epochs on `model` (the DeepONet, or any burn module): each epoch shuffles the training order, takes one
     /// Adam step per batch of `step_loss`, then records the mean training loss and
     /// `test_loss` of the model without autodiff.
-    pub(crate) fn run(
+    pub(crate) fn run<M: Module>(
         &self,
         state: &mut LoopState<'_>,
-        mut model: DeepOnet,
-        step_loss: impl Fn(&DeepOnet, &[usize]) -> Tensor<1>,
-        test_loss: impl Fn(&DeepOnet) -> f64,
-    ) -> Result<DeepOnet> {
+        mut model: M,
+        step_loss: impl Fn(&M, &[usize]) -> Tensor<1>,
+        test_loss: impl Fn(&M) -> f64,
+    ) -> Result<M> {
         let batch_size = state.batch_size;
         let steps_per_epoch = state.order.len().div_ceil(batch_size);
         let mut optim = AdamConfig::new().init();

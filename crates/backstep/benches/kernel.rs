@@ -107,6 +107,34 @@ fn adaptive_step(bencher: Bencher, n: usize) {
     });
 }
 
+/// One adaptive control step without the kernel solve, at dt = 0.005: the plant step (Heun's
+/// predictor–corrector over its internal steps), the six swapping filters, the prediction
+/// errors and the update laws, with U from the gains of the first step. This is what a step
+/// costs beside its gains (10 internal steps at N = 1000).
+#[divan::bench(args = [50, 200, 1000])]
+fn adaptive_step_outside_kernels(bencher: Bencher, n: usize) {
+    let cfg = SimConfig {
+        n,
+        ..SimConfig::default()
+    };
+    let setup = cfg.setup().unwrap();
+    let source = NumericalGains::new(&setup.plant, n).unwrap();
+    let mut c = AdaptiveController::new(&setup, AdaptiveConfig::default(), source).unwrap();
+    let mut plant = cfg.plant_sim().unwrap();
+    let mut state = cfg.initial_state();
+    let mut old = state.clone();
+    let u = c.control(0.0, &state).unwrap();
+    bencher.bench_local(|| {
+        state.phi[n] = u;
+        old.clone_from(&state);
+        plant.step(&mut state, u);
+        c.observe(0.0, &old, &state, u).unwrap();
+        if state.norm() > 1e6 {
+            state = cfg.initial_state();
+        }
+    });
+}
+
 /// λ = 2x + 1, μ = e^{2x} + 2, m1 = m3 = 2(x + 1), m2 = 2(cosh x + 1), m4 = 0, q = 2/3: the
 /// varying plant of the observer tests.
 fn observer_plant() -> VaryingPlant {

@@ -130,6 +130,27 @@ pub(crate) fn inner_unchecked(f: &[f64], g: &[f64]) -> f64 {
     h * (inner + 0.5 * (f[0] * g[0] + f[n] * g[n]))
 }
 
+/// K inner products [`inner_unchecked`] in one pass over the grid, each with its bits (the
+/// sums run in the same order, from the −0 that `Iterator::sum` starts from), so that the K
+/// sequential sums overlap instead of waiting on each other.
+pub(crate) fn inners<const K: usize>(pairs: [(&[f64], &[f64]); K]) -> [f64; K] {
+    let len = pairs[0].0.len();
+    debug_assert!(len >= 2 && pairs.iter().all(|(f, g)| f.len() == len && g.len() == len));
+    let pairs = pairs.map(|(f, g)| (&f[..len], &g[..len]));
+    let n = len - 1;
+    let mut acc = [-0.0; K];
+    for j in 1..n {
+        for (a, (f, g)) in acc.iter_mut().zip(&pairs) {
+            *a += f[j] * g[j];
+        }
+    }
+    let h = 1.0 / n as f64;
+    std::array::from_fn(|i| {
+        let (f, g) = pairs[i];
+        h * (acc[i] + 0.5 * (f[0] * g[0] + f[n] * g[n]))
+    })
+}
+
 /// L² norm ‖f‖ = (∫₀¹ f² dx)^{1/2}, trapezoidal rule; 0 for fewer than two points.
 pub fn l2_norm(f: &[f64]) -> f64 {
     if f.len() < 2 {
@@ -173,6 +194,32 @@ impl Triangle {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// One pass over several pairs gives each pair's [`inner_unchecked`] bits, signed zeros
+    /// included (a pair whose products are all −0 sums to −0 from −0, to +0 from +0).
+    #[test]
+    fn inners_give_the_bits_of_one_inner_product_at_a_time() {
+        let f: Vec<f64> = (0..=37).map(|j| (0.37 * j as f64).sin() * 1e3).collect();
+        let g: Vec<f64> = (0..=37).map(|j| (1.3 * j as f64).cos() / 7.0).collect();
+        let neg: Vec<f64> = vec![-1.0; 38];
+        let zero = vec![0.0; 38];
+        let pairs = [
+            (&f[..], &g[..]),
+            (&f, &f),
+            (&g, &neg),
+            (&zero, &neg),
+            (&neg, &zero),
+        ];
+        let got = inners(pairs);
+        for (i, (a, b)) in pairs.into_iter().enumerate() {
+            assert_eq!(
+                got[i].to_bits(),
+                inner_unchecked(a, b).to_bits(),
+                "pair {i}"
+            );
+        }
+        assert_eq!(got[3].to_bits(), (-0.0_f64).to_bits());
+    }
 
     #[test]
     fn trapezoid_integrates_linear_functions_exactly() {

@@ -14,7 +14,7 @@
 use crate::error::Result;
 use crate::plant::Theta;
 use crate::sim::{PlantState, Setup};
-use crate::transport::{substeps, Advection};
+use crate::transport::{substeps, Advection, Forced, Unforced};
 
 /// The six filter states on the grid, with their transport operators.
 #[derive(Debug, Clone)]
@@ -36,8 +36,8 @@ pub struct Filters {
     substeps: usize,
     /// Shapes g1..g4 on the nodes, when not all 1, with scratch for the shaped sources.
     shapes: Option<Box<Shaped>>,
-    zero: Vec<f64>,
-    scratch: Vec<f64>,
+    /// Where a step writes the three filters of one direction.
+    scratch: [Vec<f64>; 3],
     /// Plant state interpolated to the start and end of an internal step.
     sub_old: PlantState,
     sub_new: PlantState,
@@ -96,8 +96,7 @@ impl Filters {
             left,
             substeps,
             shapes,
-            zero: vec![0.0; n + 1],
-            scratch: vec![0.0; n + 1],
+            scratch: std::array::from_fn(|_| vec![0.0; n + 1]),
             sub_old: z.clone(),
             sub_new: z,
         })
@@ -114,14 +113,23 @@ impl Filters {
         let mut a = std::mem::take(&mut self.sub_old);
         let mut b = std::mem::take(&mut self.sub_new);
         let s = self.substeps as f64;
-        for k in 0..self.substeps {
-            let (w0, w1) = (k as f64 / s, (k + 1) as f64 / s);
-            for j in 0..old.psi.len() {
-                a.psi[j] = (1.0 - w0) * old.psi[j] + w0 * new.psi[j];
-                a.phi[j] = (1.0 - w0) * old.phi[j] + w0 * new.phi[j];
-                b.psi[j] = (1.0 - w1) * old.psi[j] + w1 * new.psi[j];
-                b.phi[j] = (1.0 - w1) * old.phi[j] + w1 * new.phi[j];
+        let between = |w: f64, to: &mut PlantState| {
+            let len = old.psi.len();
+            let (o, n) = (
+                (&old.psi[..len], &old.phi[..len]),
+                (&new.psi[..len], &new.phi[..len]),
+            );
+            let (psi, phi) = (&mut to.psi[..len], &mut to.phi[..len]);
+            for j in 0..len {
+                psi[j] = (1.0 - w) * o.0[j] + w * n.0[j];
+                phi[j] = (1.0 - w) * o.1[j] + w * n.1[j];
             }
+        };
+        between(0.0, &mut b);
+        for k in 0..self.substeps {
+            // The end of internal step k − 1 is the start of step k.
+            std::mem::swap(&mut a, &mut b);
+            between((k + 1) as f64 / s, &mut b);
             self.substep(&a, &b, u);
         }
         self.sub_old = a;
@@ -142,17 +150,6 @@ impl Filters {
                 }
             }
         }
-        let (r, l, z, s) = (&self.right, &self.left, &self.zero, &mut self.scratch);
-        let adv = |op: &Advection,
-                   f: &mut Vec<f64>,
-                   s_old: &[f64],
-                   s_new: &[f64],
-                   g0: f64,
-                   g1: f64,
-                   s: &mut Vec<f64>| {
-            op.step(f, s_old, s_new, g0, g1, s);
-            std::mem::swap(f, s);
-        };
         // Sources of n1, n2, z1, z2: ψ, φ, ψ, φ, times the shapes when there are any.
         let sources: [(&[f64], &[f64]); 4] = match self.shapes.as_deref() {
             Some(sh) => std::array::from_fn(|i| (&sh.old[i][..], &sh.new[i][..])),
@@ -163,12 +160,52 @@ impl Filters {
                 (&old.phi, &new.phi),
             ],
         };
-        adv(r, &mut self.n1, sources[0].0, sources[0].1, 0.0, 0.0, s);
-        adv(r, &mut self.n2, sources[1].0, sources[1].1, 0.0, 0.0, s);
-        adv(r, &mut self.n3, z, z, old.phi[0], new.phi[0], s);
-        adv(l, &mut self.z1, sources[2].0, sources[2].1, 0.0, 0.0, s);
-        adv(l, &mut self.z2, sources[3].0, sources[3].1, 0.0, 0.0, s);
-        adv(l, &mut self.z3, z, z, u, u, s);
+        // The three filters of each direction in one pass, into the scratch buffers, which
+        // then become the filters.
+        let [a, b, c] = &mut self.scratch;
+        fn forced<'a>(
+            u_old: &'a [f64],
+            s: (&'a [f64], &'a [f64]),
+            out: &'a mut [f64],
+        ) -> Forced<'a> {
+            let (s_old, s_new) = s;
+            let g = (0.0, 0.0);
+            Forced {
+                u_old,
+                s_old,
+                s_new,
+                g,
+                out,
+            }
+        }
+        self.right.step_fused(
+            [
+                forced(&self.n1, sources[0], a),
+                forced(&self.n2, sources[1], b),
+            ],
+            Unforced {
+                u_old: &self.n3,
+                g: (old.phi[0], new.phi[0]),
+                out: c,
+            },
+        );
+        std::mem::swap(&mut self.n1, a);
+        std::mem::swap(&mut self.n2, b);
+        std::mem::swap(&mut self.n3, c);
+        self.left.step_fused(
+            [
+                forced(&self.z1, sources[2], a),
+                forced(&self.z2, sources[3], b),
+            ],
+            Unforced {
+                u_old: &self.z3,
+                g: (u, u),
+                out: c,
+            },
+        );
+        std::mem::swap(&mut self.z1, a);
+        std::mem::swap(&mut self.z2, b);
+        std::mem::swap(&mut self.z3, c);
     }
 
     /// ψ̂ = m̂1 n1 + m̂2 n2 + q n3 and φ̂ = m̂3 z1 + m̂4 z2 + z3 into the given buffers.

@@ -10,7 +10,7 @@
 //! with ê = ψ − ψ̂, τ̂ = φ − φ̂, and P setting θ_i to 0 when |m̂_i| ≥ m̄_i and θ_i m̂_i ≥ 0.
 
 use super::filters::Filters;
-use crate::grid::inner_unchecked as inner;
+use crate::grid::inners;
 use crate::plant::Theta;
 
 /// Projection P of one update θ_i at m̂_i with bound m̄_i.
@@ -31,14 +31,25 @@ pub fn update_rates(
     rho: &Theta,
     m_bar: &Theta,
 ) -> Theta {
-    let norm_n = 1.0 + inner(&f.n1, &f.n1) + inner(&f.n2, &f.n2) + inner(&f.n3, &f.n3);
-    let norm_z = 1.0 + inner(&f.z1, &f.z1) + inner(&f.z2, &f.z2);
+    let [n1n1, n2n2, n3n3, z1z1, z2z2, n1e, n2e, z1t, z2t] = inners([
+        (&f.n1, &f.n1),
+        (&f.n2, &f.n2),
+        (&f.n3, &f.n3),
+        (&f.z1, &f.z1),
+        (&f.z2, &f.z2),
+        (&f.n1, e_hat),
+        (&f.n2, e_hat),
+        (&f.z1, tau_hat),
+        (&f.z2, tau_hat),
+    ]);
+    let norm_n = 1.0 + n1n1 + n2n2 + n3n3;
+    let norm_z = 1.0 + z1z1 + z2z2;
     let norm_z0 = 1.0 + f.z1[0] * f.z1[0] + f.z2[0] * f.z2[0];
     let theta = [
-        rho[0] * inner(&f.n1, e_hat) / norm_n,
-        rho[1] * inner(&f.n2, e_hat) / norm_n,
-        rho[2] * (inner(&f.z1, tau_hat) / norm_z + f.z1[0] * tau_hat[0] / norm_z0),
-        rho[3] * (inner(&f.z2, tau_hat) / norm_z + f.z2[0] * tau_hat[0] / norm_z0),
+        rho[0] * n1e / norm_n,
+        rho[1] * n2e / norm_n,
+        rho[2] * (z1t / norm_z + f.z1[0] * tau_hat[0] / norm_z0),
+        rho[3] * (z2t / norm_z + f.z2[0] * tau_hat[0] / norm_z0),
     ];
     std::array::from_fn(|i| project(theta[i], m_hat[i], m_bar[i]))
 }

@@ -18,7 +18,7 @@ use crate::grid::{check_grid_len, l2_norm};
 use crate::kernel::Sensor;
 use crate::plant::Theta;
 use crate::plant::{PlantParams, VaryingGrid};
-use crate::transport::{substeps, Advection, Scheme};
+use crate::transport::{substeps, Advection, AtFeet, Scheme};
 
 /// The plant state on the grid x_j = j/N.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -49,8 +49,7 @@ impl PlantState {
 /// Stepper for the plant on a fixed grid and time step; owns its scratch buffers.
 #[derive(Debug, Clone)]
 pub struct PlantSim {
-    /// Couplings m_i(x_j) on the nodes.
-    m: [Vec<f64>; 4],
+    m: Couplings,
     q: f64,
     scheme: Scheme,
     substeps: usize,
@@ -62,12 +61,22 @@ pub struct PlantSim {
     s_phi_pred: Vec<f64>,
     psi_pred: Vec<f64>,
     phi_pred: Vec<f64>,
+    /// ψ and φ with their sources at the feet, from the predictor for the corrector.
+    psi_feet: AtFeet,
+    phi_feet: AtFeet,
     /// State at the start of the current internal step.
     old: PlantState,
     /// State at the start of the current control step.
     start: PlantState,
     /// Output injection when the stepper runs an observer.
     injection: Option<Injection>,
+}
+
+/// The couplings m_i: numbers, or values m_i(x_j) on the nodes.
+#[derive(Debug, Clone)]
+enum Couplings {
+    Constant(Theta),
+    Varying([Vec<f64>; 4]),
 }
 
 /// Reject a time step that makes the explicit coupling unstable: dt · max_i Σ_k |M_ik| < 1.
@@ -92,8 +101,10 @@ impl PlantSim {
         let psi_adv = Advection::new(params.lambda, n, h, scheme)?;
         let phi_adv = Advection::new(-params.mu, n, h, scheme)?;
         check_coupling_step(&params.m, dt)?;
-        let m = params.m.map(|v| vec![v; n + 1]);
-        Ok(Self::with(m, params.q, substeps, psi_adv, phi_adv, scheme))
+        let m = Couplings::Constant(params.m);
+        Ok(Self::with(
+            n, m, params.q, substeps, psi_adv, phi_adv, scheme,
+        ))
     }
 
     /// Stepper for a plant sampled on its grid, with couplings θ_i g_i(x) for θ = 1, i.e. the
@@ -111,7 +122,8 @@ impl PlantSim {
         let max_abs = |v: &[f64]| v.iter().fold(0.0_f64, |a, b| a.max(b.abs()));
         check_coupling_step(&grid.shape.each_ref().map(|v| max_abs(v)), dt)?;
         Ok(Self::with(
-            grid.shape.clone(),
+            n,
+            Couplings::Varying(grid.shape.clone()),
             grid.q,
             substeps,
             psi_adv,
@@ -121,14 +133,14 @@ impl PlantSim {
     }
 
     fn with(
-        m: [Vec<f64>; 4],
+        n: usize,
+        m: Couplings,
         q: f64,
         substeps: usize,
         psi_adv: Advection,
         phi_adv: Advection,
         scheme: Scheme,
     ) -> Self {
-        let n = m[0].len() - 1;
         let z = vec![0.0; n + 1];
         Self {
             m,
@@ -143,6 +155,8 @@ impl PlantSim {
             s_phi_pred: z.clone(),
             psi_pred: z.clone(),
             phi_pred: z.clone(),
+            psi_feet: AtFeet::new(n),
+            phi_feet: AtFeet::new(n),
             old: PlantState {
                 psi: z.clone(),
                 phi: z.clone(),
@@ -189,16 +203,29 @@ impl PlantSim {
 
     /// m·(ψ, φ), plus p·(y − ŷ) when `inj` holds an observer's injection and measurement y.
     fn sources(
-        m: &[Vec<f64>; 4],
+        m: &Couplings,
         inj: Option<(&Injection, f64)>,
         psi: &[f64],
         phi: &[f64],
         s_psi: &mut [f64],
         s_phi: &mut [f64],
     ) {
-        for j in 0..psi.len() {
-            s_psi[j] = m[0][j] * psi[j] + m[1][j] * phi[j];
-            s_phi[j] = m[2][j] * psi[j] + m[3][j] * phi[j];
+        let len = psi.len();
+        let (phi, s_psi, s_phi) = (&phi[..len], &mut s_psi[..len], &mut s_phi[..len]);
+        match m {
+            Couplings::Constant([m1, m2, m3, m4]) => {
+                for j in 0..len {
+                    s_psi[j] = m1 * psi[j] + m2 * phi[j];
+                    s_phi[j] = m3 * psi[j] + m4 * phi[j];
+                }
+            }
+            Couplings::Varying(m) => {
+                let [m1, m2, m3, m4] = m.each_ref().map(|v| &v[..len]);
+                for j in 0..len {
+                    s_psi[j] = m1[j] * psi[j] + m2[j] * phi[j];
+                    s_phi[j] = m3[j] * psi[j] + m4[j] * phi[j];
+                }
+            }
         }
         if let Some((inj, y)) = inj {
             let e = y - inj.sensor.measure(psi, phi);
@@ -226,8 +253,9 @@ impl PlantSim {
         self.start.phi.copy_from_slice(&state.phi);
         let s = self.substeps as f64;
         for i in 0..self.substeps {
-            self.old.psi.copy_from_slice(&state.psi);
-            self.old.phi.copy_from_slice(&state.phi);
+            // The substep writes every node of `state` from `old`.
+            std::mem::swap(&mut self.old.psi, &mut state.psi);
+            std::mem::swap(&mut self.old.phi, &mut state.phi);
             let at = |k: f64| y.0 + (y.1 - y.0) * k / s;
             self.substep(state, u, (at(i as f64), at(i as f64 + 1.0)));
         }
@@ -268,15 +296,19 @@ impl PlantSim {
             }
             Scheme::Characteristic => {
                 // Predictor: sources frozen at t.
-                self.phi_adv
-                    .step(&old.phi, &self.s_phi, &self.s_phi, u, u, &mut self.phi_pred);
-                self.psi_adv.step(
+                self.phi_adv.predict(
+                    &old.phi,
+                    &self.s_phi,
+                    (u, u),
+                    &mut self.phi_pred,
+                    &mut self.phi_feet,
+                );
+                self.psi_adv.predict(
                     &old.psi,
                     &self.s_psi,
-                    &self.s_psi,
-                    g_psi_old,
-                    inflow(self.phi_pred[0], y.1),
+                    (g_psi_old, inflow(self.phi_pred[0], y.1)),
                     &mut self.psi_pred,
+                    &mut self.psi_feet,
                 );
                 Self::sources(
                     m,
@@ -287,20 +319,18 @@ impl PlantSim {
                     &mut self.s_phi_pred,
                 );
                 // Corrector: trapezoid between the source at t and the predicted one at t + dt.
-                self.phi_adv.step(
-                    &old.phi,
+                self.phi_adv.correct(
+                    &self.phi_feet,
                     &self.s_phi,
                     &self.s_phi_pred,
-                    u,
-                    u,
+                    (u, u),
                     &mut state.phi,
                 );
-                self.psi_adv.step(
-                    &old.psi,
+                self.psi_adv.correct(
+                    &self.psi_feet,
                     &self.s_psi,
                     &self.s_psi_pred,
-                    g_psi_old,
-                    inflow(state.phi[0], y.1),
+                    (g_psi_old, inflow(state.phi[0], y.1)),
                     &mut state.psi,
                 );
             }

@@ -8,7 +8,7 @@ use super::profile::Profile;
 use super::setup::Setup;
 use crate::control::KernelClock;
 use crate::error::{positive, Error, Result};
-use crate::grid::l2_norm;
+use crate::grid::inners;
 use crate::plant::Theta;
 use crate::plant::{CheckedPlant, VaryingPlant};
 use crate::transport::Scheme;
@@ -334,7 +334,8 @@ impl ClosedLoop {
                 });
             }
             state.phi[n] = u;
-            let (np, nf) = (l2_norm(&state.psi), l2_norm(&state.phi));
+            let [pp, ff] = inners([(&state.psi, &state.psi), (&state.phi, &state.phi)]);
+            let (np, nf) = (pp.sqrt(), ff.sqrt());
             if !(np + nf).is_finite() || np + nf > cfg.divergence_bound {
                 return Err(Error::Diverged {
                     time: t,

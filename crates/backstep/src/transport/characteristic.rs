@@ -2,6 +2,20 @@
 
 use super::{Advection, Foot};
 
+/// Run `$portable` (a method call on the stretch), inside the AVX twin `$avx` where the
+/// processor has AVX.
+macro_rules! avx_or_portable {
+    ($self:ident.$portable:ident($($arg:expr),*), $avx:ident) => {{
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the processor supports AVX, checked just above.
+            unsafe { $self.$avx($($arg),*) };
+            return;
+        }
+        $self.$portable($($arg),*)
+    }};
+}
+
 /// Lagrange weights on nodes 0, 1, 2, 3 at position t (in cells from node 0).
 fn cubic_weights(t: f64) -> [f64; 4] {
     let (a, b, c, d) = (t, t - 1.0, t - 2.0, t - 3.0);
@@ -122,16 +136,31 @@ impl Shifted {
         self.first..self.first + self.w[0].len()
     }
 
-    /// The step over the stretch, with AVX (four lanes) where the processor has it: the
-    /// same IEEE operations in the same order per point, so the same bits either way.
+    /// The passes over the stretch, each with AVX (four lanes) where the processor has it:
+    /// the same IEEE operations in the same order per point, so the same bits either way.
     fn step(&self, dt: f64, u_old: &[f64], s_old: &[f64], s_new: &[f64], out: &mut [f64]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the processor supports AVX, checked just above.
-            unsafe { self.step_avx(dt, u_old, s_old, s_new, out) };
-            return;
-        }
-        self.step_portable(dt, u_old, s_old, s_new, out);
+        avx_or_portable!(self.step_portable(dt, u_old, s_old, s_new, out), step_avx);
+    }
+
+    fn predict(&self, dt: f64, u_old: &[f64], s_old: &[f64], out: &mut [f64], feet: &mut AtFeet) {
+        avx_or_portable!(
+            self.predict_portable(dt, u_old, s_old, out, feet),
+            predict_avx
+        );
+    }
+
+    fn unforced(&self, u_old: &[f64], out: &mut [f64]) {
+        avx_or_portable!(self.unforced_portable(u_old, out), unforced_avx);
+    }
+
+    fn fused(&self, dt: f64, forced: &mut [Forced<'_>; 2], unforced: &mut Unforced<'_>) {
+        avx_or_portable!(self.fused_portable(dt, forced, unforced), fused_avx);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn fused_avx(&self, dt: f64, forced: &mut [Forced<'_>; 2], unforced: &mut Unforced<'_>) {
+        self.fused_portable(dt, forced, unforced);
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -147,20 +176,162 @@ impl Shifted {
         self.step_portable(dt, u_old, s_old, s_new, out);
     }
 
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn predict_avx(
+        &self,
+        dt: f64,
+        u_old: &[f64],
+        s_old: &[f64],
+        out: &mut [f64],
+        feet: &mut AtFeet,
+    ) {
+        self.predict_portable(dt, u_old, s_old, out, feet);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn unforced_avx(&self, u_old: &[f64], out: &mut [f64]) {
+        self.unforced_portable(u_old, out);
+    }
+
+    /// The nodes the stretch reads (from `first − offset`) and the points it writes (from
+    /// `first`), as slices of its length.
+    #[inline(always)]
+    fn weights(&self) -> (usize, usize, [&[f64]; 4]) {
+        let len = self.w[0].len();
+        let [w0, w1, w2, w3] = &self.w;
+        (
+            len,
+            self.first - self.offset,
+            [&w0[..len], &w1[..len], &w2[..len], &w3[..len]],
+        )
+    }
+
     #[inline(always)]
     fn step_portable(&self, dt: f64, u_old: &[f64], s_old: &[f64], s_new: &[f64], out: &mut [f64]) {
-        let len = self.w[0].len();
-        let from = self.first - self.offset;
+        let (len, from, [w0, w1, w2, w3]) = self.weights();
         let (u, s) = (&u_old[from..from + len + 3], &s_old[from..from + len + 3]);
         let (s_new, out) = (&s_new[self.first..][..len], &mut out[self.first..][..len]);
-        let [w0, w1, w2, w3] = &self.w;
-        let (w0, w1, w2, w3) = (&w0[..len], &w1[..len], &w2[..len], &w3[..len]);
         for k in 0..len {
             let uf = w0[k] * u[k] + w1[k] * u[k + 1] + w2[k] * u[k + 2] + w3[k] * u[k + 3];
             let sf = w0[k] * s[k] + w1[k] * s[k + 1] + w2[k] * s[k + 2] + w3[k] * s[k + 3];
             out[k] = uf + 0.5 * dt * (sf + s_new[k]);
         }
     }
+
+    #[inline(always)]
+    fn predict_portable(
+        &self,
+        dt: f64,
+        u_old: &[f64],
+        s_old: &[f64],
+        out: &mut [f64],
+        feet: &mut AtFeet,
+    ) {
+        let (len, from, [w0, w1, w2, w3]) = self.weights();
+        let (u, s) = (&u_old[from..from + len + 3], &s_old[from..from + len + 3]);
+        let s_here = &s_old[self.first..][..len];
+        let out = &mut out[self.first..][..len];
+        let (u_feet, s_feet) = (
+            &mut feet.u[self.first..][..len],
+            &mut feet.s[self.first..][..len],
+        );
+        for k in 0..len {
+            let uf = w0[k] * u[k] + w1[k] * u[k + 1] + w2[k] * u[k + 2] + w3[k] * u[k + 3];
+            let sf = w0[k] * s[k] + w1[k] * s[k + 1] + w2[k] * s[k + 2] + w3[k] * s[k + 3];
+            u_feet[k] = uf;
+            s_feet[k] = sf;
+            out[k] = uf + 0.5 * dt * (sf + s_here[k]);
+        }
+    }
+
+    /// The loops of [`Shifted::step_portable`] for both forced states and of
+    /// [`Shifted::unforced_portable`] in one, reading each weight once.
+    #[inline(always)]
+    fn fused_portable(&self, dt: f64, forced: &mut [Forced<'_>; 2], unforced: &mut Unforced<'_>) {
+        let (len, from, [w0, w1, w2, w3]) = self.weights();
+        let first = self.first;
+        let [a, b] = forced;
+        let (ua, sa) = (
+            &a.u_old[from..from + len + 3],
+            &a.s_old[from..from + len + 3],
+        );
+        let (sa_new, out_a) = (&a.s_new[first..][..len], &mut a.out[first..][..len]);
+        let (ub, sb) = (
+            &b.u_old[from..from + len + 3],
+            &b.s_old[from..from + len + 3],
+        );
+        let (sb_new, out_b) = (&b.s_new[first..][..len], &mut b.out[first..][..len]);
+        let uc = &unforced.u_old[from..from + len + 3];
+        let out_c = &mut unforced.out[first..][..len];
+        for k in 0..len {
+            let (w0, w1, w2, w3) = (w0[k], w1[k], w2[k], w3[k]);
+            let uf = w0 * ua[k] + w1 * ua[k + 1] + w2 * ua[k + 2] + w3 * ua[k + 3];
+            let sf = w0 * sa[k] + w1 * sa[k + 1] + w2 * sa[k + 2] + w3 * sa[k + 3];
+            out_a[k] = uf + 0.5 * dt * (sf + sa_new[k]);
+            let uf = w0 * ub[k] + w1 * ub[k + 1] + w2 * ub[k + 2] + w3 * ub[k + 3];
+            let sf = w0 * sb[k] + w1 * sb[k + 1] + w2 * sb[k + 2] + w3 * sb[k + 3];
+            out_b[k] = uf + 0.5 * dt * (sf + sb_new[k]);
+            let uf = w0 * uc[k] + w1 * uc[k + 1] + w2 * uc[k + 2] + w3 * uc[k + 3];
+            out_c[k] = uf + 0.0;
+        }
+    }
+
+    #[inline(always)]
+    fn unforced_portable(&self, u_old: &[f64], out: &mut [f64]) {
+        let (len, from, [w0, w1, w2, w3]) = self.weights();
+        let u = &u_old[from..from + len + 3];
+        let out = &mut out[self.first..][..len];
+        for k in 0..len {
+            let uf = w0[k] * u[k] + w1[k] * u[k + 1] + w2[k] * u[k + 2] + w3[k] * u[k + 3];
+            out[k] = uf + 0.0;
+        }
+    }
+}
+
+/// u and s of the last [`predict`] interpolated at each interior foot, in the order of its
+/// arithmetic, so that [`correct`] repeats none of it.
+#[derive(Debug, Clone, Default)]
+pub struct AtFeet {
+    pub(super) u: Vec<f64>,
+    pub(super) s: Vec<f64>,
+}
+
+impl AtFeet {
+    /// Room for a grid of N intervals.
+    pub fn new(n: usize) -> Self {
+        Self {
+            u: vec![0.0; n + 1],
+            s: vec![0.0; n + 1],
+        }
+    }
+}
+
+/// u and s interpolated at an interior foot.
+#[inline]
+fn at_foot(start: usize, w: &[f64; 4], u_old: &[f64], s_old: &[f64]) -> (f64, f64) {
+    let u = &u_old[start..start + 4];
+    let s = &s_old[start..start + 4];
+    let uf = w[0] * u[0] + w[1] * u[1] + w[2] * u[2] + w[3] * u[3];
+    let sf = w[0] * s[0] + w[1] * s[1] + w[2] * s[2] + w[3] * s[3];
+    (uf, sf)
+}
+
+/// A point whose characteristic enters through the inflow boundary at t + dt − τ: boundary
+/// data and source linear in time over the step.
+#[inline]
+fn inflow(tau: f64, dt: f64, g: (f64, f64), s_b: (f64, f64), s_new: f64) -> f64 {
+    let theta = 1.0 - tau / dt;
+    let g = (1.0 - theta) * g.0 + theta * g.1;
+    let sb = (1.0 - theta) * s_b.0 + theta * s_b.1;
+    g + 0.5 * tau * (sb + s_new)
+}
+
+/// The points outside the vectorised stretch (near the ends), in order.
+fn rest(adv: &Advection) -> impl Iterator<Item = usize> {
+    let skip = adv.shifted.as_ref().map_or(0..0, |r| r.range());
+    (0..skip.start).chain(skip.end.max(skip.start)..adv.feet.len())
 }
 
 pub(super) fn step(
@@ -172,29 +343,151 @@ pub(super) fn step(
     g_new: f64,
     out: &mut [f64],
 ) {
-    let dt = adv.dt;
-    let b = adv.inflow_node();
-    let skip = adv.shifted.as_ref().map_or(0..0, |r| r.range());
-    let rest = (0..skip.start).chain(skip.end.max(skip.start)..adv.feet.len());
-    for j in rest {
-        out[j] = match adv.feet[j] {
-            Foot::Interior { start, w } => {
-                let u = &u_old[start..start + 4];
-                let s = &s_old[start..start + 4];
-                let uf = w[0] * u[0] + w[1] * u[1] + w[2] * u[2] + w[3] * u[3];
-                let sf = w[0] * s[0] + w[1] * s[1] + w[2] * s[2] + w[3] * s[3];
-                uf + 0.5 * dt * (sf + s_new[j])
-            }
-            Foot::Inflow { tau } => {
-                // Entered at t + dt − τ; boundary data and source linear in time over the step.
-                let theta = 1.0 - tau / dt;
-                let g = (1.0 - theta) * g_old + theta * g_new;
-                let sb = (1.0 - theta) * s_old[b] + theta * s_new[b];
-                g + 0.5 * tau * (sb + s_new[j])
-            }
-        };
+    let (dt, b) = (adv.dt, adv.inflow_node());
+    for j in rest(adv) {
+        out[j] = step_at(adv.feet[j], dt, b, j, u_old, (s_old, s_new), (g_old, g_new));
     }
     if let Some(r) = &adv.shifted {
         r.step(dt, u_old, s_old, s_new, out);
+    }
+}
+
+/// One point j of [`step`] (b: the inflow node).
+#[inline]
+fn step_at(
+    foot: Foot,
+    dt: f64,
+    b: usize,
+    j: usize,
+    u_old: &[f64],
+    s: (&[f64], &[f64]),
+    g: (f64, f64),
+) -> f64 {
+    match foot {
+        Foot::Interior { start, w } => {
+            let (uf, sf) = at_foot(start, &w, u_old, s.0);
+            uf + 0.5 * dt * (sf + s.1[j])
+        }
+        Foot::Inflow { tau } => inflow(tau, dt, g, (s.0[b], s.1[b]), s.1[j]),
+    }
+}
+
+/// [`step`] with the source at t + dt equal to the one at t, keeping the values at the feet.
+pub(super) fn predict(
+    adv: &Advection,
+    u_old: &[f64],
+    s_old: &[f64],
+    g: (f64, f64),
+    out: &mut [f64],
+    feet: &mut AtFeet,
+) {
+    let (dt, b) = (adv.dt, adv.inflow_node());
+    for j in rest(adv) {
+        out[j] = match adv.feet[j] {
+            Foot::Interior { start, w } => {
+                let (uf, sf) = at_foot(start, &w, u_old, s_old);
+                (feet.u[j], feet.s[j]) = (uf, sf);
+                uf + 0.5 * dt * (sf + s_old[j])
+            }
+            Foot::Inflow { tau } => inflow(tau, dt, g, (s_old[b], s_old[b]), s_old[j]),
+        };
+    }
+    if let Some(r) = &adv.shifted {
+        r.predict(dt, u_old, s_old, out, feet);
+    }
+}
+
+/// [`step`] from the values at the feet that [`predict`] kept for the same u and s at t.
+pub(super) fn correct(
+    adv: &Advection,
+    feet: &AtFeet,
+    s_old: &[f64],
+    s_new: &[f64],
+    g: (f64, f64),
+    out: &mut [f64],
+) {
+    let (dt, b) = (adv.dt, adv.inflow_node());
+    for j in rest(adv) {
+        out[j] = match adv.feet[j] {
+            Foot::Interior { .. } => feet.u[j] + 0.5 * dt * (feet.s[j] + s_new[j]),
+            Foot::Inflow { tau } => inflow(tau, dt, g, (s_old[b], s_new[b]), s_new[j]),
+        };
+    }
+    if let Some(r) = &adv.shifted {
+        let range = r.range();
+        let (u, s) = (&feet.u[range.clone()], &feet.s[range.clone()]);
+        let (s_new, out) = (&s_new[range.clone()], &mut out[range]);
+        for k in 0..out.len() {
+            out[k] = u[k] + 0.5 * dt * (s[k] + s_new[k]);
+        }
+    }
+}
+
+/// [`step`] with a source that vanishes: the same bits as with zero arrays, whose terms
+/// all add up to +0 (the Lagrange weights sum to 1, so one product of each sum is +0).
+pub(super) fn unforced(adv: &Advection, u_old: &[f64], g: (f64, f64), out: &mut [f64]) {
+    let dt = adv.dt;
+    for j in rest(adv) {
+        out[j] = unforced_at(adv.feet[j], dt, u_old, g);
+    }
+    if let Some(r) = &adv.shifted {
+        r.unforced(u_old, out);
+    }
+}
+
+/// One point of [`unforced`].
+#[inline]
+fn unforced_at(foot: Foot, dt: f64, u_old: &[f64], g: (f64, f64)) -> f64 {
+    match foot {
+        Foot::Interior { start, w } => {
+            let u = &u_old[start..start + 4];
+            (w[0] * u[0] + w[1] * u[1] + w[2] * u[2] + w[3] * u[3]) + 0.0
+        }
+        Foot::Inflow { tau } => {
+            let theta = 1.0 - tau / dt;
+            ((1.0 - theta) * g.0 + theta * g.1) + 0.0
+        }
+    }
+}
+
+/// A state that a fused step advances with a source: u at t, the source at t and t + dt, the
+/// inflow values at t and t + dt, and where u at t + dt goes.
+#[derive(Debug)]
+pub struct Forced<'a> {
+    /// u at t.
+    pub u_old: &'a [f64],
+    /// The source at t.
+    pub s_old: &'a [f64],
+    /// The source at t + dt.
+    pub s_new: &'a [f64],
+    /// Inflow values at t and t + dt.
+    pub g: (f64, f64),
+    /// u at t + dt.
+    pub out: &'a mut [f64],
+}
+
+/// A state that a fused step advances without a source.
+#[derive(Debug)]
+pub struct Unforced<'a> {
+    /// u at t.
+    pub u_old: &'a [f64],
+    /// Inflow values at t and t + dt.
+    pub g: (f64, f64),
+    /// u at t + dt.
+    pub out: &'a mut [f64],
+}
+
+/// [`step`] of both forced states and [`unforced`] of the third, in one pass over the
+/// vectorised stretch: the same bits as three steps.
+pub(super) fn fused(adv: &Advection, mut forced: [Forced<'_>; 2], mut unforced: Unforced<'_>) {
+    let (dt, b) = (adv.dt, adv.inflow_node());
+    for j in rest(adv) {
+        for f in &mut forced {
+            f.out[j] = step_at(adv.feet[j], dt, b, j, f.u_old, (f.s_old, f.s_new), f.g);
+        }
+        unforced.out[j] = unforced_at(adv.feet[j], dt, unforced.u_old, unforced.g);
+    }
+    if let Some(r) = &adv.shifted {
+        r.fused(dt, &mut forced, &mut unforced);
     }
 }

@@ -17,6 +17,8 @@
 mod characteristic;
 mod upwind;
 
+pub use characteristic::{AtFeet, Forced, Unforced};
+
 use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, Error, Result};
@@ -186,17 +188,87 @@ impl Advection {
         g_new: f64,
         out: &mut [f64],
     ) {
-        let len = self.n + 1;
-        assert!(
-            u_old.len() == len && s_old.len() == len && s_new.len() == len && out.len() == len,
-            "transport buffers must have N + 1 entries"
-        );
+        self.check_buffers(&[u_old, s_old, s_new, out]);
         match self.scheme {
             Scheme::Characteristic => {
                 characteristic::step(self, u_old, s_old, s_new, g_old, g_new, out)
             }
             Scheme::Upwind => upwind::step(self, u_old, s_old, g_new, out),
         }
+    }
+
+    /// [`Advection::step`] with `s_new` = `s_old` (the predictor of Heun's method), keeping
+    /// u and s interpolated at the feet in `feet` for [`Advection::correct`]. Characteristic
+    /// scheme only.
+    pub fn predict(
+        &self,
+        u_old: &[f64],
+        s_old: &[f64],
+        g: (f64, f64),
+        out: &mut [f64],
+        feet: &mut AtFeet,
+    ) {
+        self.check_buffers(&[u_old, s_old, out, &feet.u, &feet.s]);
+        assert_eq!(
+            self.scheme,
+            Scheme::Characteristic,
+            "predict needs the characteristic scheme"
+        );
+        characteristic::predict(self, u_old, s_old, g, out, feet);
+    }
+
+    /// [`Advection::step`] of the u_old and s_old of the last [`Advection::predict`] into
+    /// `feet`, with the source `s_new` at t + dt: the same bits, without interpolating again.
+    pub fn correct(
+        &self,
+        feet: &AtFeet,
+        s_old: &[f64],
+        s_new: &[f64],
+        g: (f64, f64),
+        out: &mut [f64],
+    ) {
+        self.check_buffers(&[s_old, s_new, out, &feet.u, &feet.s]);
+        assert_eq!(
+            self.scheme,
+            Scheme::Characteristic,
+            "correct needs the characteristic scheme"
+        );
+        characteristic::correct(self, feet, s_old, s_new, g, out);
+    }
+
+    /// [`Advection::step`] without a source (s ≡ 0): the same bits as with zero arrays.
+    pub fn step_unforced(&self, u_old: &[f64], g: (f64, f64), out: &mut [f64]) {
+        self.check_buffers(&[u_old, out]);
+        match self.scheme {
+            Scheme::Characteristic => characteristic::unforced(self, u_old, g, out),
+            Scheme::Upwind => upwind::unforced(self, u_old, g.1, out),
+        }
+    }
+
+    /// [`Advection::step`] of two states with sources and [`Advection::step_unforced`] of a
+    /// third, all on this operator: the same bits, in one pass that reads each interpolation
+    /// weight once (the three swapping filters of one direction).
+    pub fn step_fused(&self, forced: [Forced<'_>; 2], unforced: Unforced<'_>) {
+        for f in &forced {
+            self.check_buffers(&[f.u_old, f.s_old, f.s_new, f.out]);
+        }
+        self.check_buffers(&[unforced.u_old, unforced.out]);
+        match self.scheme {
+            Scheme::Characteristic => characteristic::fused(self, forced, unforced),
+            Scheme::Upwind => {
+                for f in forced {
+                    self.step(f.u_old, f.s_old, f.s_new, f.g.0, f.g.1, f.out);
+                }
+                self.step_unforced(unforced.u_old, unforced.g, unforced.out);
+            }
+        }
+    }
+
+    fn check_buffers(&self, buffers: &[&[f64]]) {
+        assert!(
+            buffers.iter().all(|b| b.len() == self.n + 1),
+            "transport buffers must have N + 1 entries"
+        );
     }
 }
 

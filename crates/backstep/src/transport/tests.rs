@@ -203,3 +203,114 @@ fn the_shifted_stretch_gives_the_per_point_loop_bit_for_bit() {
         assert_eq!(fast, slow);
     }
 }
+
+/// Heun's predictor and corrector from the kept values at the feet, and the step without a
+/// source, give [`Advection::step`]'s bits (signed zeros included) for constant and varying
+/// speeds, both directions, CFL numbers below and above one (feet through the inflow
+/// boundary), with and without the vectorised stretch.
+#[test]
+fn predict_correct_and_unforced_steps_give_the_steps_bits() {
+    let n = 120;
+    let x: Vec<f64> = (0..=n).map(|j| j as f64 / n as f64).collect();
+    // Signed zeros on two stretches, where the sign of a sum of zeros shows.
+    let signed_zero = |j: usize, v: f64| match j {
+        20..=30 => -0.0,
+        31..=40 => 0.0,
+        _ => v,
+    };
+    let u: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(j, x)| signed_zero(j, (7.0 * x).sin() + x * x))
+        .collect();
+    let s0: Vec<f64> = x
+        .iter()
+        .enumerate()
+        .map(|(j, x)| signed_zero(j, (3.0 * x).cos()))
+        .collect();
+    let s1: Vec<f64> = x.iter().map(|x| (3.0 * x).cos() - 0.1 * x).collect();
+    let zero = vec![0.0; n + 1];
+    let speeds: Vec<f64> = x.iter().map(|x| 1.0 + 0.5 * x).collect();
+    let travel: Vec<f64> = x.iter().map(|x| 2.0 * (0.5 * x).ln_1p()).collect();
+    let mut cases = Vec::new();
+    for (speed, cfl) in [(1.0, 0.3), (-1.7, 0.45), (2.0, 3.3), (-0.8, 2.5)] {
+        cases.push(Advection::new(speed, n, cfl / n as f64, Scheme::Characteristic).unwrap());
+    }
+    for rightwards in [true, false] {
+        for cfl in [0.4, 2.2] {
+            let dt = cfl / n as f64;
+            cases.push(
+                Advection::varying(&speeds, &travel, rightwards, dt, Scheme::Characteristic)
+                    .unwrap(),
+            );
+        }
+    }
+    let with_per_point: Vec<Advection> = cases
+        .iter()
+        .map(|a| Advection {
+            shifted: None,
+            ..a.clone()
+        })
+        .collect();
+    cases.extend(with_per_point);
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let g = (0.3, -0.2);
+    for adv in &cases {
+        let mut want = vec![0.0; n + 1];
+        let mut got = vec![0.0; n + 1];
+        let mut feet = AtFeet::new(n);
+        adv.step(&u, &s0, &s0, g.0, g.1, &mut want);
+        adv.predict(&u, &s0, g, &mut got, &mut feet);
+        assert_eq!(bits(&got), bits(&want), "predictor");
+        adv.step(&u, &s0, &s1, g.0, g.1, &mut want);
+        adv.correct(&feet, &s0, &s1, g, &mut got);
+        assert_eq!(bits(&got), bits(&want), "corrector");
+        adv.step(&u, &zero, &zero, g.0, g.1, &mut want);
+        adv.step_unforced(&u, g, &mut got);
+        assert_eq!(bits(&got), bits(&want), "unforced");
+        fused_gives_three_steps_bits(adv, [&u, &s1, &s0], [&s0, &u, &s1]);
+    }
+    for speed in [0.9, -0.9] {
+        let adv = Advection::new(speed, n, 0.8 / n as f64, Scheme::Upwind).unwrap();
+        fused_gives_three_steps_bits(&adv, [&u, &s1, &s0], [&s0, &u, &s1]);
+        let mut want = vec![0.0; n + 1];
+        let mut got = vec![0.0; n + 1];
+        adv.step(&u, &zero, &zero, g.0, g.1, &mut want);
+        adv.step_unforced(&u, g, &mut got);
+        assert_eq!(bits(&got), bits(&want), "upwind unforced");
+    }
+}
+
+/// [`Advection::step_fused`] of states `u[0]`, `u[1]` (sources `s[0]` → `s[1]` and `s[1]` →
+/// `s[2]`, inflows 0) and `u[2]` (no source, inflow 0.7 → −0.4) gives three steps' bits.
+fn fused_gives_three_steps_bits(adv: &Advection, u: [&[f64]; 3], s: [&[f64]; 3]) {
+    let len = u[0].len();
+    let zero = vec![0.0; len];
+    let mut want: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; len]);
+    adv.step(u[0], s[0], s[1], 0.0, 0.0, &mut want[0]);
+    adv.step(u[1], s[1], s[2], 0.0, 0.0, &mut want[1]);
+    adv.step(u[2], &zero, &zero, 0.7, -0.4, &mut want[2]);
+    let [mut a, mut b, mut c] = std::array::from_fn(|_| vec![1.0; len]);
+    let forced = |u_old, s_old, s_new, out| Forced {
+        u_old,
+        s_old,
+        s_new,
+        g: (0.0, 0.0),
+        out,
+    };
+    adv.step_fused(
+        [
+            forced(u[0], s[0], s[1], &mut a),
+            forced(u[1], s[1], s[2], &mut b),
+        ],
+        Unforced {
+            u_old: u[2],
+            g: (0.7, -0.4),
+            out: &mut c,
+        },
+    );
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for (got, want) in [a, b, c].iter().zip(&want) {
+        assert_eq!(bits(got), bits(want), "fused");
+    }
+}

@@ -306,8 +306,32 @@ impl Coeffs {
     }
 
     /// Fill row i (`cur`: α, β, F, length i+1) from rows i−1 (`prev`: α, β, F, length i)
-    /// and i−2 (`prev2`: α, F, length i−1, empty for i = 1).
+    /// and i−2 (`prev2`: α, F, length i−1, empty for i = 1), with AVX (four lanes) where the
+    /// processor has it: the same IEEE operations in the same order, so the same bits.
     fn row(&self, i: usize, prev: [&[f64]; 3], prev2: [&[f64]; 2], cur: [&mut [f64]; 3]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the processor supports AVX, checked just above.
+            unsafe { self.row_avx(i, prev, prev2, cur) };
+            return;
+        }
+        self.row_portable(i, prev, prev2, cur);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn row_avx(
+        &self,
+        i: usize,
+        prev: [&[f64]; 3],
+        prev2: [&[f64]; 2],
+        cur: [&mut [f64]; 3],
+    ) {
+        self.row_portable(i, prev, prev2, cur);
+    }
+
+    #[inline(always)]
+    fn row_portable(&self, i: usize, prev: [&[f64]; 3], prev2: [&[f64]; 2], cur: [&mut [f64]; 3]) {
         let [pa, pb, pf] = prev;
         let [ppa, ppf] = prev2;
         let [ca, cb, cf] = cur;

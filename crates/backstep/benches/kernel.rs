@@ -82,7 +82,7 @@ fn gains_varying(bencher: Bencher, n: usize) {
 }
 
 /// One adaptive control step at dt = 0.005: gains from m̂, U, plant step, filters and laws.
-#[divan::bench(args = [50, 1000])]
+#[divan::bench(args = [50, 200, 1000])]
 fn adaptive_step(bencher: Bencher, n: usize) {
     let cfg = SimConfig {
         n,

@@ -250,7 +250,7 @@ impl Coeffs {
     /// One point (x_i, ξ_j), j < i, outside the uniform band: (α, β, F = cα + m3β). Row i−1
     /// is in `pa`, `pb`, `pf` (length i), row i−2 in `ppa`, `ppf` (length i−1; empty for i = 1).
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     fn point(
         &self,
         i: usize,

@@ -10,7 +10,7 @@ use backstep::adaptive::{AdaptiveConfig, AdaptiveController};
 use backstep::control::gains_batch;
 use backstep::kernel::Canonical;
 use backstep::plant::{Coefficient, VaryingPlant};
-use backstep::sim::{Controller, SimConfig};
+use backstep::sim::{Controller, PlantSim, PlantState, SimConfig};
 use backstep::{
     GainSource, Gains, KernelSolver, Kernels, KnownPlant, NumericalGains, ObserverSolver,
     PlantParams, Sensor, Theta, VaryingGains, VaryingGrid,
@@ -81,29 +81,36 @@ fn gains_varying(bencher: Bencher, n: usize) {
     bencher.bench_local(|| source.gains(black_box(&[1.0; 4]), &mut out).unwrap());
 }
 
-/// One adaptive control step at dt = 0.005: gains from m̂, U, plant step, filters and laws.
-#[divan::bench(args = [50, 200, 1000])]
-fn adaptive_step(bencher: Bencher, n: usize) {
+/// The paper's adaptive loop on N intervals at dt = 0.005: its configuration, controller
+/// (numerical gains), plant stepper and initial state.
+fn adaptive_loop(
+    n: usize,
+) -> (
+    SimConfig,
+    AdaptiveController<NumericalGains>,
+    PlantSim,
+    PlantState,
+) {
     let cfg = SimConfig {
         n,
         ..SimConfig::default()
     };
     let setup = cfg.setup().unwrap();
     let source = NumericalGains::new(&setup.plant, n).unwrap();
-    let mut c = AdaptiveController::new(&setup, AdaptiveConfig::default(), source).unwrap();
-    let mut plant = cfg.plant_sim().unwrap();
-    let mut state = cfg.initial_state();
+    let c = AdaptiveController::new(&setup, AdaptiveConfig::default(), source).unwrap();
+    let plant = cfg.plant_sim().unwrap();
+    let state = cfg.initial_state();
+    (cfg, c, plant, state)
+}
+
+/// One adaptive control step at dt = 0.005: gains from m̂, U, plant step, filters and laws.
+#[divan::bench(args = [50, 200, 1000])]
+fn adaptive_step(bencher: Bencher, n: usize) {
+    let (cfg, mut c, mut plant, mut state) = adaptive_loop(n);
     let mut old = state.clone();
     bencher.bench_local(|| {
         let u = c.control(0.0, &state).unwrap();
-        state.phi[n] = u;
-        old.clone_from(&state);
-        plant.step(&mut state, u);
-        c.observe(0.0, &old, &state, u).unwrap();
-        // Keep the state bounded over many iterations.
-        if state.norm() > 1e6 {
-            state = cfg.initial_state();
-        }
+        advance(&cfg, &mut c, &mut plant, &mut state, &mut old, u);
     });
 }
 
@@ -113,26 +120,29 @@ fn adaptive_step(bencher: Bencher, n: usize) {
 /// costs beside its gains (10 internal steps at N = 1000).
 #[divan::bench(args = [50, 200, 1000])]
 fn adaptive_step_outside_kernels(bencher: Bencher, n: usize) {
-    let cfg = SimConfig {
-        n,
-        ..SimConfig::default()
-    };
-    let setup = cfg.setup().unwrap();
-    let source = NumericalGains::new(&setup.plant, n).unwrap();
-    let mut c = AdaptiveController::new(&setup, AdaptiveConfig::default(), source).unwrap();
-    let mut plant = cfg.plant_sim().unwrap();
-    let mut state = cfg.initial_state();
+    let (cfg, mut c, mut plant, mut state) = adaptive_loop(n);
     let mut old = state.clone();
     let u = c.control(0.0, &state).unwrap();
-    bencher.bench_local(|| {
-        state.phi[n] = u;
-        old.clone_from(&state);
-        plant.step(&mut state, u);
-        c.observe(0.0, &old, &state, u).unwrap();
-        if state.norm() > 1e6 {
-            state = cfg.initial_state();
-        }
-    });
+    bencher.bench_local(|| advance(&cfg, &mut c, &mut plant, &mut state, &mut old, u));
+}
+
+/// U applied, the plant advanced and the controller's filters and laws with it; the state is
+/// reset when it grows, to stay bounded over many iterations.
+fn advance(
+    cfg: &SimConfig,
+    c: &mut AdaptiveController<NumericalGains>,
+    plant: &mut PlantSim,
+    state: &mut PlantState,
+    old: &mut PlantState,
+    u: f64,
+) {
+    state.phi[cfg.n] = u;
+    old.clone_from(state);
+    plant.step(state, u);
+    c.observe(0.0, old, state, u).unwrap();
+    if state.norm() > 1e6 {
+        *state = cfg.initial_state();
+    }
 }
 
 /// λ = 2x + 1, μ = e^{2x} + 2, m1 = m3 = 2(x + 1), m2 = 2(cosh x + 1), m4 = 0, q = 2/3: the

@@ -51,6 +51,7 @@ pub mod kernel;
 pub mod nonlinear;
 pub mod plant;
 pub mod sim;
+mod simd;
 pub mod transport;
 
 pub use control::{backstepping_u, GainSource, KernelClock, NumericalGains, Timed, VaryingGains};

@@ -24,6 +24,7 @@ use super::{Gains, Kernels};
 use crate::error::{Error, Result};
 use crate::grid::{check_n, Triangle};
 use crate::plant::PlantParams;
+use crate::simd::avx_twin;
 
 /// Reusable workspace: after [`KernelSolver::new`] no solve allocates.
 #[derive(Debug, Clone)]
@@ -76,6 +77,11 @@ struct Coeffs {
     on_nodes: bool,
     params: PlantParams,
 }
+
+/// Shortest row that the march runs with AVX. Four-lane loads of rows that are not 32-byte
+/// aligned split cache lines; on short rows that costs more than the wider lanes save (at
+/// N = 50 the AVX march measured up to 1.4× slower, from N = 200 on 1.3–1.5× faster).
+const AVX_MIN_ROW: usize = 64;
 
 /// Smallest pivot of a local trapezoid or Adams–Moulton system that the march accepts.
 const MIN_PIVOT: f64 = 1e-3;
@@ -306,29 +312,22 @@ impl Coeffs {
     }
 
     /// Fill row i (`cur`: α, β, F, length i+1) from rows i−1 (`prev`: α, β, F, length i)
-    /// and i−2 (`prev2`: α, F, length i−1, empty for i = 1), with AVX (four lanes) where the
-    /// processor has it: the same IEEE operations in the same order, so the same bits.
+    /// and i−2 (`prev2`: α, F, length i−1, empty for i = 1). Rows of at least
+    /// [`AVX_MIN_ROW`] points run with AVX where the processor has it (`crate::simd`).
     fn row(&self, i: usize, prev: [&[f64]; 3], prev2: [&[f64]; 2], cur: [&mut [f64]; 3]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the processor supports AVX, checked just above.
-            unsafe { self.row_avx(i, prev, prev2, cur) };
-            return;
+        if i >= AVX_MIN_ROW {
+            self.row_wide(i, prev, prev2, cur);
+        } else {
+            self.row_portable(i, prev, prev2, cur);
         }
-        self.row_portable(i, prev, prev2, cur);
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn row_avx(
-        &self,
+    avx_twin!(row_wide, row_avx, row_portable, (
         i: usize,
         prev: [&[f64]; 3],
         prev2: [&[f64]; 2],
         cur: [&mut [f64]; 3],
-    ) {
-        self.row_portable(i, prev, prev2, cur);
-    }
+    ));
 
     #[inline(always)]
     fn row_portable(&self, i: usize, prev: [&[f64]; 3], prev2: [&[f64]; 2], cur: [&mut [f64]; 3]) {
@@ -536,5 +535,56 @@ fn finite_or_overflow(a: &[f64], b: &[f64], n: usize) -> Result<()> {
         Ok(())
     } else {
         Err(Error::KernelOverflow { n })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rows that run with AVX (from [`AVX_MIN_ROW`] points on) give the portable loop's
+    /// bits: the whole triangle marched with the portable row alone is the solver's, for
+    /// feet on nodes (λ = μ) and between them (λ/μ = 17/6).
+    #[test]
+    fn avx_rows_give_the_portable_rows_bits() {
+        let n = AVX_MIN_ROW + 40;
+        for (lambda, mu) in [(1.0, 1.0), (17.0, 6.0)] {
+            let p = PlantParams::new(lambda, mu, 0.7, [0.4, -0.6, 1.0, 0.8]).unwrap();
+            let mut want = Kernels::zeros(n);
+            KernelSolver::new(n)
+                .unwrap()
+                .kernels(&p, &mut want)
+                .unwrap();
+            let co = Coeffs::new(&p, n).unwrap();
+            let len = Triangle { n }.len();
+            let (mut alpha, mut beta) = (vec![0.0; len], vec![0.0; len]);
+            let mut f: Vec<Vec<f64>> = vec![vec![0.0; 1]];
+            co.row0(&mut alpha[..1], &mut beta[..1], &mut f[0]);
+            for i in 1..=n {
+                let s = Triangle::row_start(i);
+                let (pa, ca) = alpha.split_at_mut(s);
+                let (pb, cb) = beta.split_at_mut(s);
+                let p0 = Triangle::row_start(i - 1);
+                let p2 = if i >= 2 {
+                    Triangle::row_start(i - 2)
+                } else {
+                    0
+                };
+                let i2 = i.saturating_sub(1);
+                let empty = Vec::new();
+                let pf2 = if i >= 2 { &f[i - 2] } else { &empty };
+                let mut cf = vec![0.0; i + 1];
+                co.row_portable(
+                    i,
+                    [&pa[p0..], &pb[p0..], &f[i - 1]],
+                    [&pa[p2..p2 + i2], &pf2[..i2]],
+                    [&mut ca[..=i], &mut cb[..=i], &mut cf],
+                );
+                f.push(cf);
+            }
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&alpha), bits(&want.alpha), "α for λ/μ = {lambda}/{mu}");
+            assert_eq!(bits(&beta), bits(&want.beta), "β for λ/μ = {lambda}/{mu}");
+        }
     }
 }

@@ -1,20 +1,7 @@
 //! Semi-Lagrangian step with cubic Lagrange interpolation (see the module docs).
 
 use super::{Advection, Foot};
-
-/// Run `$portable` (a method call on the stretch), inside the AVX twin `$avx` where the
-/// processor has AVX.
-macro_rules! avx_or_portable {
-    ($self:ident.$portable:ident($($arg:expr),*), $avx:ident) => {{
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the processor supports AVX, checked just above.
-            unsafe { $self.$avx($($arg),*) };
-            return;
-        }
-        $self.$portable($($arg),*)
-    }};
-}
+use crate::simd::avx_twin;
 
 /// Lagrange weights on nodes 0, 1, 2, 3 at position t (in cells from node 0).
 fn cubic_weights(t: f64) -> [f64; 4] {
@@ -136,64 +123,27 @@ impl Shifted {
         self.first..self.first + self.w[0].len()
     }
 
-    /// The passes over the stretch, each with AVX (four lanes) where the processor has it:
-    /// the same IEEE operations in the same order per point, so the same bits either way.
-    fn step(&self, dt: f64, u_old: &[f64], s_old: &[f64], s_new: &[f64], out: &mut [f64]) {
-        avx_or_portable!(self.step_portable(dt, u_old, s_old, s_new, out), step_avx);
-    }
-
-    fn predict(&self, dt: f64, u_old: &[f64], s_old: &[f64], out: &mut [f64], feet: &mut AtFeet) {
-        avx_or_portable!(
-            self.predict_portable(dt, u_old, s_old, out, feet),
-            predict_avx
-        );
-    }
-
-    fn unforced(&self, u_old: &[f64], out: &mut [f64]) {
-        avx_or_portable!(self.unforced_portable(u_old, out), unforced_avx);
-    }
-
-    fn fused(&self, dt: f64, forced: &mut [Forced<'_>; 2], unforced: &mut Unforced<'_>) {
-        avx_or_portable!(self.fused_portable(dt, forced, unforced), fused_avx);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn fused_avx(&self, dt: f64, forced: &mut [Forced<'_>; 2], unforced: &mut Unforced<'_>) {
-        self.fused_portable(dt, forced, unforced);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn step_avx(
-        &self,
+    // The passes over the stretch, each with AVX where the processor has it (crate::simd).
+    avx_twin!(step, step_avx, step_portable, (
         dt: f64,
         u_old: &[f64],
         s_old: &[f64],
         s_new: &[f64],
         out: &mut [f64],
-    ) {
-        self.step_portable(dt, u_old, s_old, s_new, out);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn predict_avx(
-        &self,
+    ));
+    avx_twin!(predict, predict_avx, predict_portable, (
         dt: f64,
         u_old: &[f64],
         s_old: &[f64],
         out: &mut [f64],
         feet: &mut AtFeet,
-    ) {
-        self.predict_portable(dt, u_old, s_old, out, feet);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn unforced_avx(&self, u_old: &[f64], out: &mut [f64]) {
-        self.unforced_portable(u_old, out);
-    }
+    ));
+    avx_twin!(unforced, unforced_avx, unforced_portable, (u_old: &[f64], out: &mut [f64]));
+    avx_twin!(fused, fused_avx, fused_portable, (
+        dt: f64,
+        forced: &mut [Forced<'_>; 2],
+        unforced: &mut Unforced<'_>,
+    ));
 
     /// The nodes the stretch reads (from `first − offset`) and the points it writes (from
     /// `first`), as slices of its length.

@@ -1,0 +1,31 @@
+//! Loops that the compiler vectorises, run with AVX (four f64 lanes) where the processor has
+//! it. The default build targets baseline x86-64 (two lanes), so a method's body is compiled
+//! twice: as it is, and inside a twin with AVX enabled, chosen at run time. Both twins perform
+//! the same IEEE operations in the same order (no fused multiply-add), so they give the same
+//! bits.
+
+/// `avx_twin!(name, name_avx, name_portable, (arg: Type, …));` inside an `impl` block defines
+/// the method `name(&self, arg, …)`, which calls the `#[inline(always)]` method
+/// `name_portable(&self, arg, …)` inside the AVX twin `name_avx` when the processor has AVX,
+/// and directly otherwise.
+macro_rules! avx_twin {
+    ($name:ident, $avx:ident, $portable:ident, ($($arg:ident: $ty:ty),* $(,)?)) => {
+        #[inline]
+        fn $name(&self, $($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx") {
+                // SAFETY: the processor supports AVX, checked just above.
+                unsafe { self.$avx($($arg),*) };
+                return;
+            }
+            self.$portable($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx")]
+        unsafe fn $avx(&self, $($arg: $ty),*) {
+            self.$portable($($arg),*)
+        }
+    };
+}
+pub(crate) use avx_twin;

@@ -240,8 +240,8 @@ impl Shifted {
     }
 }
 
-/// u and s of the last [`predict`] interpolated at each interior foot, in the order of its
-/// arithmetic, so that [`correct`] repeats none of it.
+/// u and s of the last [`Advection::predict`] interpolated at each interior foot, in the
+/// order of its arithmetic, so that [`Advection::correct`] repeats none of it.
 #[derive(Debug, Clone, Default)]
 pub struct AtFeet {
     pub(super) u: Vec<f64>,

@@ -138,7 +138,6 @@ impl Shifted {
         out: &mut [f64],
         feet: &mut AtFeet,
     ));
-    avx_twin!(unforced, unforced_avx, unforced_portable, (u_old: &[f64], out: &mut [f64]));
     avx_twin!(fused, fused_avx, fused_portable, (
         dt: f64,
         forced: &mut [Forced<'_>; 2],
@@ -196,8 +195,8 @@ impl Shifted {
         }
     }
 
-    /// The loops of [`Shifted::step_portable`] for both forced states and of
-    /// [`Shifted::unforced_portable`] in one, reading each weight once.
+    /// The loop of [`Shifted::step_portable`] for both forced states and that of a sourceless
+    /// step (`uf + 0`, see [`unforced_at`]) for the third, in one, reading each weight once.
     #[inline(always)]
     fn fused_portable(&self, dt: f64, forced: &mut [Forced<'_>; 2], unforced: &mut Unforced<'_>) {
         let (len, from, [w0, w1, w2, w3]) = self.weights();
@@ -225,17 +224,6 @@ impl Shifted {
             out_b[k] = uf + 0.5 * dt * (sf + sb_new[k]);
             let uf = w0 * uc[k] + w1 * uc[k + 1] + w2 * uc[k + 2] + w3 * uc[k + 3];
             out_c[k] = uf + 0.0;
-        }
-    }
-
-    #[inline(always)]
-    fn unforced_portable(&self, u_old: &[f64], out: &mut [f64]) {
-        let (len, from, [w0, w1, w2, w3]) = self.weights();
-        let u = &u_old[from..from + len + 3];
-        let out = &mut out[self.first..][..len];
-        for k in 0..len {
-            let uf = w0[k] * u[k] + w1[k] * u[k + 1] + w2[k] * u[k + 2] + w3[k] * u[k + 3];
-            out[k] = uf + 0.0;
         }
     }
 }
@@ -373,19 +361,9 @@ pub(super) fn correct(
     }
 }
 
-/// [`step`] with a source that vanishes: the same bits as with zero arrays, whose terms
-/// all add up to +0 (the Lagrange weights sum to 1, so one product of each sum is +0).
-pub(super) fn unforced(adv: &Advection, u_old: &[f64], g: (f64, f64), out: &mut [f64]) {
-    let dt = adv.dt;
-    for j in rest(adv) {
-        out[j] = unforced_at(adv.feet[j], dt, u_old, g);
-    }
-    if let Some(r) = &adv.shifted {
-        r.unforced(u_old, out);
-    }
-}
-
-/// One point of [`unforced`].
+/// One point of a step with a source that vanishes: the same bits as with zero arrays,
+/// whose terms all add up to +0 (the Lagrange weights sum to 1, so one product of each sum
+/// is +0).
 #[inline]
 fn unforced_at(foot: Foot, dt: f64, u_old: &[f64], g: (f64, f64)) -> f64 {
     match foot {
@@ -427,7 +405,7 @@ pub struct Unforced<'a> {
     pub out: &'a mut [f64],
 }
 
-/// [`step`] of both forced states and [`unforced`] of the third, in one pass over the
+/// [`step`] of both forced states and the sourceless step of the third, in one pass over the
 /// vectorised stretch: the same bits as three steps.
 pub(super) fn fused(adv: &Advection, mut forced: [Forced<'_>; 2], mut unforced: Unforced<'_>) {
     let (dt, b) = (adv.dt, adv.inflow_node());

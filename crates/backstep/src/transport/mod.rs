@@ -236,18 +236,10 @@ impl Advection {
         characteristic::correct(self, feet, s_old, s_new, g, out);
     }
 
-    /// [`Advection::step`] without a source (s ≡ 0): the same bits as with zero arrays.
-    pub fn step_unforced(&self, u_old: &[f64], g: (f64, f64), out: &mut [f64]) {
-        self.check_buffers(&[u_old, out]);
-        match self.scheme {
-            Scheme::Characteristic => characteristic::unforced(self, u_old, g, out),
-            Scheme::Upwind => upwind::unforced(self, u_old, g.1, out),
-        }
-    }
-
-    /// [`Advection::step`] of two states with sources and [`Advection::step_unforced`] of a
-    /// third, all on this operator: the same bits, in one pass that reads each interpolation
-    /// weight once (the three swapping filters of one direction).
+    /// [`Advection::step`] of two states with sources and of a third without one (s ≡ 0),
+    /// all on this operator: the same bits as three steps (the sourceless one's as with zero
+    /// arrays), in one pass that reads each interpolation weight once (the three swapping
+    /// filters of one direction).
     pub fn step_fused(&self, forced: [Forced<'_>; 2], unforced: Unforced<'_>) {
         for f in &forced {
             self.check_buffers(&[f.u_old, f.s_old, f.s_new, f.out]);
@@ -259,7 +251,7 @@ impl Advection {
                 for f in forced {
                     self.step(f.u_old, f.s_old, f.s_new, f.g.0, f.g.1, f.out);
                 }
-                self.step_unforced(unforced.u_old, unforced.g, unforced.out);
+                upwind::unforced(self, unforced.u_old, unforced.g.1, unforced.out);
             }
         }
     }

@@ -204,12 +204,12 @@ fn the_shifted_stretch_gives_the_per_point_loop_bit_for_bit() {
     }
 }
 
-/// Heun's predictor and corrector from the kept values at the feet, and the step without a
-/// source, give [`Advection::step`]'s bits (signed zeros included) for constant and varying
+/// Heun's predictor and corrector from the kept values at the feet, and the fused step of
+/// two states with sources and one without, give [`Advection::step`]'s bits (signed zeros included) for constant and varying
 /// speeds, both directions, CFL numbers below and above one (feet through the inflow
 /// boundary), with and without the vectorised stretch.
 #[test]
-fn predict_correct_and_unforced_steps_give_the_steps_bits() {
+fn predict_correct_and_fused_steps_give_the_steps_bits() {
     let n = 120;
     let x: Vec<f64> = (0..=n).map(|j| j as f64 / n as f64).collect();
     // Signed zeros on two stretches, where the sign of a sum of zeros shows.
@@ -229,7 +229,6 @@ fn predict_correct_and_unforced_steps_give_the_steps_bits() {
         .map(|(j, x)| signed_zero(j, (3.0 * x).cos()))
         .collect();
     let s1: Vec<f64> = x.iter().map(|x| (3.0 * x).cos() - 0.1 * x).collect();
-    let zero = vec![0.0; n + 1];
     let speeds: Vec<f64> = x.iter().map(|x| 1.0 + 0.5 * x).collect();
     let travel: Vec<f64> = x.iter().map(|x| 2.0 * (0.5 * x).ln_1p()).collect();
     let mut cases = Vec::new();
@@ -265,19 +264,11 @@ fn predict_correct_and_unforced_steps_give_the_steps_bits() {
         adv.step(&u, &s0, &s1, g.0, g.1, &mut want);
         adv.correct(&feet, &s0, &s1, g, &mut got);
         assert_eq!(bits(&got), bits(&want), "corrector");
-        adv.step(&u, &zero, &zero, g.0, g.1, &mut want);
-        adv.step_unforced(&u, g, &mut got);
-        assert_eq!(bits(&got), bits(&want), "unforced");
         fused_gives_three_steps_bits(adv, [&u, &s1, &s0], [&s0, &u, &s1]);
     }
     for speed in [0.9, -0.9] {
         let adv = Advection::new(speed, n, 0.8 / n as f64, Scheme::Upwind).unwrap();
         fused_gives_three_steps_bits(&adv, [&u, &s1, &s0], [&s0, &u, &s1]);
-        let mut want = vec![0.0; n + 1];
-        let mut got = vec![0.0; n + 1];
-        adv.step(&u, &zero, &zero, g.0, g.1, &mut want);
-        adv.step_unforced(&u, g, &mut got);
-        assert_eq!(bits(&got), bits(&want), "upwind unforced");
     }
 }
 

@@ -492,6 +492,16 @@ impl KernelSolver {
 
     /// Both kernels on the whole triangle into `out` (which must have `out.n == N`).
     pub fn kernels(&mut self, params: &PlantParams, out: &mut Kernels) -> Result<()> {
+        self.kernels_with(params, out, Coeffs::row)
+    }
+
+    /// [`KernelSolver::kernels`] with each row filled by `row` (the tests' portable rows).
+    fn kernels_with(
+        &mut self,
+        params: &PlantParams,
+        out: &mut Kernels,
+        row: impl Fn(&Coeffs, usize, [&[f64]; 3], [&[f64]; 2], [&mut [f64]; 3]),
+    ) -> Result<()> {
         let len = Triangle { n: self.n }.len();
         if out.n != self.n || out.alpha.len() != len || out.beta.len() != len {
             return Err(Error::LengthMismatch {
@@ -519,7 +529,8 @@ impl KernelSolver {
                 0
             };
             let i2 = i.saturating_sub(1);
-            co.row(
+            row(
+                &co,
                 i,
                 [&pa[p0..], &pb[p0..], &self.rows.prev_f[..i]],
                 [&pa[p2..p2 + i2], &self.rows.prev2_f[..i2]],
@@ -555,36 +566,22 @@ mod tests {
                 .unwrap()
                 .kernels(&p, &mut want)
                 .unwrap();
-            let co = Coeffs::new(&p, n).unwrap();
-            let len = Triangle { n }.len();
-            let (mut alpha, mut beta) = (vec![0.0; len], vec![0.0; len]);
-            let mut f: Vec<Vec<f64>> = vec![vec![0.0; 1]];
-            co.row0(&mut alpha[..1], &mut beta[..1], &mut f[0]);
-            for i in 1..=n {
-                let s = Triangle::row_start(i);
-                let (pa, ca) = alpha.split_at_mut(s);
-                let (pb, cb) = beta.split_at_mut(s);
-                let p0 = Triangle::row_start(i - 1);
-                let p2 = if i >= 2 {
-                    Triangle::row_start(i - 2)
-                } else {
-                    0
-                };
-                let i2 = i.saturating_sub(1);
-                let empty = Vec::new();
-                let pf2 = if i >= 2 { &f[i - 2] } else { &empty };
-                let mut cf = vec![0.0; i + 1];
-                co.row_portable(
-                    i,
-                    [&pa[p0..], &pb[p0..], &f[i - 1]],
-                    [&pa[p2..p2 + i2], &pf2[..i2]],
-                    [&mut ca[..=i], &mut cb[..=i], &mut cf],
-                );
-                f.push(cf);
-            }
+            let mut portable = Kernels::zeros(n);
+            KernelSolver::new(n)
+                .unwrap()
+                .kernels_with(&p, &mut portable, Coeffs::row_portable)
+                .unwrap();
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&alpha), bits(&want.alpha), "α for λ/μ = {lambda}/{mu}");
-            assert_eq!(bits(&beta), bits(&want.beta), "β for λ/μ = {lambda}/{mu}");
+            assert_eq!(
+                bits(&portable.alpha),
+                bits(&want.alpha),
+                "α for λ/μ = {lambda}/{mu}"
+            );
+            assert_eq!(
+                bits(&portable.beta),
+                bits(&want.beta),
+                "β for λ/μ = {lambda}/{mu}"
+            );
         }
     }
 }

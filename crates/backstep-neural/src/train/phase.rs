@@ -51,9 +51,9 @@ impl Phase {
         }
     }
 
-    /// Run the phase's epochs on `model` (the DeepONet, or any burn module): each epoch shuffles the training order, takes one
-    /// Adam step per batch of `step_loss`, then records the mean training loss and
-    /// `test_loss` of the model without autodiff.
+    /// Run the phase's epochs on `model` (the DeepONet, or any burn module): each epoch
+    /// shuffles the training order, takes one Adam step per batch of `step_loss`, then records
+    /// the mean training loss and `test_loss` of the model without autodiff.
     pub(crate) fn run<M: Module>(
         &self,
         state: &mut LoopState<'_>,

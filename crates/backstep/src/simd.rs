@@ -4,26 +4,28 @@
 //! the same IEEE operations in the same order (no fused multiply-add), so they give the same
 //! bits.
 
-/// `avx_twin!(name, name_avx, name_portable, (arg: Type, …));` inside an `impl` block defines
-/// the method `name(&self, arg, …)`, which calls the `#[inline(always)]` method
+/// `avx_twin!(name, name_avx, name_portable, (arg: Type, …) -> Ret);` inside an `impl` block
+/// (`-> Ret` optional) defines the method `name(&self, arg, …) -> Ret`, which calls the `#[inline(always)]` method
 /// `name_portable(&self, arg, …)` inside the AVX twin `name_avx` when the processor has AVX,
 /// and directly otherwise.
 macro_rules! avx_twin {
     ($name:ident, $avx:ident, $portable:ident, ($($arg:ident: $ty:ty),* $(,)?)) => {
+        $crate::simd::avx_twin!($name, $avx, $portable, ($($arg: $ty),*) -> ());
+    };
+    ($name:ident, $avx:ident, $portable:ident, ($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty) => {
         #[inline]
-        fn $name(&self, $($arg: $ty),*) {
+        fn $name(&self, $($arg: $ty),*) -> $ret {
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx") {
                 // SAFETY: the processor supports AVX, checked just above.
-                unsafe { self.$avx($($arg),*) };
-                return;
+                return unsafe { self.$avx($($arg),*) };
             }
             self.$portable($($arg),*)
         }
 
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx")]
-        unsafe fn $avx(&self, $($arg: $ty),*) {
+        unsafe fn $avx(&self, $($arg: $ty),*) -> $ret {
             self.$portable($($arg),*)
         }
     };

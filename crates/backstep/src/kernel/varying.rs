@@ -37,21 +37,35 @@ use crate::error::{Error, Result};
 use crate::grid::{check_n, Triangle};
 use crate::plant::Theta;
 use crate::plant::VaryingGrid;
+use crate::simd::avx_twin;
 
 /// Smallest pivot of a local trapezoid system that the march accepts (as in [`super::march`]).
 const MIN_PIVOT: f64 = 1e-3;
 
-/// Inverse Lagrange denominators for the node triples (t_k, t_{k+1}, t_{k+2}).
-fn denominators(t: &[f64]) -> Vec<[f64; 3]> {
-    t.windows(3)
-        .map(|w| {
-            [
-                1.0 / ((w[0] - w[1]) * (w[0] - w[2])),
-                1.0 / ((w[1] - w[0]) * (w[1] - w[2])),
-                1.0 / ((w[2] - w[0]) * (w[2] - w[1])),
-            ]
-        })
-        .collect()
+/// Inverse Lagrange denominators of the node triples (t_k, t_{k+1}, t_{k+2}), one array per
+/// node of the triple (k = 0..N−2), so that a run of stencils reads each with unit stride.
+type Den = [Vec<f64>; 3];
+
+fn denominators(t: &[f64]) -> Den {
+    let w = || t.windows(3);
+    [
+        w().map(|w| 1.0 / ((w[0] - w[1]) * (w[0] - w[2]))).collect(),
+        w().map(|w| 1.0 / ((w[1] - w[0]) * (w[1] - w[2]))).collect(),
+        w().map(|w| 1.0 / ((w[2] - w[0]) * (w[2] - w[1]))).collect(),
+    ]
+}
+
+/// Quadratic Lagrange weights at `at` of the nodes `t` with inverse denominators `inv`.
+#[inline(always)]
+fn weights(at: f64, t: [f64; 3], inv: [f64; 3]) -> [f64; 3] {
+    let (d0, d1, d2) = (at - t[0], at - t[1], at - t[2]);
+    [d1 * d2 * inv[0], d0 * d2 * inv[1], d0 * d1 * inv[2]]
+}
+
+/// Σ w v.
+#[inline(always)]
+fn dot(w: [f64; 3], v: [f64; 3]) -> f64 {
+    w[0] * v[0] + w[1] * v[1] + w[2] * v[2]
 }
 
 /// Quadratic (or, on two nodes, linear) interpolation weights at one point.
@@ -64,12 +78,14 @@ struct Stencil {
 impl Stencil {
     /// Quadratic through t[k..k+3] at `at`.
     #[inline]
-    fn quadratic(t: &[f64], den: &[[f64; 3]], k: usize, at: f64) -> Self {
-        let (d0, d1, d2) = (at - t[k], at - t[k + 1], at - t[k + 2]);
-        let inv = den[k];
+    fn quadratic(t: &[f64], den: &Den, k: usize, at: f64) -> Self {
         Self {
             k,
-            w: [d1 * d2 * inv[0], d0 * d2 * inv[1], d0 * d1 * inv[2]],
+            w: weights(
+                at,
+                [t[k], t[k + 1], t[k + 2]],
+                [den[0][k], den[1][k], den[2][k]],
+            ),
         }
     }
 
@@ -85,7 +101,7 @@ impl Stencil {
 
     /// Quadratic when `last` ≥ 2 (nodes clamped into 0..=last), linear when `last` = 1.
     #[inline]
-    fn on(t: &[f64], den: &[[f64; 3]], k: usize, last: usize, at: f64) -> Self {
+    fn on(t: &[f64], den: &Den, k: usize, last: usize, at: f64) -> Self {
         if last >= 2 {
             Self::quadratic(t, den, k.min(last - 2), at)
         } else {
@@ -98,7 +114,7 @@ impl Stencil {
     #[inline]
     fn at(&self, v: &[f64]) -> f64 {
         let k = self.k;
-        self.w[0] * v[k] + self.w[1] * v[k + 1] + self.w[2] * v[k + 2]
+        dot(self.w, [v[k], v[k + 1], v[k + 2]])
     }
 }
 
@@ -150,40 +166,80 @@ struct PointPlan {
     beta2: Option<Stencil>,
 }
 
-/// The plans of every point, kept when they fit in [`PLAN_BYTES`] (they depend on the grid
-/// alone, so each solve only does the θ-dependent arithmetic), else one row's, recomputed as
-/// the march reaches it.
-#[derive(Debug, Clone)]
-enum Plans {
-    /// Row i (i ≥ 1) at `(i − 1) i / 2 ..` (i points).
-    Full(Vec<PointPlan>),
-    /// A buffer for the current row.
-    Row(Vec<PointPlan>),
+/// A stretch j0..j1 of a row whose points have both feet on row i−1 and both second points
+/// on row i−2, on quadratic stencils based at k = j + off (α's foot, its second point, β's
+/// foot, its second point): each solve recomputes their weights from the travel-time tables
+/// in one loop the compiler vectorises ([`RunRow`]), with the operations of a point's plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Run {
+    j0: usize,
+    j1: usize,
+    off: [isize; 4],
 }
 
-impl Default for Plans {
-    fn default() -> Self {
-        Plans::Row(Vec::new())
-    }
+/// One point with its feet, or a run of points.
+#[derive(Debug, Clone, Copy)]
+enum Segment {
+    Point(usize, PointPlan),
+    Run(Run),
 }
 
-/// Largest memory of the kept plans (about 48 000 points, N ≈ 300).
-const PLAN_BYTES: usize = 8 << 20;
+/// Shortest run taken by the vectorised loop; shorter stretches go point by point.
+const MIN_RUN: usize = 8;
+
+/// The segments of rows 1..=N, each row's in the order of j. They depend on the grid alone, so
+/// each solve only does the θ-dependent arithmetic.
+#[derive(Debug, Clone, Default)]
+struct Plans {
+    segments: Vec<Segment>,
+    /// Row i's segments are `segments[row_end[i − 1]..row_end[i]]`.
+    row_end: Vec<usize>,
+}
 
 impl Plans {
-    /// The plans of row i's points.
-    fn row<'a>(&'a mut self, solver: &VaryingSolver, i: usize) -> &'a [PointPlan] {
-        match self {
-            Plans::Full(v) => {
-                let o = (i - 1) * i / 2;
-                &v[o..o + i]
+    /// The plans of `solver`'s grid, with runs when `runs` (else point by point).
+    fn new(solver: &VaryingSolver, runs: bool) -> Self {
+        let n = solver.grid.n;
+        let mut row = vec![PointPlan::default(); n];
+        let mut plans = Plans {
+            segments: Vec::new(),
+            row_end: vec![0],
+        };
+        for i in 1..=n {
+            solver.plan_row(i, &mut row);
+            let off = |j: usize| runs.then(|| run_offsets(i, j, &row[j])).flatten();
+            let mut j = 0;
+            while j < i {
+                if let Some(o) = off(j) {
+                    let j1 = (j + 1..i).find(|&l| off(l) != Some(o)).unwrap_or(i);
+                    if j1 - j >= MIN_RUN {
+                        plans.segments.push(Segment::Run(Run { j0: j, j1, off: o }));
+                        j = j1;
+                        continue;
+                    }
+                }
+                plans.segments.push(Segment::Point(j, row[j]));
+                j += 1;
             }
-            Plans::Row(buf) => {
-                solver.plan_row(i, buf);
-                &buf[..i]
-            }
+            plans.row_end.push(plans.segments.len());
         }
+        plans
     }
+
+    /// Row i's segments.
+    fn row(&self, i: usize) -> &[Segment] {
+        &self.segments[self.row_end[i - 1]..self.row_end[i]]
+    }
+}
+
+/// The stencil offsets k − j of point j of row i when it can join a run: both feet on row
+/// i−1, both second points on row i−2, all four stencils quadratic (i ≥ 4).
+fn run_offsets(i: usize, j: usize, p: &PointPlan) -> Option<[isize; 4]> {
+    if i < 4 || j == 0 || !p.alpha.on_row || !p.beta.on_row {
+        return None;
+    }
+    let ks = [p.alpha.st.k, p.alpha2?.k, p.beta.st.k, p.beta2?.k];
+    Some(ks.map(|k| k as isize - j as isize))
 }
 
 /// Right-hand-side rows of the march.
@@ -204,9 +260,9 @@ pub struct VaryingSolver {
     grid: VaryingGrid,
     /// T_μ + T_λ on the nodes (the diagonal's travel-time coordinate).
     t_diag: Vec<f64>,
-    den_lambda: Vec<[f64; 3]>,
-    den_mu: Vec<[f64; 3]>,
-    den_diag: Vec<[f64; 3]>,
+    den_lambda: Den,
+    den_mu: Den,
+    den_diag: Den,
     tables: Tables,
     /// Right-hand sides along α and β, (λ′ + m1 − m4(x_i)) α + m3 β and
     /// m2 α + (m4 − m4(x_i) − μ′) β, on rows i−2, i−1, i.
@@ -262,7 +318,7 @@ impl VaryingSolver {
             beta_diag: z.clone(),
             scratch: z.clone(),
         };
-        Ok(Self {
+        let mut solver = Self {
             den_lambda: denominators(&grid.t_lambda),
             den_mu: denominators(&grid.t_mu),
             den_diag: denominators(&t_diag),
@@ -282,24 +338,10 @@ impl VaryingSolver {
             cur_alpha: z.clone(),
             cur_beta: z.clone(),
             col0: z,
-            plans: Plans::Row(vec![PointPlan::default(); n]),
-        }
-        .with_plans())
-    }
-
-    /// Keep every point's plans when they fit in [`PLAN_BYTES`].
-    fn with_plans(mut self) -> Self {
-        let n = self.grid.n;
-        let points = n * (n + 1) / 2;
-        if points * std::mem::size_of::<PointPlan>() <= PLAN_BYTES {
-            let mut full = vec![PointPlan::default(); points];
-            for i in 1..=n {
-                let o = (i - 1) * i / 2;
-                self.plan_row(i, &mut full[o..o + i]);
-            }
-            self.plans = Plans::Full(full);
-        }
-        self
+            plans: Plans::default(),
+        };
+        solver.plans = Plans::new(&solver, true);
+        Ok(solver)
     }
 
     /// Intervals per side.
@@ -407,10 +449,10 @@ impl VaryingSolver {
         self.cur_alpha[0] = self.tables.alpha_diag[0];
         self.cur_beta[0] = self.tables.beta_diag[0];
         self.col0[0] = self.cur_alpha[0];
-        self.rhs_row(0);
+        self.rhs_at(0, 0);
         on_row(0, &self.cur_alpha[..1], &self.cur_beta[..1]);
-        let mut plans = std::mem::take(&mut self.plans);
-        let rows = self.rows(&mut plans, on_row);
+        let plans = std::mem::take(&mut self.plans);
+        let rows = self.rows(&plans, on_row);
         self.plans = plans;
         rows?;
         if self
@@ -426,11 +468,7 @@ impl VaryingSolver {
     }
 
     /// Rows 1..=N of the march, with the feet from `plans`.
-    fn rows(
-        &mut self,
-        plans: &mut Plans,
-        mut on_row: impl FnMut(usize, &[f64], &[f64]),
-    ) -> Result<()> {
+    fn rows(&mut self, plans: &Plans, mut on_row: impl FnMut(usize, &[f64], &[f64])) -> Result<()> {
         for i in 1..=self.grid.n {
             // prev2 ← prev, prev ← cur; the old prev2 becomes the new cur.
             let f = &mut *self.rhs;
@@ -440,9 +478,7 @@ impl VaryingSolver {
             std::mem::swap(&mut f.prev_b, &mut f.cur_b);
             std::mem::swap(&mut self.prev_alpha, &mut self.cur_alpha);
             std::mem::swap(&mut self.prev_beta, &mut self.cur_beta);
-            let p = plans.row(self, i);
-            self.row(i, p)?;
-            self.rhs_row(i);
+            self.row(i, plans.row(i))?;
             on_row(i, &self.cur_alpha[..=i], &self.cur_beta[..=i]);
         }
         Ok(())
@@ -624,27 +660,26 @@ impl VaryingSolver {
         }
     }
 
-    /// The right-hand sides along α and β on row i (in `cur_*`) into `rhs.cur_*`.
-    fn rhs_row(&mut self, i: usize) {
+    /// The right-hand sides along α and β at point l of row i (in `cur_*`) into `rhs.cur_*`:
+    /// (λ′ + m1 − m4(x_i)) α + m3 β and m2 α + (m4 − m4(x_i) − μ′) β.
+    #[inline]
+    fn rhs_at(&mut self, i: usize, l: usize) {
         let t = &self.tables;
         let m4x = t.m4[i];
-        let f = &mut *self.rhs;
-        for l in 0..=i {
-            let (a, b) = (self.cur_alpha[l], self.cur_beta[l]);
-            f.cur_a[l] = (t.a[l] - m4x) * a + t.m3[l] * b;
-            f.cur_b[l] = t.m2[l] * a + (t.b[l] - m4x) * b;
-        }
+        let (a, b) = (self.cur_alpha[l], self.cur_beta[l]);
+        self.rhs.cur_a[l] = (t.a[l] - m4x) * a + t.m3[l] * b;
+        self.rhs.cur_b[l] = t.m2[l] * a + (t.b[l] - m4x) * b;
     }
 
     /// Row i from rows i−1 and i−2 (in `prev_*`, `prev2_*`) into `cur_*`, with the row's
-    /// plans (`plans[j]` for the point j).
+    /// segments.
     ///
     /// Along each characteristic, with the step s1 = Δ_i from row i−1 and s2 = Δ_{i−1} from
     /// row i−2, the integral of the right-hand side F over [0, s1] is the Adams–Moulton rule
     /// w0 F_ij + w1 F(row i−1) + w2 F(row i−2) of the quadratic through the three points,
     /// when the characteristic's point on row i−2 exists; the trapezoid rule otherwise (and
     /// from the diagonal or from ξ = 0).
-    fn row(&mut self, i: usize, plans: &[PointPlan]) -> Result<()> {
+    fn row(&mut self, i: usize, segments: &[Segment]) -> Result<()> {
         let r = self.grid.q * self.grid.lambda[0] / self.grid.mu[0];
         let m4x = self.tables.m4[i];
         let s1 = self.grid.t_mu[i] - self.grid.t_mu[i - 1];
@@ -669,43 +704,203 @@ impl VaryingSolver {
             _ => (0.5 * f.s, f.beta + 0.5 * f.s * f.f),
         };
 
-        // ξ = 0: β = r α, α from its rule.
-        let p = &plans[0];
-        let f = self.alpha_foot(&p.alpha);
-        let second = p.alpha2.map(|st| st.at(&self.rhs.prev2_a));
-        let (wa, a0) = rule(&f, p.alpha.on_row, second);
-        let pivot = 1.0 - wa * (self.tables.a[0] - m4x) - wa * self.tables.m3[0] * r;
-        if pivot.is_nan() || pivot < MIN_PIVOT {
-            return Err(self.pivot_error(pivot, i));
-        }
-        let alpha0 = a0 / pivot;
-        self.cur_alpha[0] = alpha0;
-        self.cur_beta[0] = r * alpha0;
-        self.col0[i] = alpha0;
-
-        for (j, p) in plans.iter().enumerate().take(i).skip(1) {
+        for seg in segments {
+            let (j, p) = match *seg {
+                Segment::Point(j, ref p) => (j, p),
+                Segment::Run(run) => {
+                    let rows = RunRow {
+                        t_lambda: &self.grid.t_lambda,
+                        t_mu: &self.grid.t_mu,
+                        den_lambda: &self.den_lambda,
+                        den_mu: &self.den_mu,
+                        alpha: &self.prev_alpha,
+                        beta: &self.prev_beta,
+                        f_alpha: &self.rhs.prev_a,
+                        f_beta: &self.rhs.prev_b,
+                        f2_alpha: &self.rhs.prev2_a,
+                        f2_beta: &self.rhs.prev2_b,
+                        tables: &self.tables,
+                        delta: [s1, self.grid.t_mu[i] - self.grid.t_mu[i - 2]],
+                        am,
+                        m4x,
+                    };
+                    let out = RunOut {
+                        alpha: &mut self.cur_alpha,
+                        beta: &mut self.cur_beta,
+                        f_alpha: &mut self.rhs.cur_a,
+                        f_beta: &mut self.rhs.cur_b,
+                    };
+                    if !rows.run(run, out) {
+                        let t = &self.tables;
+                        let bad = (run.j0..run.j1)
+                            .map(|j| local_system([am[0]; 2], t, j, m4x).1)
+                            .find(|d| d.is_nan() || *d < MIN_PIVOT);
+                        return Err(self.pivot_error(bad.unwrap_or(f64::NAN), i));
+                    }
+                    continue;
+                }
+            };
+            if j == 0 {
+                // ξ = 0: β = r α, α from its rule.
+                let f = self.alpha_foot(&p.alpha);
+                let second = p.alpha2.map(|st| st.at(&self.rhs.prev2_a));
+                let (wa, a0) = rule(&f, p.alpha.on_row, second);
+                let pivot = 1.0 - wa * (self.tables.a[0] - m4x) - wa * self.tables.m3[0] * r;
+                if pivot.is_nan() || pivot < MIN_PIVOT {
+                    return Err(self.pivot_error(pivot, i));
+                }
+                let alpha0 = a0 / pivot;
+                self.cur_alpha[0] = alpha0;
+                self.cur_beta[0] = r * alpha0;
+                self.col0[i] = alpha0;
+                self.rhs_at(i, 0);
+                continue;
+            }
             let fa = self.alpha_foot(&p.alpha);
             let fb = self.beta_foot(&p.beta);
             let sa = p.alpha2.map(|st| st.at(&self.rhs.prev2_a));
             let sb = p.beta2.map(|st| st.at(&self.rhs.prev2_b));
             let (ha, a0) = rule(&fa, p.alpha.on_row, sa);
             let (hb, b0) = rule_beta(&fb, p.beta.on_row, sb);
-            let t = &self.tables;
-            let c1 = ha * (t.a[j] - m4x);
-            let c2 = ha * t.m3[j];
-            let d1 = hb * t.m2[j];
-            let d2 = hb * (t.b[j] - m4x);
-            let det = (1.0 - c1) * (1.0 - d2) - c2 * d1;
+            let ([c1, c2, d1, d2], det) = local_system([ha, hb], &self.tables, j, m4x);
             if det.is_nan() || det < MIN_PIVOT {
                 return Err(self.pivot_error(det, i));
             }
             let inv = 1.0 / det;
             self.cur_alpha[j] = (a0 * (1.0 - d2) + c2 * b0) * inv;
             self.cur_beta[j] = (b0 * (1.0 - c1) + d1 * a0) * inv;
+            self.rhs_at(i, j);
         }
         self.cur_alpha[i] = self.tables.alpha_diag[i];
         self.cur_beta[i] = self.tables.beta_diag[i];
+        self.rhs_at(i, i);
         Ok(())
+    }
+}
+
+/// The local 2×2 system of point j of row i with implicit weights h = (h_α, h_β): the
+/// coefficients c1 = h_α (λ′ + m1 − m4(x_i)), c2 = h_α m3, d1 = h_β m2,
+/// d2 = h_β (m4 − μ′ − m4(x_i)) (at ξ_j) and the determinant (1 − c1)(1 − d2) − c2 d1.
+#[inline(always)]
+fn local_system(h: [f64; 2], t: &Tables, j: usize, m4x: f64) -> ([f64; 4], f64) {
+    let (c1, c2) = (h[0] * (t.a[j] - m4x), h[0] * t.m3[j]);
+    let (d1, d2) = (h[1] * t.m2[j], h[1] * (t.b[j] - m4x));
+    ([c1, c2, d1, d2], (1.0 - c1) * (1.0 - d2) - c2 * d1)
+}
+
+/// What a run of row i reads: the travel-time tables, rows i−1 and i−2, the coefficients.
+struct RunRow<'a> {
+    t_lambda: &'a [f64],
+    t_mu: &'a [f64],
+    den_lambda: &'a Den,
+    den_mu: &'a Den,
+    /// α, β on row i−1.
+    alpha: &'a [f64],
+    beta: &'a [f64],
+    /// The right-hand sides along α and β on row i−1 and on row i−2.
+    f_alpha: &'a [f64],
+    f_beta: &'a [f64],
+    f2_alpha: &'a [f64],
+    f2_beta: &'a [f64],
+    tables: &'a Tables,
+    /// T_μ(x_i) − T_μ(x_{i−1}), T_μ(x_i) − T_μ(x_{i−2}).
+    delta: [f64; 2],
+    /// The Adams–Moulton weights of the row.
+    am: [f64; 3],
+    /// m4(x_i).
+    m4x: f64,
+}
+
+/// What a run writes on row i: α, β and the right-hand sides along both.
+struct RunOut<'a> {
+    alpha: &'a mut [f64],
+    beta: &'a mut [f64],
+    f_alpha: &'a mut [f64],
+    f_beta: &'a mut [f64],
+}
+
+/// Three slices of `len` values from k, k+1, k+2.
+#[inline(always)]
+fn three(v: &[f64], k: usize, len: usize) -> [&[f64]; 3] {
+    [
+        &v[k..k + len],
+        &v[k + 1..k + 1 + len],
+        &v[k + 2..k + 2 + len],
+    ]
+}
+
+/// The `len` inverse denominators from k.
+#[inline(always)]
+fn den_from(den: &Den, k: usize, len: usize) -> [&[f64]; 3] {
+    [0, 1, 2].map(|l| &den[l][k..k + len])
+}
+
+/// Entry t of three slices.
+#[inline(always)]
+fn at3(v: &[&[f64]; 3], t: usize) -> [f64; 3] {
+    [v[0][t], v[1][t], v[2][t]]
+}
+
+impl RunRow<'_> {
+    avx_twin!(run, run_avx, run_portable, (run: Run, out: RunOut<'_>) -> bool);
+
+    /// α, β and the right-hand sides along both (as [`VaryingSolver::rhs_at`]) at the run's
+    /// points, with the operations of [`VaryingSolver::row`] for a point with both feet on row
+    /// i−1 and both second points ([`local_system`] written out on the run's slices); false
+    /// when a local system's determinant is below [`MIN_PIVOT`] or NaN.
+    #[inline(always)]
+    fn run_portable(&self, run: Run, out: RunOut<'_>) -> bool {
+        let (j0, len) = (run.j0, run.j1 - run.j0);
+        let k = run.off.map(|o| j0.wrapping_add_signed(o));
+        let (tl, tm) = (self.t_lambda, self.t_mu);
+        let (tl_j, tm_j) = (&tl[j0..j0 + len], &tm[j0..j0 + len]);
+        let (node_a, den_a) = (three(tl, k[0], len), den_from(self.den_lambda, k[0], len));
+        let (alpha, f_a) = (three(self.alpha, k[0], len), three(self.f_alpha, k[0], len));
+        let (node_a2, den_a2) = (three(tl, k[1], len), den_from(self.den_lambda, k[1], len));
+        let f2_a = three(self.f2_alpha, k[1], len);
+        let (node_b, den_b) = (three(tm, k[2], len), den_from(self.den_mu, k[2], len));
+        let (beta, f_b) = (three(self.beta, k[2], len), three(self.f_beta, k[2], len));
+        let (node_b2, den_b2) = (three(tm, k[3], len), den_from(self.den_mu, k[3], len));
+        let f2_b = three(self.f2_beta, k[3], len);
+        let t = self.tables;
+        let (a, m2) = (&t.a[j0..j0 + len], &t.m2[j0..j0 + len]);
+        let (m3, b) = (&t.m3[j0..j0 + len], &t.b[j0..j0 + len]);
+        let cur_alpha = &mut out.alpha[j0..j0 + len];
+        let cur_beta = &mut out.beta[j0..j0 + len];
+        let f_alpha = &mut out.f_alpha[j0..j0 + len];
+        let f_beta = &mut out.f_beta[j0..j0 + len];
+        let ([d_1, d_2], am, m4x) = (self.delta, self.am, self.m4x);
+        let mut bad = false;
+        for l in 0..len {
+            let w = weights(tl_j[l] + d_1, at3(&node_a, l), at3(&den_a, l));
+            let w2 = weights(tl_j[l] + d_2, at3(&node_a2, l), at3(&den_a2, l));
+            let a0 = dot(w, at3(&alpha, l))
+                + am[1] * dot(w, at3(&f_a, l))
+                + am[2] * dot(w2, at3(&f2_a, l));
+            let w = weights((tm_j[l] - d_1).max(0.0), at3(&node_b, l), at3(&den_b, l));
+            let w2 = weights((tm_j[l] - d_2).max(0.0), at3(&node_b2, l), at3(&den_b2, l));
+            let b0 = dot(w, at3(&beta, l))
+                + am[1] * dot(w, at3(&f_b, l))
+                + am[2] * dot(w2, at3(&f2_b, l));
+            let h = am[0];
+            let (c1, c2) = (h * (a[l] - m4x), h * m3[l]);
+            let (d1, d2) = (h * m2[l], h * (b[l] - m4x));
+            let dt = (1.0 - c1) * (1.0 - d2) - c2 * d1;
+            let inv = 1.0 / dt;
+            let (alpha, beta) = (
+                (a0 * (1.0 - d2) + c2 * b0) * inv,
+                (b0 * (1.0 - c1) + d1 * a0) * inv,
+            );
+            cur_alpha[l] = alpha;
+            cur_beta[l] = beta;
+            bad |= dt.is_nan() | (dt < MIN_PIVOT);
+        }
+        for l in 0..len {
+            let (alpha, beta) = (cur_alpha[l], cur_beta[l]);
+            f_alpha[l] = (a[l] - m4x) * alpha + m3[l] * beta;
+            f_beta[l] = m2[l] * alpha + (b[l] - m4x) * beta;
+        }
+        !bad
     }
 }
 
@@ -763,39 +958,56 @@ mod tests {
     use super::*;
     use crate::plant::{Coefficient, VaryingPlant};
 
-    /// The kept plans and the plans made row by row give the same bits, on a plant whose
-    /// characteristics reach rows, the diagonal and ξ = 0.
+    /// The runs give the bits of the same points marched one by one, on plants whose
+    /// characteristics reach rows, the diagonal and ξ = 0, with λ below, near and above μ
+    /// (stencils shifted by less than one node up to several), signed zeros included
+    /// (m2 = 0 keeps β ≡ ±0 where the runs compute it).
     #[test]
-    fn kept_and_per_row_plans_give_the_same_kernels() {
+    fn runs_give_the_bits_of_the_points_one_by_one() {
         let e = |s: &str| Coefficient::Expression(s.into());
-        let plant = VaryingPlant {
-            lambda: e("2*x + 1"),
-            mu: e("exp(2*x) + 2"),
-            q: -0.7,
-            m: [
-                e("1 + x"),
-                e("-2*x"),
-                e("sin(3*x)"),
-                Coefficient::Constant(0.5),
-            ],
-            ..VaryingPlant::default()
-        };
-        let fns = plant.compile().unwrap();
-        for n in [3, 4, 7, 40] {
-            let grid = VaryingGrid::actual(&fns, n).unwrap();
-            let mut kept = VaryingSolver::new(grid.clone()).unwrap();
-            assert!(matches!(kept.plans, Plans::Full(_)), "N = {n}");
-            let mut per_row = VaryingSolver::new(grid).unwrap();
-            per_row.plans = Plans::Row(vec![PointPlan::default(); n]);
-            let (mut a, mut b) = (Kernels::zeros(n), Kernels::zeros(n));
-            kept.kernels(&[1.0; 4], &mut a).unwrap();
-            per_row.kernels(&[1.0; 4], &mut b).unwrap();
-            assert_eq!(a.alpha, b.alpha, "N = {n}");
-            assert_eq!(a.beta, b.beta, "N = {n}");
-            // A second solve with other θ reuses the plans.
-            kept.kernels(&[-0.5, 2.0, 0.3, 1.0], &mut a).unwrap();
-            per_row.kernels(&[-0.5, 2.0, 0.3, 1.0], &mut b).unwrap();
-            assert_eq!(a.alpha, b.alpha, "N = {n}");
+        let m = |m2: Coefficient| [e("1 + x"), m2, e("sin(3*x)"), Coefficient::Constant(0.5)];
+        let plants = [
+            (e("2*x + 1"), e("exp(2*x) + 2"), e("-2*x")),
+            (e("5 + x"), e("1 + x*x"), e("-2*x")),
+            (e("0.4 + x"), e("3 - x"), Coefficient::Constant(0.0)),
+        ];
+        for (lambda, mu, m2) in plants {
+            let plant = VaryingPlant {
+                lambda,
+                mu,
+                q: -0.7,
+                m: m(m2),
+                ..VaryingPlant::default()
+            };
+            let fns = plant.compile().unwrap();
+            for n in [3, 4, 7, 40, 150] {
+                let grid = VaryingGrid::actual(&fns, n).unwrap();
+                let mut runs = VaryingSolver::new(grid.clone()).unwrap();
+                let mut points = VaryingSolver::new(grid).unwrap();
+                points.plans = Plans::new(&points, false);
+                let in_runs: usize = runs
+                    .plans
+                    .segments
+                    .iter()
+                    .map(|s| match s {
+                        Segment::Run(r) => r.j1 - r.j0,
+                        Segment::Point(..) => 0,
+                    })
+                    .sum();
+                if n == 150 {
+                    // Most points run in the vectorised loop (the test would compare nothing
+                    // otherwise).
+                    assert!(in_runs > n * n / 4, "{in_runs} points in runs at N = {n}");
+                }
+                for theta in [[1.0; 4], [-0.5, 2.0, 0.3, 1.0]] {
+                    let (mut a, mut b) = (Kernels::zeros(n), Kernels::zeros(n));
+                    runs.kernels(&theta, &mut a).unwrap();
+                    points.kernels(&theta, &mut b).unwrap();
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&a.alpha), bits(&b.alpha), "N = {n}, θ = {theta:?}");
+                    assert_eq!(bits(&a.beta), bits(&b.beta), "N = {n}, θ = {theta:?}");
+                }
+            }
         }
     }
 }

@@ -13,13 +13,13 @@
 //!   is solved in closed form. Where the point on row i−2 is missing (near the diagonal, rows
 //!   ≤ 3) the trapezoid `α_ij = α_f + s/2 (F_ij + F_f)` takes its place, and near the diagonal
 //!   (and on rows 1, 2) the characteristic is traced to ξ = x instead, where
-//!   α = −m3/(λ+μ) and β is known in closed form ([`beta_diagonal`]).
+//!   α = −m3/(λ+μ) and β is known in closed form
+//!   ([`beta_diagonal`](super::closed_form::beta_diagonal)).
 //!
 //! The quadrature along both characteristics is third order; the quadratic interpolation of
 //! the feet has O(h³) local errors, so the solver is second order in general and third order
 //! when λ/μ and 2λ/μ are integers (the feet are nodes, as for λ = μ).
 //!
-use super::closed_form::beta_diagonal;
 use super::{Gains, Kernels};
 use crate::error::{Error, Result};
 use crate::grid::{check_n, Triangle};
@@ -56,6 +56,10 @@ struct Coeffs {
     r: f64,
     /// −m3/(λ+μ), the diagonal value of α.
     alpha_diag: f64,
+    /// qλ/μ as [`Coeffs::beta_diagonal`] rounds it ((qλ)/μ, not q(λ/μ) as `r`).
+    q_lambda_mu: f64,
+    /// h/(2μ) as the trapezoid from row i−1 rounds it ((0.5h)/μ).
+    half_row: f64,
     /// m1 − m4.
     c: f64,
     m3: f64,
@@ -183,6 +187,8 @@ impl Coeffs {
             kappa,
             r: p.q * kappa,
             alpha_diag: -m3 / (p.lambda + p.mu),
+            q_lambda_mu: p.q * p.lambda / p.mu,
+            half_row: 0.5 * h / p.mu,
             c,
             m3,
             d,
@@ -241,7 +247,7 @@ impl Coeffs {
     /// The β relation β_ij = b0 + dd α_ij at (x_i, ξ_j): the boundary condition at j = 0, the
     /// trapezoid from (x_{i−1}, 0) at j = 1, Adams–Moulton over (x_{i−2}, ξ_{j−2}),
     /// (x_{i−1}, ξ_{j−1}) beyond.
-    #[inline]
+    #[inline(always)]
     fn beta_relation(&self, j: usize, pa: &[f64], pb: &[f64], ppa: &[f64]) -> (f64, f64) {
         match j {
             0 => (0.0, self.r),
@@ -273,21 +279,23 @@ impl Coeffs {
         // Rows 1 and 2 have too few points for a quadratic stencil; there the diagonal is
         // at most 2h/(λ+μ) away, so trace straight to it.
         let a = if last >= 2 && p1 <= last as f64 + 1e-9 {
-            let k = (p1.floor() as usize).min(last - 2);
+            // p1, p2 > 0: truncation is ⌊·⌋ (without the call that baseline x86-64 makes for
+            // `floor`).
+            let k = (p1 as usize).min(last - 2);
             let w = quad_weights(p1 - k as f64);
             let af = w[0] * pa[k] + w[1] * pa[k + 1] + w[2] * pa[k + 2];
             let f1 = w[0] * pf[k] + w[1] * pf[k + 1] + w[2] * pf[k + 2];
             let p2 = j as f64 + 2.0 * self.kappa;
             if i >= 4 && p2 <= (i - 2) as f64 + 1e-9 {
                 // Adams–Moulton over the feet on rows i−1 and i−2.
-                let k = (p2.floor() as usize).min(i - 4);
+                let k = (p2 as usize).min(i - 4);
                 let w = quad_weights(p2 - k as f64);
                 let f2 = w[0] * ppf[k] + w[1] * ppf[k + 1] + w[2] * ppf[k + 2];
                 let g = self.g;
                 (af + g * (8.0 * f1 - f2) + 5.0 * g * self.m3 * b0)
                     / (1.0 - 5.0 * g * (self.c + self.m3 * dd))
             } else {
-                let half = 0.5 * self.h / self.params.mu;
+                let half = self.half_row;
                 (af + half * (f1 + self.m3 * b0)) / (1.0 - half * (self.c + self.m3 * dd))
             }
         } else {
@@ -296,12 +304,20 @@ impl Coeffs {
             let s = (i - j) as f64 * self.h / (pp.lambda + pp.mu);
             let x_d = i as f64 * self.h - pp.mu * s;
             let af = self.alpha_diag;
-            let f1 = self.c * af + self.m3 * beta_diagonal(pp, x_d);
+            let f1 = self.c * af + self.m3 * self.beta_diagonal(x_d);
             let half = 0.5 * s;
             (af + half * (f1 + self.m3 * b0)) / (1.0 - half * (self.c + self.m3 * dd))
         };
         let b = b0 + dd * a;
         (a, b, self.c * a + self.m3 * b)
+    }
+
+    /// [`super::closed_form::beta_diagonal`] at x, with its two quotients that do not depend
+    /// on x kept from [`Coeffs::new`] (the same operations, so the same bits).
+    #[inline(always)]
+    fn beta_diagonal(&self, x: f64) -> f64 {
+        let p = &self.params;
+        self.alpha_diag * (self.q_lambda_mu + p.m[1] * x / p.mu)
     }
 
     /// Row 0: the single point (0, 0).
@@ -337,7 +353,7 @@ impl Coeffs {
         debug_assert!(i >= 1 && pa.len() == i && ca.len() == i + 1);
         let x_i = i as f64 * self.h;
         ca[i] = self.alpha_diag;
-        cb[i] = beta_diagonal(&self.params, x_i);
+        cb[i] = self.beta_diagonal(x_i);
         cf[i] = self.c * ca[i] + self.m3 * cb[i];
 
         // Interior band, j = 2..=band_end: uniform stencils j + k0 .. j + k0 + 2 ≤ i − 1 on

@@ -959,9 +959,8 @@ mod tests {
     use crate::plant::{Coefficient, VaryingPlant};
 
     /// The runs give the bits of the same points marched one by one, on plants whose
-    /// characteristics reach rows, the diagonal and ξ = 0, with λ below, near and above μ
-    /// (stencils shifted by less than one node up to several), signed zeros included
-    /// (m2 = 0 keeps β ≡ ±0 where the runs compute it).
+    /// characteristics reach rows, the diagonal and ξ = 0, with λ/μ from about 0.1 to 6
+    /// (stencils shifted by a fraction of a node up to several nodes), and with m2 = 0.
     #[test]
     fn runs_give_the_bits_of_the_points_one_by_one() {
         let e = |s: &str| Coefficient::Expression(s.into());

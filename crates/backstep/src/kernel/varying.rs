@@ -520,7 +520,7 @@ impl VaryingSolver {
     }
 
     /// The α-foot's values from its plan.
-    #[inline]
+    #[inline(always)]
     fn alpha_foot(&self, p: &FootPlan) -> Foot {
         let st = &p.st;
         if p.on_row {
@@ -576,7 +576,7 @@ impl VaryingSolver {
     }
 
     /// The β-foot's values from its plan; α(x_i, 0) must be in `col0[i]`.
-    #[inline]
+    #[inline(always)]
     fn beta_foot(&self, p: &FootPlan) -> Foot {
         let st = &p.st;
         if p.on_row {
@@ -662,7 +662,7 @@ impl VaryingSolver {
 
     /// The right-hand sides along α and β at point l of row i (in `cur_*`) into `rhs.cur_*`:
     /// (λ′ + m1 − m4(x_i)) α + m3 β and m2 α + (m4 − m4(x_i) − μ′) β.
-    #[inline]
+    #[inline(always)]
     fn rhs_at(&mut self, i: usize, l: usize) {
         let t = &self.tables;
         let m4x = t.m4[i];
@@ -832,7 +832,11 @@ fn three(v: &[f64], k: usize, len: usize) -> [&[f64]; 3] {
 /// The `len` inverse denominators from k.
 #[inline(always)]
 fn den_from(den: &Den, k: usize, len: usize) -> [&[f64]; 3] {
-    [0, 1, 2].map(|l| &den[l][k..k + len])
+    [
+        &den[0][k..k + len],
+        &den[1][k..k + len],
+        &den[2][k..k + len],
+    ]
 }
 
 /// Entry t of three slices.

@@ -187,48 +187,87 @@ enum Segment {
 /// Shortest run taken by the vectorised loop; shorter stretches go point by point.
 const MIN_RUN: usize = 8;
 
+/// Memory beyond which no further row's segments are kept (about 180 000 points outside runs,
+/// which takes speeds far apart on a fine grid); the rows after it are planned again as the
+/// march reaches them.
+const PLAN_BYTES: usize = 32 << 20;
+
 /// The segments of rows 1..=N, each row's in the order of j. They depend on the grid alone, so
-/// each solve only does the θ-dependent arithmetic.
+/// each solve only does the θ-dependent arithmetic, for the rows kept within a given memory.
 #[derive(Debug, Clone, Default)]
 struct Plans {
+    /// Row i ≤ K = `row_end.len() − 1` has the segments
+    /// `segments[row_end[i − 1]..row_end[i]]`.
     segments: Vec<Segment>,
-    /// Row i's segments are `segments[row_end[i − 1]..row_end[i]]`.
     row_end: Vec<usize>,
+    /// The current row's segments, for rows after K.
+    row: Vec<Segment>,
+    /// Whether stretches of points go into runs.
+    runs: bool,
+    /// Scratch: the plans of a row's points.
+    points: Vec<PointPlan>,
 }
 
 impl Plans {
-    /// The plans of `solver`'s grid, with runs when `runs` (else point by point).
-    fn new(solver: &VaryingSolver, runs: bool) -> Self {
+    /// The plans of `solver`'s grid, with runs when `runs` (else point by point); rows are
+    /// kept while the kept ones take at most `max_bytes`.
+    fn new(solver: &VaryingSolver, runs: bool, max_bytes: usize) -> Self {
         let n = solver.grid.n;
-        let mut row = vec![PointPlan::default(); n];
         let mut plans = Plans {
             segments: Vec::new(),
             row_end: vec![0],
+            row: Vec::with_capacity(n),
+            runs,
+            points: vec![PointPlan::default(); n],
         };
+        let mut segments = Vec::new();
         for i in 1..=n {
-            solver.plan_row(i, &mut row);
-            let off = |j: usize| runs.then(|| run_offsets(i, j, &row[j])).flatten();
-            let mut j = 0;
-            while j < i {
-                if let Some(o) = off(j) {
-                    let j1 = (j + 1..i).find(|&l| off(l) != Some(o)).unwrap_or(i);
-                    if j1 - j >= MIN_RUN {
-                        plans.segments.push(Segment::Run(Run { j0: j, j1, off: o }));
-                        j = j1;
-                        continue;
-                    }
-                }
-                plans.segments.push(Segment::Point(j, row[j]));
-                j += 1;
+            if segments.len() * std::mem::size_of::<Segment>() > max_bytes {
+                break;
             }
-            plans.row_end.push(plans.segments.len());
+            plans.push_row(solver, i, &mut segments);
+            plans.row_end.push(segments.len());
         }
+        plans.segments = segments;
         plans
     }
 
-    /// Row i's segments.
-    fn row(&self, i: usize) -> &[Segment] {
-        &self.segments[self.row_end[i - 1]..self.row_end[i]]
+    /// Append row i's segments to `out`.
+    fn push_row(&mut self, solver: &VaryingSolver, i: usize, out: &mut Vec<Segment>) {
+        solver.plan_row(i, &mut self.points);
+        let (row, runs) = (&self.points, self.runs);
+        let off = |j: usize| runs.then(|| run_offsets(i, j, &row[j])).flatten();
+        let mut j = 0;
+        while j < i {
+            if let Some(o) = off(j) {
+                let j1 = (j + 1..i).find(|&l| off(l) != Some(o)).unwrap_or(i);
+                if j1 - j >= MIN_RUN {
+                    out.push(Segment::Run(Run { j0: j, j1, off: o }));
+                    j = j1;
+                    continue;
+                }
+            }
+            out.push(Segment::Point(j, row[j]));
+            j += 1;
+        }
+    }
+
+    /// Whether row i's segments are kept.
+    fn kept(&self, i: usize) -> bool {
+        i < self.row_end.len()
+    }
+
+    /// Row i's segments (made now for a row that is not kept; without allocating, as a row has
+    /// at most N segments).
+    fn row<'a>(&'a mut self, solver: &VaryingSolver, i: usize) -> &'a [Segment] {
+        if self.kept(i) {
+            return &self.segments[self.row_end[i - 1]..self.row_end[i]];
+        }
+        let mut row = std::mem::take(&mut self.row);
+        row.clear();
+        self.push_row(solver, i, &mut row);
+        self.row = row;
+        &self.row
     }
 }
 
@@ -340,7 +379,7 @@ impl VaryingSolver {
             col0: z,
             plans: Plans::default(),
         };
-        solver.plans = Plans::new(&solver, true);
+        solver.plans = Plans::new(&solver, true, PLAN_BYTES);
         Ok(solver)
     }
 
@@ -451,8 +490,8 @@ impl VaryingSolver {
         self.col0[0] = self.cur_alpha[0];
         self.rhs_at(0, 0);
         on_row(0, &self.cur_alpha[..1], &self.cur_beta[..1]);
-        let plans = std::mem::take(&mut self.plans);
-        let rows = self.rows(&plans, on_row);
+        let mut plans = std::mem::take(&mut self.plans);
+        let rows = self.rows(&mut plans, on_row);
         self.plans = plans;
         rows?;
         if self
@@ -468,7 +507,11 @@ impl VaryingSolver {
     }
 
     /// Rows 1..=N of the march, with the feet from `plans`.
-    fn rows(&mut self, plans: &Plans, mut on_row: impl FnMut(usize, &[f64], &[f64])) -> Result<()> {
+    fn rows(
+        &mut self,
+        plans: &mut Plans,
+        mut on_row: impl FnMut(usize, &[f64], &[f64]),
+    ) -> Result<()> {
         for i in 1..=self.grid.n {
             // prev2 ← prev, prev ← cur; the old prev2 becomes the new cur.
             let f = &mut *self.rhs;
@@ -478,7 +521,7 @@ impl VaryingSolver {
             std::mem::swap(&mut f.prev_b, &mut f.cur_b);
             std::mem::swap(&mut self.prev_alpha, &mut self.cur_alpha);
             std::mem::swap(&mut self.prev_beta, &mut self.cur_beta);
-            self.row(i, plans.row(i))?;
+            self.row(i, plans.row(self, i))?;
             on_row(i, &self.cur_alpha[..=i], &self.cur_beta[..=i]);
         }
         Ok(())
@@ -986,8 +1029,14 @@ mod tests {
             for n in [3, 4, 7, 40, 150] {
                 let grid = VaryingGrid::actual(&fns, n).unwrap();
                 let mut runs = VaryingSolver::new(grid.clone()).unwrap();
-                let mut points = VaryingSolver::new(grid).unwrap();
-                points.plans = Plans::new(&points, false);
+                assert!(runs.plans.kept(n));
+                let mut points = VaryingSolver::new(grid.clone()).unwrap();
+                points.plans = Plans::new(&points, false, PLAN_BYTES);
+                // The same runs with row 1 kept and the rest made row by row, as beyond
+                // PLAN_BYTES.
+                let mut per_row = VaryingSolver::new(grid).unwrap();
+                per_row.plans = Plans::new(&per_row, true, 0);
+                assert!(per_row.plans.kept(1) && !per_row.plans.kept(2));
                 let in_runs: usize = runs
                     .plans
                     .segments
@@ -1007,6 +1056,9 @@ mod tests {
                     runs.kernels(&theta, &mut a).unwrap();
                     points.kernels(&theta, &mut b).unwrap();
                     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&a.alpha), bits(&b.alpha), "N = {n}, θ = {theta:?}");
+                    assert_eq!(bits(&a.beta), bits(&b.beta), "N = {n}, θ = {theta:?}");
+                    per_row.kernels(&theta, &mut b).unwrap();
                     assert_eq!(bits(&a.alpha), bits(&b.alpha), "N = {n}, θ = {theta:?}");
                     assert_eq!(bits(&a.beta), bits(&b.beta), "N = {n}, θ = {theta:?}");
                 }

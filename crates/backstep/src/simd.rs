@@ -7,8 +7,27 @@
 /// `avx_twin!(name, name_avx, name_portable, (arg: Type, …) -> Ret);` inside an `impl` block
 /// (`-> Ret` optional) defines the method `name(&self, arg, …) -> Ret`, which calls the `#[inline(always)]` method
 /// `name_portable(&self, arg, …)` inside the AVX twin `name_avx` when the processor has AVX,
-/// and directly otherwise.
+/// and directly otherwise. `avx_twin!(fn name, …)` (with an optional visibility before `fn`)
+/// does the same for a free function, or an associated function without `self`,
+/// `name_portable(arg, …)`.
 macro_rules! avx_twin {
+    ($vis:vis fn $name:ident, $avx:ident, $portable:ident, ($($arg:ident: $ty:ty),* $(,)?)) => {
+        #[inline]
+        $vis fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx") {
+                // SAFETY: the processor supports AVX, checked just above.
+                return unsafe { $avx($($arg),*) };
+            }
+            $portable($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx")]
+        unsafe fn $avx($($arg: $ty),*) {
+            $portable($($arg),*)
+        }
+    };
     ($name:ident, $avx:ident, $portable:ident, ($($arg:ident: $ty:ty),* $(,)?)) => {
         $crate::simd::avx_twin!($name, $avx, $portable, ($($arg: $ty),*) -> ());
     };

@@ -18,6 +18,7 @@ use crate::grid::{check_grid_len, l2_norm};
 use crate::kernel::Sensor;
 use crate::plant::Theta;
 use crate::plant::{PlantParams, VaryingGrid};
+use crate::simd::avx_twin;
 use crate::transport::{substeps, Advection, AtFeet, Scheme};
 
 /// The plant state on the grid x_j = j/N.
@@ -201,41 +202,6 @@ impl PlantSim {
         &self.start
     }
 
-    /// m·(ψ, φ), plus p·(y − ŷ) when `inj` holds an observer's injection and measurement y.
-    fn sources(
-        m: &Couplings,
-        inj: Option<(&Injection, f64)>,
-        psi: &[f64],
-        phi: &[f64],
-        s_psi: &mut [f64],
-        s_phi: &mut [f64],
-    ) {
-        let len = psi.len();
-        let (phi, s_psi, s_phi) = (&phi[..len], &mut s_psi[..len], &mut s_phi[..len]);
-        match m {
-            Couplings::Constant([m1, m2, m3, m4]) => {
-                for j in 0..len {
-                    s_psi[j] = m1 * psi[j] + m2 * phi[j];
-                    s_phi[j] = m3 * psi[j] + m4 * phi[j];
-                }
-            }
-            Couplings::Varying(m) => {
-                let [m1, m2, m3, m4] = m.each_ref().map(|v| &v[..len]);
-                for j in 0..len {
-                    s_psi[j] = m1[j] * psi[j] + m2[j] * phi[j];
-                    s_phi[j] = m3[j] * psi[j] + m4[j] * phi[j];
-                }
-            }
-        }
-        if let Some((inj, y)) = inj {
-            let e = y - inj.sensor.measure(psi, phi);
-            for j in 0..psi.len() {
-                s_psi[j] += inj.p1[j] * e;
-                s_phi[j] += inj.p2[j] * e;
-            }
-        }
-    }
-
     /// Internal steps per control step (see [`substeps`]).
     pub fn substeps(&self) -> usize {
         self.substeps
@@ -268,7 +234,7 @@ impl PlantSim {
         let old = &self.old;
         let inj = self.injection.as_ref();
         let at = |y: f64| inj.map(|i| (i, y));
-        Self::sources(
+        sources(
             m,
             at(y.0),
             &old.psi,
@@ -310,7 +276,7 @@ impl PlantSim {
                     &mut self.psi_pred,
                     &mut self.psi_feet,
                 );
-                Self::sources(
+                sources(
                     m,
                     at(y.1),
                     &self.psi_pred,
@@ -380,4 +346,49 @@ pub fn estimation_error(state: &PlantState, estimate: &PlantState) -> f64 {
         (1.0 / n as f64 * (inner + 0.5 * (d(0) + d(n)))).sqrt()
     };
     norm(&state.psi, &estimate.psi) + norm(&state.phi, &estimate.phi)
+}
+
+avx_twin!(fn sources, sources_avx, sources_portable, (
+    m: &Couplings,
+    inj: Option<(&Injection, f64)>,
+    psi: &[f64],
+    phi: &[f64],
+    s_psi: &mut [f64],
+    s_phi: &mut [f64],
+));
+
+/// m·(ψ, φ), plus p·(y − ŷ) when `inj` holds an observer's injection and measurement y.
+#[inline(always)]
+fn sources_portable(
+    m: &Couplings,
+    inj: Option<(&Injection, f64)>,
+    psi: &[f64],
+    phi: &[f64],
+    s_psi: &mut [f64],
+    s_phi: &mut [f64],
+) {
+    let len = psi.len();
+    let (phi, s_psi, s_phi) = (&phi[..len], &mut s_psi[..len], &mut s_phi[..len]);
+    match m {
+        Couplings::Constant([m1, m2, m3, m4]) => {
+            for j in 0..len {
+                s_psi[j] = m1 * psi[j] + m2 * phi[j];
+                s_phi[j] = m3 * psi[j] + m4 * phi[j];
+            }
+        }
+        Couplings::Varying(m) => {
+            let [m1, m2, m3, m4] = m.each_ref().map(|v| &v[..len]);
+            for j in 0..len {
+                s_psi[j] = m1[j] * psi[j] + m2[j] * phi[j];
+                s_phi[j] = m3[j] * psi[j] + m4[j] * phi[j];
+            }
+        }
+    }
+    if let Some((inj, y)) = inj {
+        let e = y - inj.sensor.measure(psi, phi);
+        for j in 0..psi.len() {
+            s_psi[j] += inj.p1[j] * e;
+            s_phi[j] += inj.p2[j] * e;
+        }
+    }
 }

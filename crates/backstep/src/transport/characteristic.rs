@@ -335,8 +335,18 @@ pub(super) fn predict(
     }
 }
 
+avx_twin!(pub(super) fn correct, correct_avx, correct_portable, (
+    adv: &Advection,
+    feet: &AtFeet,
+    s_old: &[f64],
+    s_new: &[f64],
+    g: (f64, f64),
+    out: &mut [f64],
+));
+
 /// [`step`] from the values at the feet that [`predict`] kept for the same u and s at t.
-pub(super) fn correct(
+#[inline(always)]
+fn correct_portable(
     adv: &Advection,
     feet: &AtFeet,
     s_old: &[f64],

@@ -5,27 +5,33 @@
 //! bits.
 
 /// `avx_twin!(name, name_avx, name_portable, (arg: Type, …) -> Ret);` inside an `impl` block
-/// (`-> Ret` optional) defines the method `name(&self, arg, …) -> Ret`, which calls the `#[inline(always)]` method
-/// `name_portable(&self, arg, …)` inside the AVX twin `name_avx` when the processor has AVX,
-/// and directly otherwise. `avx_twin!(fn name, …)` (with an optional visibility before `fn`)
-/// does the same for a free function, or an associated function without `self`,
-/// `name_portable(arg, …)`.
+/// (`-> Ret` optional) defines the method `name(&self, arg, …) -> Ret`, which calls the
+/// `#[inline(always)]` method `name_portable(&self, arg, …)` inside the AVX twin `name_avx`
+/// when the processor has AVX, and directly otherwise.
+///
+/// `avx_twin! { fn name(arg: Type, …) { body } }`, with doc comments and a visibility before
+/// `fn`, defines the free function `name` the same way: its body is compiled once as it is
+/// and once inside an AVX twin.
 macro_rules! avx_twin {
-    ($vis:vis fn $name:ident, $avx:ident, $portable:ident, ($($arg:ident: $ty:ty),* $(,)?)) => {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $body:block) => {
+        $(#[$meta])*
         #[inline]
         $vis fn $name($($arg: $ty),*) {
+            #[inline(always)]
+            fn portable($($arg: $ty),*) $body
+
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx")]
+            unsafe fn avx($($arg: $ty),*) {
+                portable($($arg),*)
+            }
+
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx") {
                 // SAFETY: the processor supports AVX, checked just above.
-                return unsafe { $avx($($arg),*) };
+                return unsafe { avx($($arg),*) };
             }
-            $portable($($arg),*)
-        }
-
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx")]
-        unsafe fn $avx($($arg: $ty),*) {
-            $portable($($arg),*)
+            portable($($arg),*)
         }
     };
     ($name:ident, $avx:ident, $portable:ident, ($($arg:ident: $ty:ty),* $(,)?)) => {

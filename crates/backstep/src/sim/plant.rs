@@ -348,47 +348,39 @@ pub fn estimation_error(state: &PlantState, estimate: &PlantState) -> f64 {
     norm(&state.psi, &estimate.psi) + norm(&state.phi, &estimate.phi)
 }
 
-avx_twin!(fn sources, sources_avx, sources_portable, (
-    m: &Couplings,
-    inj: Option<(&Injection, f64)>,
-    psi: &[f64],
-    phi: &[f64],
-    s_psi: &mut [f64],
-    s_phi: &mut [f64],
-));
-
-/// m·(ψ, φ), plus p·(y − ŷ) when `inj` holds an observer's injection and measurement y.
-#[inline(always)]
-fn sources_portable(
-    m: &Couplings,
-    inj: Option<(&Injection, f64)>,
-    psi: &[f64],
-    phi: &[f64],
-    s_psi: &mut [f64],
-    s_phi: &mut [f64],
-) {
-    let len = psi.len();
-    let (phi, s_psi, s_phi) = (&phi[..len], &mut s_psi[..len], &mut s_phi[..len]);
-    match m {
-        Couplings::Constant([m1, m2, m3, m4]) => {
-            for j in 0..len {
-                s_psi[j] = m1 * psi[j] + m2 * phi[j];
-                s_phi[j] = m3 * psi[j] + m4 * phi[j];
+avx_twin! {
+    /// m·(ψ, φ), plus p·(y − ŷ) when `inj` holds an observer's injection and measurement y.
+    fn sources(
+        m: &Couplings,
+        inj: Option<(&Injection, f64)>,
+        psi: &[f64],
+        phi: &[f64],
+        s_psi: &mut [f64],
+        s_phi: &mut [f64],
+    ) {
+        let len = psi.len();
+        let (phi, s_psi, s_phi) = (&phi[..len], &mut s_psi[..len], &mut s_phi[..len]);
+        match m {
+            Couplings::Constant([m1, m2, m3, m4]) => {
+                for j in 0..len {
+                    s_psi[j] = m1 * psi[j] + m2 * phi[j];
+                    s_phi[j] = m3 * psi[j] + m4 * phi[j];
+                }
+            }
+            Couplings::Varying(m) => {
+                let [m1, m2, m3, m4] = m.each_ref().map(|v| &v[..len]);
+                for j in 0..len {
+                    s_psi[j] = m1[j] * psi[j] + m2[j] * phi[j];
+                    s_phi[j] = m3[j] * psi[j] + m4[j] * phi[j];
+                }
             }
         }
-        Couplings::Varying(m) => {
-            let [m1, m2, m3, m4] = m.each_ref().map(|v| &v[..len]);
-            for j in 0..len {
-                s_psi[j] = m1[j] * psi[j] + m2[j] * phi[j];
-                s_phi[j] = m3[j] * psi[j] + m4[j] * phi[j];
+        if let Some((inj, y)) = inj {
+            let e = y - inj.sensor.measure(psi, phi);
+            for j in 0..psi.len() {
+                s_psi[j] += inj.p1[j] * e;
+                s_phi[j] += inj.p2[j] * e;
             }
-        }
-    }
-    if let Some((inj, y)) = inj {
-        let e = y - inj.sensor.measure(psi, phi);
-        for j in 0..psi.len() {
-            s_psi[j] += inj.p1[j] * e;
-            s_phi[j] += inj.p2[j] * e;
         }
     }
 }

@@ -335,38 +335,30 @@ pub(super) fn predict(
     }
 }
 
-avx_twin!(pub(super) fn correct, correct_avx, correct_portable, (
-    adv: &Advection,
-    feet: &AtFeet,
-    s_old: &[f64],
-    s_new: &[f64],
-    g: (f64, f64),
-    out: &mut [f64],
-));
-
-/// [`step`] from the values at the feet that [`predict`] kept for the same u and s at t.
-#[inline(always)]
-fn correct_portable(
-    adv: &Advection,
-    feet: &AtFeet,
-    s_old: &[f64],
-    s_new: &[f64],
-    g: (f64, f64),
-    out: &mut [f64],
-) {
-    let (dt, b) = (adv.dt, adv.inflow_node());
-    for j in rest(adv) {
-        out[j] = match adv.feet[j] {
-            Foot::Interior { .. } => feet.u[j] + 0.5 * dt * (feet.s[j] + s_new[j]),
-            Foot::Inflow { tau } => inflow(tau, dt, g, (s_old[b], s_new[b]), s_new[j]),
-        };
-    }
-    if let Some(r) = &adv.shifted {
-        let range = r.range();
-        let (u, s) = (&feet.u[range.clone()], &feet.s[range.clone()]);
-        let (s_new, out) = (&s_new[range.clone()], &mut out[range]);
-        for k in 0..out.len() {
-            out[k] = u[k] + 0.5 * dt * (s[k] + s_new[k]);
+avx_twin! {
+    /// [`step`] from the values at the feet that [`predict`] kept for the same u and s at t.
+    pub(super) fn correct(
+        adv: &Advection,
+        feet: &AtFeet,
+        s_old: &[f64],
+        s_new: &[f64],
+        g: (f64, f64),
+        out: &mut [f64],
+    ) {
+        let (dt, b) = (adv.dt, adv.inflow_node());
+        for j in rest(adv) {
+            out[j] = match adv.feet[j] {
+                Foot::Interior { .. } => feet.u[j] + 0.5 * dt * (feet.s[j] + s_new[j]),
+                Foot::Inflow { tau } => inflow(tau, dt, g, (s_old[b], s_new[b]), s_new[j]),
+            };
+        }
+        if let Some(r) = &adv.shifted {
+            let range = r.range();
+            let (u, s) = (&feet.u[range.clone()], &feet.s[range.clone()]);
+            let (s_new, out) = (&s_new[range.clone()], &mut out[range]);
+            for k in 0..out.len() {
+                out[k] = u[k] + 0.5 * dt * (s[k] + s_new[k]);
+            }
         }
     }
 }

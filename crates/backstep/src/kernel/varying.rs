@@ -703,15 +703,12 @@ impl VaryingSolver {
         }
     }
 
-    /// The right-hand sides along α and β at point l of row i (in `cur_*`) into `rhs.cur_*`:
-    /// (λ′ + m1 − m4(x_i)) α + m3 β and m2 α + (m4 − m4(x_i) − μ′) β.
+    /// The right-hand sides ([`rhs`]) at point l of row i (in `cur_*`) into `rhs.cur_*`.
     #[inline(always)]
     fn rhs_at(&mut self, i: usize, l: usize) {
         let t = &self.tables;
-        let m4x = t.m4[i];
-        let (a, b) = (self.cur_alpha[l], self.cur_beta[l]);
-        self.rhs.cur_a[l] = (t.a[l] - m4x) * a + t.m3[l] * b;
-        self.rhs.cur_b[l] = t.m2[l] * a + (t.b[l] - m4x) * b;
+        (self.rhs.cur_a[l], self.rhs.cur_b[l]) =
+            rhs(t.local(l), t.m4[i], self.cur_alpha[l], self.cur_beta[l]);
     }
 
     /// Row i from rows i−1 and i−2 (in `prev_*`, `prev2_*`) into `cur_*`, with the row's
@@ -776,7 +773,7 @@ impl VaryingSolver {
                     if !rows.run(run, out) {
                         let t = &self.tables;
                         let bad = (run.j0..run.j1)
-                            .map(|j| local_system([am[0]; 2], t, j, m4x).1)
+                            .map(|j| local_system([am[0]; 2], t.local(j), m4x).1)
                             .find(|d| d.is_nan() || *d < MIN_PIVOT);
                         return Err(self.pivot_error(bad.unwrap_or(f64::NAN), i));
                     }
@@ -805,13 +802,11 @@ impl VaryingSolver {
             let sb = p.beta2.map(|st| st.at(&self.rhs.prev2_b));
             let (ha, a0) = rule(&fa, p.alpha.on_row, sa);
             let (hb, b0) = rule_beta(&fb, p.beta.on_row, sb);
-            let ([c1, c2, d1, d2], det) = local_system([ha, hb], &self.tables, j, m4x);
+            let (sys, det) = local_system([ha, hb], self.tables.local(j), m4x);
             if det.is_nan() || det < MIN_PIVOT {
                 return Err(self.pivot_error(det, i));
             }
-            let inv = 1.0 / det;
-            self.cur_alpha[j] = (a0 * (1.0 - d2) + c2 * b0) * inv;
-            self.cur_beta[j] = (b0 * (1.0 - c1) + d1 * a0) * inv;
+            (self.cur_alpha[j], self.cur_beta[j]) = solve_local(sys, det, a0, b0);
             self.rhs_at(i, j);
         }
         self.cur_alpha[i] = self.tables.alpha_diag[i];
@@ -821,14 +816,41 @@ impl VaryingSolver {
     }
 }
 
-/// The local 2×2 system of point j of row i with implicit weights h = (h_α, h_β): the
-/// coefficients c1 = h_α (λ′ + m1 − m4(x_i)), c2 = h_α m3, d1 = h_β m2,
-/// d2 = h_β (m4 − μ′ − m4(x_i)) (at ξ_j) and the determinant (1 − c1)(1 − d2) − c2 d1.
+impl Tables {
+    /// The coefficients at ξ_j of a point's local system and right-hand sides:
+    /// [λ′ + m1, m3, m2, m4 − μ′].
+    #[inline(always)]
+    fn local(&self, j: usize) -> [f64; 4] {
+        [self.a[j], self.m3[j], self.m2[j], self.b[j]]
+    }
+}
+
+/// The local 2×2 system of a point of row i with implicit weights h = (h_α, h_β) and the
+/// coefficients [`Tables::local`] at its ξ: c1 = h_α (λ′ + m1 − m4(x_i)), c2 = h_α m3,
+/// d1 = h_β m2, d2 = h_β (m4 − μ′ − m4(x_i)), and the determinant (1 − c1)(1 − d2) − c2 d1.
 #[inline(always)]
-fn local_system(h: [f64; 2], t: &Tables, j: usize, m4x: f64) -> ([f64; 4], f64) {
-    let (c1, c2) = (h[0] * (t.a[j] - m4x), h[0] * t.m3[j]);
-    let (d1, d2) = (h[1] * t.m2[j], h[1] * (t.b[j] - m4x));
+fn local_system(h: [f64; 2], [a, m3, m2, b]: [f64; 4], m4x: f64) -> ([f64; 4], f64) {
+    let (c1, c2) = (h[0] * (a - m4x), h[0] * m3);
+    let (d1, d2) = (h[1] * m2, h[1] * (b - m4x));
     ([c1, c2, d1, d2], (1.0 - c1) * (1.0 - d2) - c2 * d1)
+}
+
+/// α, β from the local system α = a0 + c1 α + c2 β, β = b0 + d1 α + d2 β with determinant
+/// `det`, by Cramer's rule.
+#[inline(always)]
+fn solve_local([c1, c2, d1, d2]: [f64; 4], det: f64, a0: f64, b0: f64) -> (f64, f64) {
+    let inv = 1.0 / det;
+    (
+        (a0 * (1.0 - d2) + c2 * b0) * inv,
+        (b0 * (1.0 - c1) + d1 * a0) * inv,
+    )
+}
+
+/// The right-hand sides along α and β at a point of row i with the coefficients
+/// [`Tables::local`]: (λ′ + m1 − m4(x_i)) α + m3 β and m2 α + (m4 − μ′ − m4(x_i)) β.
+#[inline(always)]
+fn rhs([a, m3, m2, b]: [f64; 4], m4x: f64, alpha: f64, beta: f64) -> (f64, f64) {
+    ((a - m4x) * alpha + m3 * beta, m2 * alpha + (b - m4x) * beta)
 }
 
 /// What a run of row i reads: the travel-time tables, rows i−1 and i−2, the coefficients.
@@ -891,10 +913,9 @@ fn at3(v: &[&[f64]; 3], t: usize) -> [f64; 3] {
 impl RunRow<'_> {
     avx_twin!(run, run_avx, run_portable, (run: Run, out: RunOut<'_>) -> bool);
 
-    /// α, β and the right-hand sides along both (as [`VaryingSolver::rhs_at`]) at the run's
-    /// points, with the operations of [`VaryingSolver::row`] for a point with both feet on row
-    /// i−1 and both second points ([`local_system`] written out on the run's slices); false
-    /// when a local system's determinant is below [`MIN_PIVOT`] or NaN.
+    /// α, β and the right-hand sides along both ([`rhs`]) at the run's points, with the
+    /// operations of [`VaryingSolver::row`] for a point with both feet on row i−1 and both
+    /// second points; false when a local system's determinant is below [`MIN_PIVOT`] or NaN.
     #[inline(always)]
     fn run_portable(&self, run: Run, out: RunOut<'_>) -> bool {
         let (j0, len) = (run.j0, run.j1 - run.j0);
@@ -929,23 +950,14 @@ impl RunRow<'_> {
             let b0 = dot(w, at3(&beta, l))
                 + am[1] * dot(w, at3(&f_b, l))
                 + am[2] * dot(w2, at3(&f2_b, l));
-            let h = am[0];
-            let (c1, c2) = (h * (a[l] - m4x), h * m3[l]);
-            let (d1, d2) = (h * m2[l], h * (b[l] - m4x));
-            let dt = (1.0 - c1) * (1.0 - d2) - c2 * d1;
-            let inv = 1.0 / dt;
-            let (alpha, beta) = (
-                (a0 * (1.0 - d2) + c2 * b0) * inv,
-                (b0 * (1.0 - c1) + d1 * a0) * inv,
-            );
-            cur_alpha[l] = alpha;
-            cur_beta[l] = beta;
-            bad |= dt.is_nan() | (dt < MIN_PIVOT);
+            let (sys, det) = local_system([am[0]; 2], [a[l], m3[l], m2[l], b[l]], m4x);
+            (cur_alpha[l], cur_beta[l]) = solve_local(sys, det, a0, b0);
+            bad |= det.is_nan() | (det < MIN_PIVOT);
         }
+        // A second pass: in the loop above the right-hand sides kept it from vectorising.
         for l in 0..len {
-            let (alpha, beta) = (cur_alpha[l], cur_beta[l]);
-            f_alpha[l] = (a[l] - m4x) * alpha + m3[l] * beta;
-            f_beta[l] = m2[l] * alpha + (b[l] - m4x) * beta;
+            let local = [a[l], m3[l], m2[l], b[l]];
+            (f_alpha[l], f_beta[l]) = rhs(local, m4x, cur_alpha[l], cur_beta[l]);
         }
         !bad
     }

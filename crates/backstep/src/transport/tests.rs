@@ -205,9 +205,9 @@ fn the_shifted_stretch_gives_the_per_point_loop_bit_for_bit() {
 }
 
 /// Heun's predictor and corrector from the kept values at the feet, and the fused step of
-/// two states with sources and one without, give [`Advection::step`]'s bits (signed zeros included) for constant and varying
-/// speeds, both directions, CFL numbers below and above one (feet through the inflow
-/// boundary), with and without the vectorised stretch.
+/// two states with sources and one without, give [`Advection::step`]'s bits (signed zeros
+/// included) for constant and varying speeds, both directions, CFL numbers below and above
+/// one (feet through the inflow boundary), with and without the vectorised stretch.
 #[test]
 fn predict_correct_and_fused_steps_give_the_steps_bits() {
     let n = 120;

@@ -220,22 +220,25 @@ impl Plans {
             runs,
             points: vec![PointPlan::default(); n],
         };
-        let mut segments = Vec::new();
         for i in 1..=n {
-            if segments.len() * std::mem::size_of::<Segment>() > max_bytes {
+            if plans.segments.len() * std::mem::size_of::<Segment>() > max_bytes {
                 break;
             }
-            plans.push_row(solver, i, &mut segments);
-            plans.row_end.push(segments.len());
+            Self::push_row(solver, i, runs, &mut plans.points, &mut plans.segments);
+            plans.row_end.push(plans.segments.len());
         }
-        plans.segments = segments;
         plans
     }
 
-    /// Append row i's segments to `out`.
-    fn push_row(&mut self, solver: &VaryingSolver, i: usize, out: &mut Vec<Segment>) {
-        solver.plan_row(i, &mut self.points);
-        let (row, runs) = (&self.points, self.runs);
+    /// Append row i's segments to `out`, with `row` as scratch for its points' plans.
+    fn push_row(
+        solver: &VaryingSolver,
+        i: usize,
+        runs: bool,
+        row: &mut [PointPlan],
+        out: &mut Vec<Segment>,
+    ) {
+        solver.plan_row(i, row);
         let off = |j: usize| runs.then(|| run_offsets(i, j, &row[j])).flatten();
         let mut j = 0;
         while j < i {
@@ -263,10 +266,8 @@ impl Plans {
         if self.kept(i) {
             return &self.segments[self.row_end[i - 1]..self.row_end[i]];
         }
-        let mut row = std::mem::take(&mut self.row);
-        row.clear();
-        self.push_row(solver, i, &mut row);
-        self.row = row;
+        self.row.clear();
+        Self::push_row(solver, i, self.runs, &mut self.points, &mut self.row);
         &self.row
     }
 }

@@ -52,12 +52,9 @@ impl Dense {
             Weights::Single(w) => matvec(w, self.n_in, x, y),
             Weights::Double(w) => matvec(w, self.n_in, x, y),
         }
-        for (y_o, b_o) in y.iter_mut().zip(&self.b) {
-            let s = *y_o + b_o;
-            *y_o = match act {
-                Some(a) => a.eval(s),
-                None => s,
-            };
+        y.iter_mut().zip(&self.b).for_each(|(y_o, b_o)| *y_o += b_o);
+        if let Some(a) = act {
+            a.apply(y);
         }
     }
 }

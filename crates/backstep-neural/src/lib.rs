@@ -54,6 +54,7 @@ pub mod metrics;
 pub mod model;
 pub mod observer_gains;
 pub mod operator;
+mod silu;
 pub mod store;
 #[cfg(feature = "train")]
 pub mod train;

@@ -55,7 +55,7 @@ fn dot_fma<W: Entry>(a: &[W], x: &[f64]) -> f64 {
             acc[l] = w[l].into().mul_add(v[l], acc[l]);
         }
     }
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+    tree(acc, tail)
 }
 
 #[inline(always)]
@@ -73,8 +73,9 @@ fn matvec_portable<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
 #[target_feature(enable = "avx2,fma")]
 fn matvec_avx2_fma<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
     use std::arch::x86_64::{
-        __m256d, _mm256_cvtps_pd, _mm256_fmadd_pd, _mm256_loadu_pd, _mm256_setzero_pd,
-        _mm256_storeu_pd, _mm_loadu_ps,
+        __m256d, _mm256_add_pd, _mm256_cvtps_pd, _mm256_fmadd_pd, _mm256_hadd_pd, _mm256_loadu_pd,
+        _mm256_permute2f128_pd, _mm256_permute4x64_pd, _mm256_setzero_pd, _mm256_storeu_pd,
+        _mm_loadu_ps,
     };
     /// Four entries from `p`, widened to f64.
     ///
@@ -93,20 +94,6 @@ fn matvec_avx2_fma<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
     let x = &x[..cols];
     let body = cols - cols % 8;
     let rows = y.len().min(a.len() / cols);
-    let finish = |lo: __m256d, hi: __m256d, row: &[W]| -> f64 {
-        let mut acc = [0.0f64; 8];
-        // SAFETY: `acc` holds 8 f64, written unaligned as two groups of 4.
-        unsafe {
-            _mm256_storeu_pd(acc.as_mut_ptr(), lo);
-            _mm256_storeu_pd(acc.as_mut_ptr().add(4), hi);
-        }
-        let tail: f64 = row[body..]
-            .iter()
-            .zip(&x[body..])
-            .map(|(&w, v)| w.into() * v)
-            .sum();
-        ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
-    };
     let mut o = 0;
     while o + R <= rows {
         let block = &a[o * cols..(o + R) * cols];
@@ -124,8 +111,29 @@ fn matvec_avx2_fma<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
                 }
             }
         }
-        for r in 0..R {
-            y[o + r] = finish(lo[r], hi[r], &block[r * cols..(r + 1) * cols]);
+        // The tree of `dot_fma` for the four rows at once. Row r holds a0..a3 in lo[r] and
+        // a4..a7 in hi[r]; hadd and the permutes pair them as the tree does (a sum of two
+        // terms is the same in either order), so every lane ends with its row's value:
+        // [a0+a1, a4+a5, a2+a3, a6+a7] → [a0+a1, a2+a3, a4+a5, a6+a7] per row, then
+        // [(a0+a1)+(a2+a3), (a4+a5)+(a6+a7)] for two rows at a time, then one lane per row.
+        let pairs = |r: usize| _mm256_permute4x64_pd::<0b11_01_10_00>(_mm256_hadd_pd(lo[r], hi[r]));
+        let t01 = _mm256_hadd_pd(pairs(0), pairs(1));
+        let t23 = _mm256_hadd_pd(pairs(2), pairs(3));
+        let sum = _mm256_add_pd(
+            _mm256_permute2f128_pd::<0x20>(t01, t23),
+            _mm256_permute2f128_pd::<0x31>(t01, t23),
+        );
+        let tail: [f64; R] = std::array::from_fn(|r| {
+            block[r * cols + body..(r + 1) * cols]
+                .iter()
+                .zip(&x[body..])
+                .map(|(&w, v)| w.into() * v)
+                .sum()
+        });
+        // SAFETY: `tail` holds R = 4 f64 and o + 4 ≤ rows ≤ y.len().
+        unsafe {
+            let y4 = _mm256_add_pd(sum, _mm256_loadu_pd(tail.as_ptr()));
+            _mm256_storeu_pd(y.as_mut_ptr().add(o), y4);
         }
         o += R;
     }
@@ -144,6 +152,16 @@ pub fn matvec<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
         y.fill(0.0);
         return;
     }
+    if cols < 8 {
+        // No chunk of eight: the sum of [`dot_fma`] is the tree of zeros plus the tail.
+        for (row, y_o) in a.chunks_exact(cols).zip(y.iter_mut()) {
+            *y_o = tree(
+                [0.0; 8],
+                row.iter().zip(x).map(|(&w, v)| w.into() * v).sum(),
+            );
+        }
+        return;
+    }
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
         // SAFETY: the CPU supports AVX2 and FMA, the only requirements of `matvec_avx2_fma`.
@@ -151,6 +169,12 @@ pub fn matvec<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
         return;
     }
     matvec_portable(a, cols, x, y);
+}
+
+/// The sum of [`dot_fma`] from its eight accumulators and its tail.
+#[inline(always)]
+fn tree(acc: [f64; 8], tail: f64) -> f64 {
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
 }
 
 /// `s` if it is finite and > 0, else 1 (a safe divisor).
@@ -227,7 +251,15 @@ mod tests {
     /// not multiples of the 4-row block; both agree with the naive sum to rounding.
     #[test]
     fn matvec_variants_agree_bit_for_bit() {
-        for (rows, cols) in [(1, 1), (3, 7), (4, 8), (9, 19), (130, 128), (51, 64)] {
+        for (rows, cols) in [
+            (1, 1),
+            (3, 7),
+            (4, 8),
+            (9, 19),
+            (130, 128),
+            (51, 64),
+            (102, 24),
+        ] {
             let a: Vec<f64> = (0..rows * cols)
                 .map(|k| ((k * 37 % 101) as f64 - 50.0) / 7.0)
                 .collect();

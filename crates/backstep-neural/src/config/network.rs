@@ -38,7 +38,16 @@ impl Activation {
         match self {
             Activation::Tanh => x.tanh(),
             Activation::Relu => x.max(0.0),
-            Activation::Silu => x / (1.0 + (-x).exp()),
+            Activation::Silu => crate::silu::silu(x),
+        }
+    }
+
+    /// Apply to every entry of `y`, in place (SiLU with AVX2 where the CPU has it; the same
+    /// bits as [`Activation::eval`]).
+    pub fn apply(self, y: &mut [f64]) {
+        match self {
+            Activation::Silu => crate::silu::silu_in_place(y),
+            _ => y.iter_mut().for_each(|v| *v = self.eval(*v)),
         }
     }
 }

@@ -124,8 +124,8 @@ impl PlantParams {
     /// Validate a value built field by field (e.g. deserialised).
     pub fn check(self) -> Result<Self> {
         self.known().check()?;
-        for (i, &mi) in self.m.iter().enumerate() {
-            finite(&format!("m{}", i + 1), mi)?;
+        for (name, &mi) in ["m1", "m2", "m3", "m4"].into_iter().zip(&self.m) {
+            finite(name, mi)?;
         }
         Ok(self)
     }
@@ -166,8 +166,11 @@ impl ParamBounds {
 
     /// Validate a value built field by field.
     pub fn check(self) -> Result<Self> {
-        for (i, &b) in self.m_bar.iter().enumerate() {
-            positive(&format!("m_bar{}", i + 1), b)?;
+        for (name, &b) in ["m_bar1", "m_bar2", "m_bar3", "m_bar4"]
+            .into_iter()
+            .zip(&self.m_bar)
+        {
+            positive(name, b)?;
         }
         Ok(self)
     }

@@ -31,6 +31,57 @@ use crate::simd::avx_twin;
 pub struct KernelSolver {
     n: usize,
     rows: Box<Rows>,
+    feet: Feet,
+}
+
+/// The feet of the points outside the band (j and [`Foot`]) for the speeds of `key`: rows
+/// 1..starts.len() − 1 kept while they take at most [`FEET_BYTES`], the later ones found
+/// again per solve in `scratch`.
+#[derive(Debug, Clone, Default)]
+struct Feet {
+    key: Option<(u64, u64)>,
+    feet: Vec<(usize, Foot)>,
+    /// Row i's feet are `feet[starts[i]..starts[i + 1]]`.
+    starts: Vec<usize>,
+    scratch: Vec<(usize, Foot)>,
+}
+
+/// Largest memory of the kept feet: 8 MiB, all rows up to N = 10⁴ for λ/μ ≤ 3 (80 bytes a
+/// point, about 2λ/μ + 4 points a row).
+const FEET_BYTES: usize = 8 << 20;
+
+impl Feet {
+    /// Keep the feet of the rows of N intervals for the speeds of `co` within `bytes`, unless
+    /// they are kept.
+    fn prepare(&mut self, co: &Coeffs, n: usize, bytes: usize) {
+        let key = Some((co.params.lambda.to_bits(), co.params.mu.to_bits()));
+        if self.key == key {
+            return;
+        }
+        self.key = key;
+        self.feet.clear();
+        self.starts.clear();
+        self.starts.extend([0, 0]);
+        let limit = bytes / std::mem::size_of::<(usize, Foot)>();
+        for i in 1..=n {
+            if self.feet.len() + co.off_band(i).count() > limit {
+                break;
+            }
+            self.feet.extend(co.off_band(i).map(|j| (j, co.foot(i, j))));
+            self.starts.push(self.feet.len());
+        }
+    }
+
+    /// The feet of row i (after [`Feet::prepare`] with the same speeds).
+    fn row(&mut self, co: &Coeffs, i: usize) -> &[(usize, Foot)] {
+        if i + 1 < self.starts.len() {
+            return &self.feet[self.starts[i]..self.starts[i + 1]];
+        }
+        self.scratch.clear();
+        self.scratch
+            .extend(co.off_band(i).map(|j| (j, co.foot(i, j))));
+        &self.scratch
+    }
 }
 
 /// Row buffers of the march (boxed, so that the solver stays small beside other solvers).
@@ -71,6 +122,14 @@ struct Coeffs {
     g: f64,
     /// 1/(1 − 5g(c + 5 m3 e)): the interior pivot.
     inv_den: f64,
+    /// 5 g m3.
+    g5m3: f64,
+    /// c + m3 dd for the β relations β = b0 + dd α at j = 0, 1 and beyond (dd = r, d, 5e).
+    cd: [f64; 3],
+    /// The pivots 1 − 5g (c + m3 dd) of Adams–Moulton and 1 − h/(2μ) (c + m3 dd) of the
+    /// trapezoid from row i−1 at j = 0, 1 and beyond.
+    den_am: [f64; 3],
+    den_trap: [f64; 3],
     /// Quadratic interpolation offsets ⌊κ⌋, ⌊2κ⌋ and weights at their fractional parts for the
     /// interior band (feet on rows i−1 and i−2).
     k0: usize,
@@ -155,6 +214,22 @@ pub(super) fn check_pivots(checks: &[(&'static str, f64, f64)], n: usize) -> Res
     })
 }
 
+/// Where the α characteristic of a point outside the uniform band finds its values.
+#[derive(Debug, Clone, Copy)]
+enum Foot {
+    /// Stencils k..k+2 on row i−1 and k2..k2+2 on row i−2 with their weights: Adams–Moulton.
+    Both {
+        k: usize,
+        w: [f64; 3],
+        k2: usize,
+        w2: [f64; 3],
+    },
+    /// Only row i−1 reaches (stencil k..k+2): the trapezoid.
+    Prev { k: usize, w: [f64; 3] },
+    /// The diagonal, at x_d after s = 2 `half`: the trapezoid from α = −m3/(λ+μ).
+    Diagonal { x_d: f64, half: f64 },
+}
+
 /// Lagrange weights on nodes 0, 1, 2 at t.
 #[inline]
 fn quad_weights(t: f64) -> [f64; 3] {
@@ -177,6 +252,9 @@ impl Coeffs {
         let e = h * m2 / (12.0 * p.mu);
         let g = s / 12.0;
         let den = 1.0 - 5.0 * g * (c + 5.0 * m3 * e);
+        let r = p.q * kappa;
+        let half_row = 0.5 * h / p.mu;
+        let cd = [r, d, 5.0 * e].map(|dd| c + m3 * dd);
         // κ within 1e-9 of an integer lands on a grid point.
         let k0f = (kappa + 1e-9).floor();
         let t = (kappa - k0f).max(0.0);
@@ -185,16 +263,20 @@ impl Coeffs {
         let coeffs = Self {
             h,
             kappa,
-            r: p.q * kappa,
+            r,
             alpha_diag: -m3 / (p.lambda + p.mu),
             q_lambda_mu: p.q * p.lambda / p.mu,
-            half_row: 0.5 * h / p.mu,
+            half_row,
             c,
             m3,
             d,
             e,
             g,
             inv_den: 1.0 / den,
+            g5m3: 5.0 * g * m3,
+            cd,
+            den_am: cd.map(|cd| 1.0 - 5.0 * g * cd),
+            den_trap: cd.map(|cd| 1.0 - half_row * cd),
             k0: k0f as usize,
             w: quad_weights(t),
             k2: k2f as usize,
@@ -259,14 +341,50 @@ impl Coeffs {
         }
     }
 
-    /// One point (x_i, ξ_j), j < i, outside the uniform band: (α, β, F = cα + m3β). Row i−1
-    /// is in `pa`, `pb`, `pf` (length i), row i−2 in `ppa`, `ppf` (length i−1; empty for i = 1).
+    /// Where the α characteristic through (x_i, ξ_j), j < i, outside the uniform band finds
+    /// its values: what of the point does not depend on m.
+    fn foot(&self, i: usize, j: usize) -> Foot {
+        let p1 = j as f64 + self.kappa;
+        let last = i - 1;
+        // Rows 1 and 2 have too few points for a quadratic stencil; there the diagonal is
+        // at most 2h/(λ+μ) away, so trace straight to it.
+        if last >= 2 && p1 <= last as f64 + 1e-9 {
+            // p1, p2 > 0: truncation is ⌊·⌋ (without the call that baseline x86-64 makes for
+            // `floor`).
+            let k = (p1 as usize).min(last - 2);
+            let w = quad_weights(p1 - k as f64);
+            let p2 = j as f64 + 2.0 * self.kappa;
+            if i >= 4 && p2 <= (i - 2) as f64 + 1e-9 {
+                let k2 = (p2 as usize).min(i - 4);
+                Foot::Both {
+                    k,
+                    w,
+                    k2,
+                    w2: quad_weights(p2 - k2 as f64),
+                }
+            } else {
+                Foot::Prev { k, w }
+            }
+        } else {
+            // The characteristic reaches the diagonal first, at s = (x_i − ξ_j)/(λ + μ).
+            let pp = &self.params;
+            let s = (i - j) as f64 * self.h / (pp.lambda + pp.mu);
+            Foot::Diagonal {
+                x_d: i as f64 * self.h - pp.mu * s,
+                half: 0.5 * s,
+            }
+        }
+    }
+
+    /// One point (x_i, ξ_j), j < i, outside the uniform band, with its `foot`: (α, β,
+    /// F = cα + m3β). Row i−1 is in `pa`, `pb`, `pf` (length i), row i−2 in `ppa`, `ppf`
+    /// (length i−1; empty for i = 1).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn point(
         &self,
-        i: usize,
         j: usize,
+        foot: Foot,
         pa: &[f64],
         pb: &[f64],
         pf: &[f64],
@@ -274,39 +392,24 @@ impl Coeffs {
         ppf: &[f64],
     ) -> (f64, f64, f64) {
         let (b0, dd) = self.beta_relation(j, pa, pb, ppa);
-        let p1 = j as f64 + self.kappa;
-        let last = i - 1;
-        // Rows 1 and 2 have too few points for a quadratic stencil; there the diagonal is
-        // at most 2h/(λ+μ) away, so trace straight to it.
-        let a = if last >= 2 && p1 <= last as f64 + 1e-9 {
-            // p1, p2 > 0: truncation is ⌊·⌋ (without the call that baseline x86-64 makes for
-            // `floor`).
-            let k = (p1 as usize).min(last - 2);
-            let w = quad_weights(p1 - k as f64);
-            let af = w[0] * pa[k] + w[1] * pa[k + 1] + w[2] * pa[k + 2];
-            let f1 = w[0] * pf[k] + w[1] * pf[k + 1] + w[2] * pf[k + 2];
-            let p2 = j as f64 + 2.0 * self.kappa;
-            if i >= 4 && p2 <= (i - 2) as f64 + 1e-9 {
+        let a = match foot {
+            Foot::Both { k, w, k2, w2 } => {
                 // Adams–Moulton over the feet on rows i−1 and i−2.
-                let k = (p2 as usize).min(i - 4);
-                let w = quad_weights(p2 - k as f64);
-                let f2 = w[0] * ppf[k] + w[1] * ppf[k + 1] + w[2] * ppf[k + 2];
-                let g = self.g;
-                (af + g * (8.0 * f1 - f2) + 5.0 * g * self.m3 * b0)
-                    / (1.0 - 5.0 * g * (self.c + self.m3 * dd))
-            } else {
-                let half = self.half_row;
-                (af + half * (f1 + self.m3 * b0)) / (1.0 - half * (self.c + self.m3 * dd))
+                let af = w[0] * pa[k] + w[1] * pa[k + 1] + w[2] * pa[k + 2];
+                let f1 = w[0] * pf[k] + w[1] * pf[k + 1] + w[2] * pf[k + 2];
+                let f2 = w2[0] * ppf[k2] + w2[1] * ppf[k2 + 1] + w2[2] * ppf[k2 + 2];
+                (af + self.g * (8.0 * f1 - f2) + self.g5m3 * b0) / self.den_am[j.min(2)]
             }
-        } else {
-            // The characteristic reaches the diagonal first, at s = (x_i − ξ_j)/(λ + μ).
-            let pp = &self.params;
-            let s = (i - j) as f64 * self.h / (pp.lambda + pp.mu);
-            let x_d = i as f64 * self.h - pp.mu * s;
-            let af = self.alpha_diag;
-            let f1 = self.c * af + self.m3 * self.beta_diagonal(x_d);
-            let half = 0.5 * s;
-            (af + half * (f1 + self.m3 * b0)) / (1.0 - half * (self.c + self.m3 * dd))
+            Foot::Prev { k, w } => {
+                let af = w[0] * pa[k] + w[1] * pa[k + 1] + w[2] * pa[k + 2];
+                let f1 = w[0] * pf[k] + w[1] * pf[k + 1] + w[2] * pf[k + 2];
+                (af + self.half_row * (f1 + self.m3 * b0)) / self.den_trap[j.min(2)]
+            }
+            Foot::Diagonal { x_d, half } => {
+                let af = self.alpha_diag;
+                let f1 = self.c * af + self.m3 * self.beta_diagonal(x_d);
+                (af + half * (f1 + self.m3 * b0)) / (1.0 - half * self.cd[j.min(2)])
+            }
         };
         let b = b0 + dd * a;
         (a, b, self.c * a + self.m3 * b)
@@ -330,11 +433,18 @@ impl Coeffs {
     /// Fill row i (`cur`: α, β, F, length i+1) from rows i−1 (`prev`: α, β, F, length i)
     /// and i−2 (`prev2`: α, F, length i−1, empty for i = 1). Rows of at least
     /// [`AVX_MIN_ROW`] points run with AVX where the processor has it (`crate::simd`).
-    fn row(&self, i: usize, prev: [&[f64]; 3], prev2: [&[f64]; 2], cur: [&mut [f64]; 3]) {
+    fn row(
+        &self,
+        i: usize,
+        prev: [&[f64]; 3],
+        prev2: [&[f64]; 2],
+        cur: [&mut [f64]; 3],
+        feet: &[(usize, Foot)],
+    ) {
         if i >= AVX_MIN_ROW {
-            self.row_wide(i, prev, prev2, cur);
+            self.row_wide(i, prev, prev2, cur, feet);
         } else {
-            self.row_portable(i, prev, prev2, cur);
+            self.row_portable(i, prev, prev2, cur, feet);
         }
     }
 
@@ -343,10 +453,35 @@ impl Coeffs {
         prev: [&[f64]; 3],
         prev2: [&[f64]; 2],
         cur: [&mut [f64]; 3],
+        feet: &[(usize, Foot)],
     ));
 
+    /// The last j of row i's uniform band (below 2: no band).
+    fn band_end(&self, i: usize) -> usize {
+        let reach = if self.on_nodes { 0 } else { 2 };
+        if i >= 4 {
+            (i - 1)
+                .saturating_sub(self.k0 + reach)
+                .min((i - 2).saturating_sub(self.k2 + reach))
+        } else {
+            0
+        }
+    }
+
+    /// The points of row i outside its band: ξ = 0, ξ_1 and those near the diagonal.
+    fn off_band(&self, i: usize) -> impl Iterator<Item = usize> {
+        (0..i.min(2)).chain(self.band_end(i).max(1) + 1..i)
+    }
+
     #[inline(always)]
-    fn row_portable(&self, i: usize, prev: [&[f64]; 3], prev2: [&[f64]; 2], cur: [&mut [f64]; 3]) {
+    fn row_portable(
+        &self,
+        i: usize,
+        prev: [&[f64]; 3],
+        prev2: [&[f64]; 2],
+        cur: [&mut [f64]; 3],
+        feet: &[(usize, Foot)],
+    ) {
         let [pa, pb, pf] = prev;
         let [ppa, ppf] = prev2;
         let [ca, cb, cf] = cur;
@@ -359,16 +494,9 @@ impl Coeffs {
         // Interior band, j = 2..=band_end: uniform stencils j + k0 .. j + k0 + 2 ≤ i − 1 on
         // row i−1 and j + k2 .. j + k2 + 2 ≤ i − 2 on row i−2 (a single node each when κ
         // and 2κ are integers).
-        let reach = if self.on_nodes { 0 } else { 2 };
-        let band_end = if i >= 4 {
-            (i - 1)
-                .saturating_sub(self.k0 + reach)
-                .min((i - 2).saturating_sub(self.k2 + reach))
-        } else {
-            0
-        };
+        let band_end = self.band_end(i);
         let (c, m3, e, g, inv_den) = (self.c, self.m3, self.e, self.g, self.inv_den);
-        let (e5, g5m3) = (5.0 * e, 5.0 * g * m3);
+        let (e5, g5m3) = (5.0 * e, self.g5m3);
         if band_end >= 2 {
             // j = 2..=band_end as t = 0..l on slices of length l (no bounds checks inside).
             let l = band_end - 1;
@@ -406,9 +534,8 @@ impl Coeffs {
         }
         // ξ = 0, ξ_1 and the points near the diagonal: clamped stencils, the trapezoid or the
         // diagonal foot.
-        let rest = (0..i.min(2)).chain(band_end.max(1) + 1..i);
-        for j in rest {
-            let (a, b, f) = self.point(i, j, pa, pb, pf, ppa, ppf);
+        for &(j, foot) in feet {
+            let (a, b, f) = self.point(j, foot, pa, pb, pf, ppa, ppf);
             ca[j] = a;
             cb[j] = b;
             cf[j] = f;
@@ -433,6 +560,7 @@ impl KernelSolver {
                 prev_f: row(),
                 cur_f: row(),
             }),
+            feet: Feet::default(),
         })
     }
 
@@ -470,40 +598,44 @@ impl KernelSolver {
         mut on_row: impl FnMut(&[f64], &[f64]),
     ) -> Result<()> {
         out.check_len(self.n)?;
-        let co = Coeffs::new(params, self.n)?;
+        let n = self.n;
+        let co = Coeffs::new(params, n)?;
+        let Self { rows, feet, .. } = self;
+        feet.prepare(&co, n, FEET_BYTES);
         co.row0(
-            &mut self.rows.cur_alpha[..1],
-            &mut self.rows.cur_beta[..1],
-            &mut self.rows.cur_f[..1],
+            &mut rows.cur_alpha[..1],
+            &mut rows.cur_beta[..1],
+            &mut rows.cur_f[..1],
         );
-        on_row(&self.rows.cur_alpha[..1], &self.rows.cur_beta[..1]);
-        for i in 1..=self.n {
+        on_row(&rows.cur_alpha[..1], &rows.cur_beta[..1]);
+        for i in 1..=n {
             // prev2 ← prev, prev ← cur; the old prev2 becomes the new cur.
-            std::mem::swap(&mut self.rows.prev2_alpha, &mut self.rows.prev_alpha);
-            std::mem::swap(&mut self.rows.prev_alpha, &mut self.rows.cur_alpha);
-            std::mem::swap(&mut self.rows.prev_beta, &mut self.rows.cur_beta);
-            std::mem::swap(&mut self.rows.prev2_f, &mut self.rows.prev_f);
-            std::mem::swap(&mut self.rows.prev_f, &mut self.rows.cur_f);
+            std::mem::swap(&mut rows.prev2_alpha, &mut rows.prev_alpha);
+            std::mem::swap(&mut rows.prev_alpha, &mut rows.cur_alpha);
+            std::mem::swap(&mut rows.prev_beta, &mut rows.cur_beta);
+            std::mem::swap(&mut rows.prev2_f, &mut rows.prev_f);
+            std::mem::swap(&mut rows.prev_f, &mut rows.cur_f);
             let i2 = i.saturating_sub(1);
             co.row(
                 i,
                 [
-                    &self.rows.prev_alpha[..i],
-                    &self.rows.prev_beta[..i],
-                    &self.rows.prev_f[..i],
+                    &rows.prev_alpha[..i],
+                    &rows.prev_beta[..i],
+                    &rows.prev_f[..i],
                 ],
-                [&self.rows.prev2_alpha[..i2], &self.rows.prev2_f[..i2]],
+                [&rows.prev2_alpha[..i2], &rows.prev2_f[..i2]],
                 [
-                    &mut self.rows.cur_alpha[..=i],
-                    &mut self.rows.cur_beta[..=i],
-                    &mut self.rows.cur_f[..=i],
+                    &mut rows.cur_alpha[..=i],
+                    &mut rows.cur_beta[..=i],
+                    &mut rows.cur_f[..=i],
                 ],
+                feet.row(&co, i),
             );
-            on_row(&self.rows.cur_alpha[..=i], &self.rows.cur_beta[..=i]);
+            on_row(&rows.cur_alpha[..=i], &rows.cur_beta[..=i]);
         }
-        out.alpha.copy_from_slice(&self.rows.cur_alpha);
-        out.beta.copy_from_slice(&self.rows.cur_beta);
-        finite_or_overflow(&out.alpha, &out.beta, self.n)
+        out.alpha.copy_from_slice(&rows.cur_alpha);
+        out.beta.copy_from_slice(&rows.cur_beta);
+        finite_or_overflow(&out.alpha, &out.beta, n)
     }
 
     /// Both kernels on the whole triangle into `out` (which must have `out.n == N`).
@@ -516,7 +648,7 @@ impl KernelSolver {
         &mut self,
         params: &PlantParams,
         out: &mut Kernels,
-        row: impl Fn(&Coeffs, usize, [&[f64]; 3], [&[f64]; 2], [&mut [f64]; 3]),
+        row: impl Fn(&Coeffs, usize, [&[f64]; 3], [&[f64]; 2], [&mut [f64]; 3], &[(usize, Foot)]),
     ) -> Result<()> {
         let len = Triangle { n: self.n }.len();
         if out.n != self.n || out.alpha.len() != len || out.beta.len() != len {
@@ -527,14 +659,16 @@ impl KernelSolver {
             });
         }
         let co = Coeffs::new(params, self.n)?;
+        let Self { rows, feet, n, .. } = self;
+        feet.prepare(&co, *n, FEET_BYTES);
         co.row0(
             &mut out.alpha[..1],
             &mut out.beta[..1],
-            &mut self.rows.cur_f[..1],
+            &mut rows.cur_f[..1],
         );
-        for i in 1..=self.n {
-            std::mem::swap(&mut self.rows.prev2_f, &mut self.rows.prev_f);
-            std::mem::swap(&mut self.rows.prev_f, &mut self.rows.cur_f);
+        for i in 1..=*n {
+            std::mem::swap(&mut rows.prev2_f, &mut rows.prev_f);
+            std::mem::swap(&mut rows.prev_f, &mut rows.cur_f);
             let s = Triangle::row_start(i);
             let (pa, ca) = out.alpha.split_at_mut(s);
             let (pb, cb) = out.beta.split_at_mut(s);
@@ -548,12 +682,13 @@ impl KernelSolver {
             row(
                 &co,
                 i,
-                [&pa[p0..], &pb[p0..], &self.rows.prev_f[..i]],
-                [&pa[p2..p2 + i2], &self.rows.prev2_f[..i2]],
-                [&mut ca[..=i], &mut cb[..=i], &mut self.rows.cur_f[..=i]],
+                [&pa[p0..], &pb[p0..], &rows.prev_f[..i]],
+                [&pa[p2..p2 + i2], &rows.prev2_f[..i2]],
+                [&mut ca[..=i], &mut cb[..=i], &mut rows.cur_f[..=i]],
+                feet.row(&co, i),
             );
         }
-        finite_or_overflow(&out.alpha, &out.beta, self.n)
+        finite_or_overflow(&out.alpha, &out.beta, *n)
     }
 }
 
@@ -568,6 +703,38 @@ fn finite_or_overflow(a: &[f64], b: &[f64], n: usize) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The feet kept for every row, for some rows (the rest found again per row) or for none
+    /// give the same bits, for feet on nodes (λ = μ), between them (λ/μ = 17/6, 1/3) and far
+    /// from the diagonal (λ/μ = 50).
+    #[test]
+    fn kept_feet_and_feet_found_per_row_give_the_same_bits() {
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for (lambda, mu, n) in [
+            (1.0, 1.0, 90),
+            (17.0, 6.0, 90),
+            (1.0, 3.0, 90),
+            (50.0, 1.0, 400),
+        ] {
+            let p = PlantParams::new(lambda, mu, 0.7, [0.4, -0.6, 1.0, 0.8]).unwrap();
+            let mut want = Kernels::zeros(n);
+            let mut solver = KernelSolver::new(n).unwrap();
+            solver.kernels(&p, &mut want).unwrap();
+            let kept = solver.feet.starts.len() - 1;
+            assert_eq!(kept, n + 1, "all rows kept for λ/μ = {lambda}/{mu}");
+            for bytes in [0, 2000, 20_000] {
+                let co = Coeffs::new(&p, n).unwrap();
+                let mut solver = KernelSolver::new(n).unwrap();
+                solver.feet.prepare(&co, n, bytes);
+                assert!(solver.feet.starts.len() - 1 < kept);
+                let mut got = Kernels::zeros(n);
+                solver.kernels(&p, &mut got).unwrap();
+                let what = format!("λ/μ = {lambda}/{mu}, {bytes} bytes");
+                assert_eq!(bits(&got.alpha), bits(&want.alpha), "α, {what}");
+                assert_eq!(bits(&got.beta), bits(&want.beta), "β, {what}");
+            }
+        }
+    }
 
     /// The rows that run with AVX (from [`AVX_MIN_ROW`] points on) give the portable loop's
     /// bits: the whole triangle marched with the portable row alone is the solver's, for

@@ -73,6 +73,7 @@ impl Feet {
     }
 
     /// The feet of row i (after [`Feet::prepare`] with the same speeds).
+    #[inline]
     fn row(&mut self, co: &Coeffs, i: usize) -> &[(usize, Foot)] {
         if i + 1 < self.starts.len() {
             return &self.feet[self.starts[i]..self.starts[i + 1]];

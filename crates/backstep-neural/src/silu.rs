@@ -151,7 +151,7 @@ mod tests {
     /// The exponential is within 1 ulp of libm's (itself within 0.52 ulp of the exact value,
     /// glibc's documented bound) over the clamped range and near 0.
     #[test]
-    fn exponential_is_within_two_ulp() {
+    fn exponential_is_within_one_ulp_of_libm() {
         let mut worst = 0;
         for a in points(-LIMIT, LIMIT, 200_000)
             .into_iter()

@@ -231,6 +231,12 @@ enum Foot {
     Diagonal { x_d: f64, half: f64 },
 }
 
+/// w0 v0 + w1 v1 + w2 v2 for the three nodes `v` of a stencil.
+#[inline(always)]
+fn interpolate(w: [f64; 3], v: &[f64]) -> f64 {
+    w[0] * v[0] + w[1] * v[1] + w[2] * v[2]
+}
+
 /// Lagrange weights on nodes 0, 1, 2 at t.
 #[inline]
 fn quad_weights(t: f64) -> [f64; 3] {
@@ -396,14 +402,12 @@ impl Coeffs {
         let a = match foot {
             Foot::Both { k, w, k2, w2 } => {
                 // Adams–Moulton over the feet on rows i−1 and i−2.
-                let af = w[0] * pa[k] + w[1] * pa[k + 1] + w[2] * pa[k + 2];
-                let f1 = w[0] * pf[k] + w[1] * pf[k + 1] + w[2] * pf[k + 2];
-                let f2 = w2[0] * ppf[k2] + w2[1] * ppf[k2 + 1] + w2[2] * ppf[k2 + 2];
+                let (af, f1) = (interpolate(w, &pa[k..k + 3]), interpolate(w, &pf[k..k + 3]));
+                let f2 = interpolate(w2, &ppf[k2..k2 + 3]);
                 (af + self.g * (8.0 * f1 - f2) + self.g5m3 * b0) / self.den_am[j.min(2)]
             }
             Foot::Prev { k, w } => {
-                let af = w[0] * pa[k] + w[1] * pa[k + 1] + w[2] * pa[k + 2];
-                let f1 = w[0] * pf[k] + w[1] * pf[k + 1] + w[2] * pf[k + 2];
+                let (af, f1) = (interpolate(w, &pa[k..k + 3]), interpolate(w, &pf[k..k + 3]));
                 (af + self.half_row * (f1 + self.m3 * b0)) / self.den_trap[j.min(2)]
             }
             Foot::Diagonal { x_d, half } => {

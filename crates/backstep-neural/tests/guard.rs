@@ -219,6 +219,7 @@ fn invalid_settings_and_a_missing_accuracy_file_are_errors() {
         .unwrap(),
         0.1
     );
+    std::fs::remove_dir_all(&empty).unwrap();
 }
 
 /// λ ≠ μ: a small operator trained for λ = 2, μ = 1/2, q = 1/2 in a few seconds, guarded in
@@ -320,4 +321,5 @@ fn the_guard_works_for_unequal_speeds() {
         );
     }
     println!("{:?}", g.report());
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -214,6 +214,7 @@ fn the_least_squares_head_beats_the_trained_layer_and_round_trips() {
     for (u, v) in a.iter().zip(&k.alpha) {
         assert!((u - v).abs() <= 1e-9 * (1.0 + v.abs()), "{u} vs {v}");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// The control-kernel operator trains (the test loss falls by a factor 10), saves, and loads

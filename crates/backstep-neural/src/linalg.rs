@@ -7,19 +7,14 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     // Eight independent accumulators over exact chunks: no bounds checks, and enough
     // parallel chains to hide the add latency, without reassociation flags.
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cb.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
+    let tail = tail(ca.remainder(), cb.remainder());
     let mut acc = [0.0f64; 8];
     for (x, y) in ca.zip(cb) {
         for l in 0..8 {
             acc[l] += x[l] * y[l];
         }
     }
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+    tree(acc, tail)
 }
 
 /// A matrix entry of [`matvec`]: `f64`, or `f32` (the trained weights, stored at half the
@@ -43,12 +38,7 @@ impl Entry for f32 {
 #[inline(always)]
 fn dot_fma<W: Entry>(a: &[W], x: &[f64]) -> f64 {
     let (ca, cx) = (a.chunks_exact(8), x.chunks_exact(8));
-    let tail: f64 = ca
-        .remainder()
-        .iter()
-        .zip(cx.remainder())
-        .map(|(&w, v)| w.into() * v)
-        .sum();
+    let tail = tail(ca.remainder(), cx.remainder());
     let mut acc = [0.0f64; 8];
     for (w, v) in ca.zip(cx) {
         for l in 0..8 {
@@ -123,13 +113,8 @@ fn matvec_avx2_fma<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
             _mm256_permute2f128_pd::<0x20>(t01, t23),
             _mm256_permute2f128_pd::<0x31>(t01, t23),
         );
-        let tail: [f64; R] = std::array::from_fn(|r| {
-            block[r * cols + body..(r + 1) * cols]
-                .iter()
-                .zip(&x[body..])
-                .map(|(&w, v)| w.into() * v)
-                .sum()
-        });
+        let tail: [f64; R] =
+            std::array::from_fn(|r| tail(&block[r * cols + body..(r + 1) * cols], &x[body..]));
         // SAFETY: `tail` holds R = 4 f64 and o + 4 ≤ rows ≤ y.len().
         unsafe {
             let y4 = _mm256_add_pd(sum, _mm256_loadu_pd(tail.as_ptr()));
@@ -155,10 +140,7 @@ pub fn matvec<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
     if cols < 8 {
         // No chunk of eight: the sum of [`dot_fma`] is the tree of zeros plus the tail.
         for (row, y_o) in a.chunks_exact(cols).zip(y.iter_mut()) {
-            *y_o = tree(
-                [0.0; 8],
-                row.iter().zip(x).map(|(&w, v)| w.into() * v).sum(),
-            );
+            *y_o = tree([0.0; 8], tail(row, x));
         }
         return;
     }
@@ -171,7 +153,14 @@ pub fn matvec<W: Entry>(a: &[W], cols: usize, x: &[f64], y: &mut [f64]) {
     matvec_portable(a, cols, x, y);
 }
 
-/// The sum of [`dot_fma`] from its eight accumulators and its tail.
+/// The tail of [`dot`] and [`dot_fma`]: Σ w_l x_l over the entries after the last chunk of
+/// eight, in order.
+#[inline(always)]
+fn tail<W: Entry>(w: &[W], x: &[f64]) -> f64 {
+    w.iter().zip(x).map(|(&w, v)| w.into() * v).sum()
+}
+
+/// The sum of [`dot`] and [`dot_fma`] from their eight accumulators and their tail.
 #[inline(always)]
 fn tree(acc: [f64; 8], tail: f64) -> f64 {
     ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail

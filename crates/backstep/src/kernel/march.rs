@@ -64,10 +64,12 @@ impl Feet {
         self.starts.extend([0, 0]);
         let limit = bytes / std::mem::size_of::<(usize, Foot)>();
         for i in 1..=n {
-            if self.feet.len() + co.off_band(i).count() > limit {
+            let start = self.feet.len();
+            self.feet.extend(co.row_feet(i));
+            if self.feet.len() > limit {
+                self.feet.truncate(start);
                 break;
             }
-            self.feet.extend(co.off_band(i).map(|j| (j, co.foot(i, j))));
             self.starts.push(self.feet.len());
         }
     }
@@ -79,8 +81,7 @@ impl Feet {
             return &self.feet[self.starts[i]..self.starts[i + 1]];
         }
         self.scratch.clear();
-        self.scratch
-            .extend(co.off_band(i).map(|j| (j, co.foot(i, j))));
+        self.scratch.extend(co.row_feet(i));
         &self.scratch
     }
 }
@@ -473,9 +474,11 @@ impl Coeffs {
         }
     }
 
-    /// The points of row i outside its band: ξ = 0, ξ_1 and those near the diagonal.
-    fn off_band(&self, i: usize) -> impl Iterator<Item = usize> {
-        (0..i.min(2)).chain(self.band_end(i).max(1) + 1..i)
+    /// The points j of row i outside its band (ξ = 0, ξ_1 and those near the diagonal), each
+    /// with its foot.
+    fn row_feet(&self, i: usize) -> impl Iterator<Item = (usize, Foot)> + '_ {
+        let off_band = (0..i.min(2)).chain(self.band_end(i).max(1) + 1..i);
+        off_band.map(move |j| (j, self.foot(i, j)))
     }
 
     #[inline(always)]

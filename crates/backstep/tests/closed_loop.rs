@@ -82,10 +82,11 @@ fn open_loop_is_unstable_for_the_paper_case() {
 
 /// At an integer CFL number an exact characteristic shift splits the grid into sub-lattices
 /// the boundary input cannot steer; the internal sub-steps must keep the loop stable there
-/// (dx = 0.005 and dx = 0.0025 with dt = 0.005, CFL 1 and 2).
+/// (dx = 0.005, 0.0025 and 0.001 with dt = 0.005, CFL 1, 2 and 5: two internal steps of CFL
+/// ½, three of ⅔ and two of 2½).
 #[test]
 fn exact_backstepping_converges_at_integer_cfl_numbers() {
-    for n in [200, 400] {
+    for n in [200, 400, 1000] {
         let cfg = SimConfig {
             n,
             ..SimConfig::default()

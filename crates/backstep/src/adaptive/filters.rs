@@ -14,7 +14,7 @@
 use crate::error::Result;
 use crate::plant::Theta;
 use crate::sim::{PlantState, Setup};
-use crate::transport::{substeps, Advection, Forced, Unforced};
+use crate::transport::{substeps, substeps_varying, Advection, Forced, Unforced};
 
 /// The six filter states on the grid, with their transport operators.
 #[derive(Debug, Clone)]
@@ -58,11 +58,10 @@ impl Filters {
         let (n, dt, scheme, grid) = (setup.n, setup.dt, setup.scheme, &setup.grid);
         let v = vec![initial; n + 1];
         let constant = setup.as_constant();
-        let max_speed = match constant {
-            Some((plant, _)) => plant.lambda.max(plant.mu),
-            None => grid.max_speed(),
+        let substeps = match constant {
+            Some((plant, _)) => substeps(&[plant.lambda, plant.mu], n, dt, scheme),
+            None => substeps_varying(grid.max_speed(), n, dt, scheme),
         };
-        let substeps = substeps(max_speed, n, dt, scheme);
         let h = dt / substeps as f64;
         let (right, left) = match constant {
             Some((plant, _)) => (

@@ -19,7 +19,7 @@ use crate::kernel::Sensor;
 use crate::plant::Theta;
 use crate::plant::{PlantParams, VaryingGrid};
 use crate::simd::avx_twin;
-use crate::transport::{substeps, Advection, AtFeet, Scheme};
+use crate::transport::{substeps, substeps_varying, Advection, AtFeet, Scheme};
 
 /// The plant state on the grid x_j = j/N.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -97,7 +97,7 @@ impl PlantSim {
     /// Stepper for `params` on N intervals with step dt.
     pub fn new(params: &PlantParams, n: usize, dt: f64, scheme: Scheme) -> Result<Self> {
         let params = params.check()?;
-        let substeps = substeps(params.lambda.max(params.mu), n, dt, scheme);
+        let substeps = substeps(&[params.lambda, params.mu], n, dt, scheme);
         let h = dt / substeps as f64;
         let psi_adv = Advection::new(params.lambda, n, h, scheme)?;
         let phi_adv = Advection::new(-params.mu, n, h, scheme)?;
@@ -116,7 +116,7 @@ impl PlantSim {
         if let Some((plant, m)) = grid.as_constant() {
             return Self::new(&plant.with_m(m)?, n, dt, scheme);
         }
-        let substeps = substeps(grid.max_speed(), n, dt, scheme);
+        let substeps = substeps_varying(grid.max_speed(), n, dt, scheme);
         let h = dt / substeps as f64;
         let psi_adv = Advection::varying(&grid.lambda, &grid.t_lambda, true, h, scheme)?;
         let phi_adv = Advection::varying(&grid.mu, &grid.t_mu, false, h, scheme)?;

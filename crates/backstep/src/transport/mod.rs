@@ -47,17 +47,44 @@ impl std::str::FromStr for Scheme {
     }
 }
 
-/// Largest CFL number of one internal step of the characteristic scheme.
+/// Largest CFL number of an internal step that needs no distance from the nodes: below it every
+/// step interpolates (see [`substeps`]).
 pub const MAX_SUBSTEP_CFL: f64 = 0.5;
 
-/// Internal steps per control step dt for speeds up to `max_speed` on N intervals.
+/// How close to a whole number of cells the CFL number of an internal step above
+/// [`MAX_SUBSTEP_CFL`] may come: its fractional part stays in [1/4, 3/4].
+pub const MIN_CFL_FRACTION: f64 = 0.25;
+
+/// Internal steps per control step dt for the constant speeds `speeds` on N intervals.
 ///
 /// At an integer CFL number the characteristic step is an exact shift and, with couplings that
 /// act point by point, the grid splits into sub-lattices that never exchange values; the single
-/// boundary input cannot steer their differences, which then grow at the open-loop rate. Steps
-/// with CFL ≤ 1/2 always interpolate, which couples neighbouring nodes, so the characteristic
-/// scheme takes ⌈CFL / (1/2)⌉ internal steps. The upwind scheme takes one (it needs CFL ≤ 1).
-pub fn substeps(max_speed: f64, n: usize, dt: f64, scheme: Scheme) -> usize {
+/// boundary input cannot steer their differences, which then grow at the open-loop rate. A step
+/// whose feet fall at least a quarter cell from the nodes interpolates, which couples
+/// neighbouring nodes as strongly as a step of CFL number ¼ to ½ does. The characteristic
+/// scheme therefore takes the fewest steps s ≥ 1 for which each speed's ν = |c| dt N / s is at
+/// most ½ or has a fractional part in [¼, ¾]; s = ⌈max ν / ½⌉ always qualifies. The upwind
+/// scheme takes one step (it needs CFL ≤ 1).
+pub fn substeps(speeds: &[f64], n: usize, dt: f64, scheme: Scheme) -> usize {
+    let max_speed = speeds.iter().fold(0.0_f64, |a, c| a.max(c.abs()));
+    let most = substeps_varying(max_speed, n, dt, scheme);
+    let interpolates = |nu: f64| {
+        let f = nu - nu.floor();
+        nu <= MAX_SUBSTEP_CFL
+            || (MIN_CFL_FRACTION - 1e-9..=1.0 - MIN_CFL_FRACTION + 1e-9).contains(&f)
+    };
+    (1..most)
+        .find(|&s| {
+            let h = dt / s as f64;
+            speeds.iter().all(|c| interpolates(c.abs() * h * n as f64))
+        })
+        .unwrap_or(most)
+}
+
+/// Internal steps per control step for speeds that vary in x, up to `max_speed`: ⌈ν / ½⌉ with
+/// ν = max_speed dt N, so that every step interpolates wherever its feet fall (the upwind
+/// scheme takes one).
+pub fn substeps_varying(max_speed: f64, n: usize, dt: f64, scheme: Scheme) -> usize {
     match scheme {
         Scheme::Upwind => 1,
         Scheme::Characteristic => {

@@ -305,3 +305,37 @@ fn fused_gives_three_steps_bits(adv: &Advection, u: [&[f64]; 3], s: [&[f64]; 3])
         assert_eq!(bits(got), bits(want), "fused");
     }
 }
+
+/// The internal steps of the characteristic scheme: as few as keep every foot a quarter cell or
+/// more from the nodes. The paper's grids at dt = 0.005 (CFL 0.25, 0.5, 1, 2.5, 5), unequal
+/// speeds whose halves would land on a node, and the bound ⌈ν / ½⌉ it never exceeds.
+#[test]
+fn substeps_keep_every_foot_off_the_nodes() {
+    let c = Scheme::Characteristic;
+    let paper = |n| substeps(&[1.0, 1.0], n, 0.005, c);
+    assert_eq!(
+        [50, 100, 200, 400, 500, 1000].map(paper),
+        [1, 1, 2, 3, 1, 2],
+        "CFL 0.25, 0.5, 1, 2, 2.5, 5"
+    );
+    // λ = 1, μ = 2 at N = 1000: CFL 5 and 10; two steps put μ's feet on nodes (5), three do not
+    // (5/3 and 10/3).
+    assert_eq!(substeps(&[1.0, 2.0], 1000, 0.005, c), 3);
+    // The sign of a speed does not matter; the upwind scheme always takes one step.
+    assert_eq!(substeps(&[-1.0, 1.0], 1000, 0.005, c), 2);
+    assert_eq!(substeps(&[1.0, 2.0], 100, 0.005, Scheme::Upwind), 1);
+    for (speeds, n) in [([1.0, 1.0], 1000), ([1.5, 0.8], 777), ([3.0, 0.1], 400)] {
+        for dt in [0.001, 0.0037, 0.005, 0.02] {
+            let s = substeps(&speeds, n, dt, c);
+            assert!(s <= substeps_varying(3.0, n, dt, c));
+            for speed in speeds {
+                let nu = speed * dt / s as f64 * n as f64;
+                let f = nu - nu.floor();
+                assert!(
+                    nu <= 0.5 || (0.25 - 1e-9..=0.75 + 1e-9).contains(&f),
+                    "{nu}"
+                );
+            }
+        }
+    }
+}

@@ -117,7 +117,7 @@ fn adaptive_step(bencher: Bencher, n: usize) {
 /// One adaptive control step without the kernel solve, at dt = 0.005: the plant step (Heun's
 /// predictor–corrector over its internal steps), the six swapping filters, the prediction
 /// errors and the update laws, with U from the gains of the first step. This is what a step
-/// costs beside its gains (10 internal steps at N = 1000).
+/// costs beside its gains (two internal steps of CFL 2.5 at N = 1000).
 #[divan::bench(args = [50, 200, 1000])]
 fn adaptive_step_outside_kernels(bencher: Bencher, n: usize) {
     let (cfg, mut c, mut plant, mut state) = adaptive_loop(n);

@@ -67,15 +67,16 @@ pub(super) fn foot_varying(j: usize, travel: &[f64], rightwards: bool, dt: f64) 
     Foot::Interior { start, w }
 }
 
-/// The longest stretch of interior feet whose stencils start a fixed number of nodes behind
-/// their point (foot j on nodes j − `offset` .. j − `offset` + 4): for a constant speed, every
-/// point away from the ends. Its weights are kept as four arrays, so that the step over it
+/// The longest stretch of interior feet whose stencils start a fixed number of nodes from their
+/// point (foot j on nodes j + o .. j + o + 4, o < 0 behind it, o > 0 ahead of a leftward speed
+/// above CFL 1): for a constant speed, every point away from the ends. Its weights are kept as four arrays, so that the step over it
 /// reads contiguous memory and vectorises, with the same arithmetic, point for point, as
 /// [`Foot::Interior`].
 #[derive(Debug, Clone)]
 pub(super) struct Shifted {
     first: usize,
-    offset: usize,
+    /// The first node of the first point's stencil.
+    from: usize,
     w: [Vec<f64>; 4],
 }
 
@@ -84,8 +85,10 @@ const MIN_SHIFTED: usize = 8;
 
 impl Shifted {
     pub(super) fn find(feet: &[Foot]) -> Option<Self> {
+        // The stencil's first node relative to the point: behind it for rightward speeds,
+        // ahead of it for leftward speeds above CFL 1.
         let lag = |j: usize| match feet[j] {
-            Foot::Interior { start, .. } if start <= j => Some(j - start),
+            Foot::Interior { start, .. } => Some(start as isize - j as isize),
             _ => None,
         };
         let (mut best, mut first) = ((0, 0), 0);
@@ -113,7 +116,7 @@ impl Shifted {
         });
         Some(Self {
             first,
-            offset: lag(first)?,
+            from: first.checked_add_signed(lag(first)?)?,
             w,
         })
     }
@@ -144,7 +147,7 @@ impl Shifted {
         unforced: &mut Unforced<'_>,
     ));
 
-    /// The nodes the stretch reads (from `first − offset`) and the points it writes (from
+    /// The nodes the stretch reads (from `from`) and the points it writes (from
     /// `first`), as slices of its length.
     #[inline(always)]
     fn weights(&self) -> (usize, usize, [&[f64]; 4]) {
@@ -152,7 +155,7 @@ impl Shifted {
         let [w0, w1, w2, w3] = &self.w;
         (
             len,
-            self.first - self.offset,
+            self.from,
             [&w0[..len], &w1[..len], &w2[..len], &w3[..len]],
         )
     }

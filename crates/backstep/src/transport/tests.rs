@@ -170,6 +170,7 @@ fn the_shifted_stretch_gives_the_per_point_loop_bit_for_bit() {
         (1.0, 0.3 / n as f64),
         (-1.7, 0.45 / n as f64),
         (2.0, 3.3 / n as f64),
+        (-1.0, 2.5 / n as f64),
     ] {
         cases.push((
             Advection::new(speed, n, dt, Scheme::Characteristic).unwrap(),

@@ -101,6 +101,26 @@ fn exact_backstepping_converges_at_integer_cfl_numbers() {
     }
 }
 
+/// Control steps ten times the paper's: the internal steps keep exact backstepping converging,
+/// on a coarse grid (five steps of CFL ½; one of CFL 2.5 stalled at 7.5·10⁻⁴) and a fine one
+/// (twenty of CFL 2.5; three of CFL 16.7 left the norm above 10).
+#[test]
+fn exact_backstepping_converges_with_long_control_steps() {
+    for n in [50, 1000] {
+        let cfg = SimConfig {
+            n,
+            dt: 0.05,
+            ..SimConfig::default()
+        };
+        let tr = exact_run(&cfg);
+        eprintln!(
+            "exact, N = {n}, dt = 0.05: ‖·‖(10) = {:.2e}",
+            norm_at(&tr, 10.0)
+        );
+        assert!(norm_at(&tr, 10.0) < 1e-5, "N = {n}");
+    }
+}
+
 #[test]
 fn a_diverging_run_stops_with_an_error_naming_the_time() {
     let cfg = SimConfig {

@@ -55,6 +55,20 @@ pub const MAX_SUBSTEP_CFL: f64 = 0.5;
 /// [`MAX_SUBSTEP_CFL`] may come: its fractional part stays in [1/4, 3/4].
 pub const MIN_CFL_FRACTION: f64 = 0.25;
 
+/// Largest CFL number of an internal step above [`MAX_SUBSTEP_CFL`].
+///
+/// A characteristic that enters through the inflow boundary during a step starts from data
+/// linear in time over the step, so the reflection ψ(0) = q φ(0) is followed only at the
+/// step's ends; over too many cells, or too long a distance ([`MAX_TRAVEL`]), that error keeps
+/// the closed loop from converging. Exact backstepping at N = 1000, dt = 0.05 reached 10⁻⁶ up
+/// to CFL 3.6 and stalled from CFL 4.2 on; at N = 50, dt = 0.05 one step of CFL 2.5 left
+/// 7.5·10⁻⁴ where five of CFL ½ left 4.2·10⁻⁶.
+pub const MAX_CFL: f64 = 2.5;
+
+/// Longest distance |c| h a characteristic travels in an internal step above
+/// [`MAX_SUBSTEP_CFL`]: that of the bundled run's control step (c dt = 0.005).
+pub const MAX_TRAVEL: f64 = 0.005;
+
 /// Internal steps per control step dt for the constant speeds `speeds` on N intervals.
 ///
 /// At an integer CFL number the characteristic step is an exact shift and, with couplings that
@@ -63,21 +77,22 @@ pub const MIN_CFL_FRACTION: f64 = 0.25;
 /// whose feet fall at least a quarter cell from the nodes interpolates, which couples
 /// neighbouring nodes as strongly as a step of CFL number ¼ to ½ does. The characteristic
 /// scheme therefore takes the fewest steps s ≥ 1 for which each speed's ν = |c| dt N / s is at
-/// most ½ or has a fractional part in [¼, ¾]; s = ⌈max ν / ½⌉ always qualifies. The upwind
-/// scheme takes one step (it needs CFL ≤ 1).
+/// most ½, or is at most [`MAX_CFL`] with a fractional part in [¼, ¾] and a travel |c| dt / s
+/// of at most [`MAX_TRAVEL`]; s = ⌈max ν / ½⌉ always qualifies. The upwind scheme takes one
+/// step (it needs CFL ≤ 1).
 pub fn substeps(speeds: &[f64], n: usize, dt: f64, scheme: Scheme) -> usize {
     let max_speed = speeds.iter().fold(0.0_f64, |a, c| a.max(c.abs()));
     let most = substeps_varying(max_speed, n, dt, scheme);
-    let interpolates = |nu: f64| {
+    let apart = |c: f64, h: f64| {
+        let nu = c.abs() * h * n as f64;
         let f = nu - nu.floor();
         nu <= MAX_SUBSTEP_CFL
-            || (MIN_CFL_FRACTION - 1e-9..=1.0 - MIN_CFL_FRACTION + 1e-9).contains(&f)
+            || (nu <= MAX_CFL + 1e-9
+                && c.abs() * h <= MAX_TRAVEL + 1e-12
+                && (MIN_CFL_FRACTION - 1e-9..=1.0 - MIN_CFL_FRACTION + 1e-9).contains(&f))
     };
     (1..most)
-        .find(|&s| {
-            let h = dt / s as f64;
-            speeds.iter().all(|c| interpolates(c.abs() * h * n as f64))
-        })
+        .find(|&s| speeds.iter().all(|&c| apart(c, dt / s as f64)))
         .unwrap_or(most)
 }
 

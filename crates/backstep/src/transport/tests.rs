@@ -308,8 +308,9 @@ fn fused_gives_three_steps_bits(adv: &Advection, u: [&[f64]; 3], s: [&[f64]; 3])
 }
 
 /// The internal steps of the characteristic scheme: as few as keep every foot a quarter cell or
-/// more from the nodes. The paper's grids at dt = 0.005 (CFL 0.25, 0.5, 1, 2.5, 5), unequal
-/// speeds whose halves would land on a node, and the bound ⌈ν / ½⌉ it never exceeds.
+/// more from the nodes, within CFL 2.5 and a travel of 0.005. The paper's grids at dt = 0.005
+/// (CFL 0.25, 0.5, 1, 2, 2.5, 5), unequal speeds whose halves would land on a node, a long step
+/// on a coarse grid, and the bound ⌈ν / ½⌉ it never exceeds.
 #[test]
 fn substeps_keep_every_foot_off_the_nodes() {
     let c = Scheme::Characteristic;
@@ -319,9 +320,11 @@ fn substeps_keep_every_foot_off_the_nodes() {
         [1, 1, 2, 3, 1, 2],
         "CFL 0.25, 0.5, 1, 2, 2.5, 5"
     );
-    // λ = 1, μ = 2 at N = 1000: CFL 5 and 10; two steps put μ's feet on nodes (5), three do not
-    // (5/3 and 10/3).
-    assert_eq!(substeps(&[1.0, 2.0], 1000, 0.005, c), 3);
+    // λ = 1, μ = 2 at N = 1000: CFL 5 and 10; two steps put μ's feet on nodes (5), three take
+    // it beyond CFL 2.5 (10/3), four do neither (1.25 and 2.5).
+    assert_eq!(substeps(&[1.0, 2.0], 1000, 0.005, c), 4);
+    // N = 50, dt = 0.05: CFL 2.5 in one step travels 0.05; the steps of CFL ½ remain (five).
+    assert_eq!(substeps(&[1.0, 1.0], 50, 0.05, c), 5);
     // The sign of a speed does not matter; the upwind scheme always takes one step.
     assert_eq!(substeps(&[-1.0, 1.0], 1000, 0.005, c), 2);
     assert_eq!(substeps(&[1.0, 2.0], 100, 0.005, Scheme::Upwind), 1);
@@ -330,10 +333,12 @@ fn substeps_keep_every_foot_off_the_nodes() {
             let s = substeps(&speeds, n, dt, c);
             assert!(s <= substeps_varying(3.0, n, dt, c));
             for speed in speeds {
-                let nu = speed * dt / s as f64 * n as f64;
+                let h = dt / s as f64;
+                let nu = speed * h * n as f64;
                 let f = nu - nu.floor();
+                let apart = (0.25 - 1e-9..=0.75 + 1e-9).contains(&f);
                 assert!(
-                    nu <= 0.5 || (0.25 - 1e-9..=0.75 + 1e-9).contains(&f),
+                    nu <= 0.5 || (apart && nu <= 2.5 + 1e-9 && speed * h <= 0.005 + 1e-12),
                     "{nu}"
                 );
             }

@@ -69,9 +69,9 @@ pub(super) fn foot_varying(j: usize, travel: &[f64], rightwards: bool, dt: f64) 
 
 /// The longest stretch of interior feet whose stencils start a fixed number of nodes from their
 /// point (foot j on nodes j + o .. j + o + 4, o < 0 behind it, o > 0 ahead of a leftward speed
-/// above CFL 1): for a constant speed, every point away from the ends. Its weights are kept as four arrays, so that the step over it
-/// reads contiguous memory and vectorises, with the same arithmetic, point for point, as
-/// [`Foot::Interior`].
+/// above CFL 1): for a constant speed, every point away from the ends. Its weights are kept as
+/// four arrays, so that the step over it reads contiguous memory and vectorises, with the same
+/// arithmetic, point for point, as [`Foot::Interior`].
 #[derive(Debug, Clone)]
 pub(super) struct Shifted {
     first: usize,

@@ -130,23 +130,32 @@ pub(crate) fn inner_unchecked(f: &[f64], g: &[f64]) -> f64 {
     h * (inner + 0.5 * (f[0] * g[0] + f[n] * g[n]))
 }
 
-/// K inner products [`inner_unchecked`] in one pass over the grid, each with its bits (the
-/// sums run in the same order, from the −0 that `Iterator::sum` starts from), so that the K
-/// sequential sums overlap instead of waiting on each other.
-pub(crate) fn inners<const K: usize>(pairs: [(&[f64], &[f64]); K]) -> [f64; K] {
-    let len = pairs[0].0.len();
-    debug_assert!(len >= 2 && pairs.iter().all(|(f, g)| f.len() == len && g.len() == len));
-    let pairs = pairs.map(|(f, g)| (&f[..len], &g[..len]));
+/// K inner products [`inner_unchecked`] of the pairs (v_p, v_q) of V grid vectors, in one pass
+/// over the grid that reads each vector once, each with its bits (the sums run in the same
+/// order, from the −0 that `Iterator::sum` starts from), so that the K sequential sums overlap
+/// in registers instead of waiting on each other.
+#[inline(always)]
+pub(crate) fn inners<const V: usize, const K: usize>(
+    v: [&[f64]; V],
+    pairs: [(usize, usize); K],
+) -> [f64; K] {
+    let len = v[0].len();
+    assert!(
+        len >= 2,
+        "inner products need a grid of at least one interval"
+    );
+    let v = v.map(|v| &v[..len]);
     let n = len - 1;
     let mut acc = [-0.0; K];
     for j in 1..n {
-        for (a, (f, g)) in acc.iter_mut().zip(&pairs) {
-            *a += f[j] * g[j];
+        let x: [f64; V] = std::array::from_fn(|k| v[k][j]);
+        for (a, &(p, q)) in acc.iter_mut().zip(&pairs) {
+            *a += x[p] * x[q];
         }
     }
     let h = 1.0 / n as f64;
     std::array::from_fn(|i| {
-        let (f, g) = pairs[i];
+        let (f, g) = (v[pairs[i].0], v[pairs[i].1]);
         h * (acc[i] + 0.5 * (f[0] * g[0] + f[n] * g[n]))
     })
 }
@@ -203,18 +212,13 @@ mod tests {
         let g: Vec<f64> = (0..=37).map(|j| (1.3 * j as f64).cos() / 7.0).collect();
         let neg: Vec<f64> = vec![-1.0; 38];
         let zero = vec![0.0; 38];
-        let pairs = [
-            (&f[..], &g[..]),
-            (&f, &f),
-            (&g, &neg),
-            (&zero, &neg),
-            (&neg, &zero),
-        ];
-        let got = inners(pairs);
+        let v = [&f[..], &g, &neg, &zero];
+        let pairs = [(0, 1), (0, 0), (1, 2), (3, 2), (2, 3)];
+        let got = inners(v, pairs);
         for (i, (a, b)) in pairs.into_iter().enumerate() {
             assert_eq!(
                 got[i].to_bits(),
-                inner_unchecked(a, b).to_bits(),
+                inner_unchecked(v[a], v[b]).to_bits(),
                 "pair {i}"
             );
         }

@@ -10,6 +10,7 @@
 //! with ê = ψ − ψ̂, τ̂ = φ − φ̂, and P setting θ_i to 0 when |m̂_i| ≥ m̄_i and θ_i m̂_i ≥ 0.
 
 use super::filters::Filters;
+use crate::grid::inners;
 use crate::plant::Theta;
 
 /// Projection P of one update θ_i at m̂_i with bound m̄_i.
@@ -30,8 +31,10 @@ pub fn update_rates(
     rho: &Theta,
     m_bar: &Theta,
 ) -> Theta {
-    let [n1n1, n2n2, n3n3, z1z1, z2z2, n1e, n2e, z1t, z2t] =
-        law_inners([&f.n1, &f.n2, &f.n3, &f.z1, &f.z2, e_hat, tau_hat]);
+    let [n1n1, n2n2, n3n3, z1z1, z2z2, n1e, n2e, z1t, z2t] = inners(
+        [&f.n1, &f.n2, &f.n3, &f.z1, &f.z2, e_hat, tau_hat],
+        LAW_PAIRS,
+    );
     let norm_n = 1.0 + n1n1 + n2n2 + n3n3;
     let norm_z = 1.0 + z1z1 + z2z2;
     let norm_z0 = 1.0 + f.z1[0] * f.z1[0] + f.z2[0] * f.z2[0];
@@ -44,55 +47,29 @@ pub fn update_rates(
     std::array::from_fn(|i| project(theta[i], m_hat[i], m_bar[i]))
 }
 
-/// The nine trapezoidal inner products of the laws, ∫ n1², ∫ n2², ∫ n3², ∫ z1², ∫ z2², ∫ n1 ê,
-/// ∫ n2 ê, ∫ z1 τ̂, ∫ z2 τ̂, in one pass over the seven grid vectors they read (n1, n2, n3, z1,
-/// z2, ê, τ̂): each with the bits of [`crate::grid::inner_unchecked`] (its interior sum in the
-/// same order, from −0), the nine sums overlapping in registers.
-fn law_inners(v: [&[f64]; 7]) -> [f64; 9] {
-    let len = v[0].len();
-    assert!(len >= 2, "the laws need a grid of at least one interval");
-    let [n1, n2, n3, z1, z2, e, t] = v.map(|v| &v[..len]);
-    let mut acc = [-0.0; 9];
-    let n = len - 1;
-    for j in 1..n {
-        let (a, b, c, y1, y2) = (n1[j], n2[j], n3[j], z1[j], z2[j]);
-        let (ej, tj) = (e[j], t[j]);
-        acc[0] += a * a;
-        acc[1] += b * b;
-        acc[2] += c * c;
-        acc[3] += y1 * y1;
-        acc[4] += y2 * y2;
-        acc[5] += a * ej;
-        acc[6] += b * ej;
-        acc[7] += y1 * tj;
-        acc[8] += y2 * tj;
-    }
-    let pairs = [
-        (n1, n1),
-        (n2, n2),
-        (n3, n3),
-        (z1, z1),
-        (z2, z2),
-        (n1, e),
-        (n2, e),
-        (z1, t),
-        (z2, t),
-    ];
-    let h = 1.0 / n as f64;
-    std::array::from_fn(|i| {
-        let (f, g) = pairs[i];
-        h * (acc[i] + 0.5 * (f[0] * g[0] + f[n] * g[n]))
-    })
-}
+/// The laws' nine inner products as pairs of the seven grid vectors [n1, n2, n3, z1, z2, ê, τ̂]
+/// ([`inners`] reads each vector once): ∫ n1², ∫ n2², ∫ n3², ∫ z1², ∫ z2², ∫ n1 ê, ∫ n2 ê,
+/// ∫ z1 τ̂, ∫ z2 τ̂.
+const LAW_PAIRS: [(usize, usize); 9] = [
+    (0, 0),
+    (1, 1),
+    (2, 2),
+    (3, 3),
+    (4, 4),
+    (0, 5),
+    (1, 5),
+    (3, 6),
+    (4, 6),
+];
 
 #[cfg(test)]
 mod tests {
-    use super::{law_inners, project};
-    use crate::grid::inner_unchecked;
+    use super::{project, LAW_PAIRS};
+    use crate::grid::{inner_unchecked, inners};
 
     /// Each of the nine sums has the bits of its own inner product, signed zeros included.
     #[test]
-    fn law_inners_give_the_bits_of_one_inner_product_at_a_time() {
+    fn the_laws_inner_products_give_the_bits_of_one_at_a_time() {
         let v: Vec<Vec<f64>> = (0..7)
             .map(|k| {
                 (0..=53)
@@ -103,7 +80,7 @@ mod tests {
         let zero = vec![-0.0; 54];
         for e in [&v[5], &zero] {
             let [n1, n2, n3, z1, z2, _, t] = std::array::from_fn(|k| &v[k][..]);
-            let got = law_inners([n1, n2, n3, z1, z2, e, t]);
+            let got = inners([n1, n2, n3, z1, z2, e, t], LAW_PAIRS);
             let pairs = [(n1, n1), (n2, n2), (n3, n3), (z1, z1), (z2, z2)];
             let more = [(n1, &e[..]), (n2, e), (z1, t), (z2, t)];
             for (k, (f, g)) in pairs.into_iter().chain(more).enumerate() {

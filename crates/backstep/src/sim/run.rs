@@ -334,7 +334,7 @@ impl ClosedLoop {
                 });
             }
             state.phi[n] = u;
-            let [pp, ff] = inners([(&state.psi, &state.psi), (&state.phi, &state.phi)]);
+            let [pp, ff] = inners([&state.psi, &state.phi], [(0, 0), (1, 1)]);
             let (np, nf) = (pp.sqrt(), ff.sqrt());
             if !(np + nf).is_finite() || np + nf > cfg.divergence_bound {
                 return Err(Error::Diverged {

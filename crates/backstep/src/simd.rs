@@ -56,3 +56,24 @@ macro_rules! avx_twin {
     };
 }
 pub(crate) use avx_twin;
+
+/// The registers a loop with an AVX twin runs on: AVX where the processor has it, or baseline
+/// x86-64 (the tests' reference; both give the same bits).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Lanes {
+    Detect,
+    #[cfg_attr(not(test), allow(dead_code))]
+    Portable,
+}
+
+impl Lanes {
+    /// Whether to take the AVX twin: `Detect` on a processor with AVX.
+    #[inline]
+    pub(crate) fn avx(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if self == Lanes::Detect {
+            return std::arch::is_x86_feature_detected!("avx");
+        }
+        false
+    }
+}

@@ -24,7 +24,7 @@ use super::{Gains, Kernels};
 use crate::error::{Error, Result};
 use crate::grid::{check_n, Triangle};
 use crate::plant::PlantParams;
-use crate::simd::avx_twin;
+use crate::simd::Lanes;
 
 /// Reusable workspace: after [`KernelSolver::new`] no solve allocates.
 #[derive(Debug, Clone)]
@@ -100,6 +100,80 @@ struct Rows {
     cur_f: Vec<f64>,
 }
 
+/// Rows i−1 (α, β, F, length i) and i−2 (α, F, length i−1; empty for i ≤ 1) to read and
+/// row i (α, β, F, length i+1) to write.
+type RowsAt<'a> = ([&'a [f64]; 3], [&'a [f64]; 2], [&'a mut [f64]; 3]);
+
+/// Where a march keeps its rows: row i is written while rows i−1 and i−2 are read.
+trait RowStore {
+    /// The rows around row i; called for i = 0, 1, …, N in turn.
+    fn rows(&mut self, i: usize) -> RowsAt<'_>;
+}
+
+impl RowStore for Rows {
+    /// Three rolling row buffers: prev2 ← prev, prev ← cur, and the old prev2 becomes cur.
+    #[inline(always)]
+    fn rows(&mut self, i: usize) -> RowsAt<'_> {
+        if i > 0 {
+            std::mem::swap(&mut self.prev2_alpha, &mut self.prev_alpha);
+            std::mem::swap(&mut self.prev_alpha, &mut self.cur_alpha);
+            std::mem::swap(&mut self.prev_beta, &mut self.cur_beta);
+            std::mem::swap(&mut self.prev2_f, &mut self.prev_f);
+            std::mem::swap(&mut self.prev_f, &mut self.cur_f);
+        }
+        let i2 = i.saturating_sub(1);
+        (
+            [
+                &self.prev_alpha[..i],
+                &self.prev_beta[..i],
+                &self.prev_f[..i],
+            ],
+            [&self.prev2_alpha[..i2], &self.prev2_f[..i2]],
+            [
+                &mut self.cur_alpha[..=i],
+                &mut self.cur_beta[..=i],
+                &mut self.cur_f[..=i],
+            ],
+        )
+    }
+}
+
+/// The whole triangle as the rows' store (α, β packed by row), with F in rolling buffers.
+struct TriangleRows<'a> {
+    alpha: &'a mut [f64],
+    beta: &'a mut [f64],
+    f: &'a mut Rows,
+}
+
+impl RowStore for TriangleRows<'_> {
+    fn rows(&mut self, i: usize) -> RowsAt<'_> {
+        let f = &mut *self.f;
+        if i > 0 {
+            std::mem::swap(&mut f.prev2_f, &mut f.prev_f);
+            std::mem::swap(&mut f.prev_f, &mut f.cur_f);
+        }
+        let s = Triangle::row_start(i);
+        let (pa, ca) = self.alpha.split_at_mut(s);
+        let (pb, cb) = self.beta.split_at_mut(s);
+        let p0 = if i >= 1 {
+            Triangle::row_start(i - 1)
+        } else {
+            0
+        };
+        let p2 = if i >= 2 {
+            Triangle::row_start(i - 2)
+        } else {
+            0
+        };
+        let i2 = i.saturating_sub(1);
+        (
+            [&pa[p0..], &pb[p0..], &f.prev_f[..i]],
+            [&pa[p2..p2 + i2], &f.prev2_f[..i2]],
+            [&mut ca[..=i], &mut cb[..=i], &mut f.cur_f[..=i]],
+        )
+    }
+}
+
 /// Per-solve constants of the march.
 struct Coeffs {
     h: f64,
@@ -142,11 +216,6 @@ struct Coeffs {
     on_nodes: bool,
     params: PlantParams,
 }
-
-/// Shortest row that the march runs with AVX. Four-lane loads of rows that are not 32-byte
-/// aligned split cache lines; on short rows that costs more than the wider lanes save (at
-/// N = 50 the AVX march measured up to 1.4× slower, from N = 200 on 1.3–1.5× faster).
-const AVX_MIN_ROW: usize = 64;
 
 /// Smallest pivot of a local trapezoid or Adams–Moulton system that the march accepts.
 const MIN_PIVOT: f64 = 1e-3;
@@ -436,32 +505,6 @@ impl Coeffs {
         cf[0] = self.c * ca[0] + self.m3 * cb[0];
     }
 
-    /// Fill row i (`cur`: α, β, F, length i+1) from rows i−1 (`prev`: α, β, F, length i)
-    /// and i−2 (`prev2`: α, F, length i−1, empty for i = 1). Rows of at least
-    /// [`AVX_MIN_ROW`] points run with AVX where the processor has it (`crate::simd`).
-    fn row(
-        &self,
-        i: usize,
-        prev: [&[f64]; 3],
-        prev2: [&[f64]; 2],
-        cur: [&mut [f64]; 3],
-        feet: &[(usize, Foot)],
-    ) {
-        if i >= AVX_MIN_ROW {
-            self.row_wide(i, prev, prev2, cur, feet);
-        } else {
-            self.row_portable(i, prev, prev2, cur, feet);
-        }
-    }
-
-    avx_twin!(row_wide, row_avx, row_portable, (
-        i: usize,
-        prev: [&[f64]; 3],
-        prev2: [&[f64]; 2],
-        cur: [&mut [f64]; 3],
-        feet: &[(usize, Foot)],
-    ));
-
     /// The last j of row i's uniform band (below 2: no band).
     fn band_end(&self, i: usize) -> usize {
         let reach = if self.on_nodes { 0 } else { 2 };
@@ -481,8 +524,10 @@ impl Coeffs {
         off_band.map(move |j| (j, self.foot(i, j)))
     }
 
+    /// Fill row i (`cur`: α, β, F, length i+1) from rows i−1 (`prev`: α, β, F, length i)
+    /// and i−2 (`prev2`: α, F, length i−1, empty for i = 1).
     #[inline(always)]
-    fn row_portable(
+    fn row(
         &self,
         i: usize,
         prev: [&[f64]; 3],
@@ -579,7 +624,9 @@ impl KernelSolver {
 
     /// Gains α(1, ·), β(1, ·) into `out` (length N+1 each), O(N) memory, no allocation.
     pub fn gains(&mut self, params: &PlantParams, out: &mut Gains) -> Result<()> {
-        self.march_rows(params, out, |_, _| {})
+        out.check_len(self.n)?;
+        self.march_rows(params, |_, _| {})?;
+        self.last_row(out)
     }
 
     /// The gains as [`KernelSolver::gains`], and max |α|, max |β| over the whole triangle,
@@ -589,74 +636,28 @@ impl KernelSolver {
         params: &PlantParams,
         out: &mut Gains,
     ) -> Result<(f64, f64)> {
+        out.check_len(self.n)?;
         let (mut a_max, mut b_max) = (0.0_f64, 0.0_f64);
-        self.march_rows(params, out, |a, b| {
+        let on_row = |a: &[f64], b: &[f64]| {
             a_max = a.iter().fold(a_max, |m, v| m.max(v.abs()));
             b_max = b.iter().fold(b_max, |m, v| m.max(v.abs()));
-        })?;
+        };
+        self.march_rows(params, on_row)?;
+        self.last_row(out)?;
         Ok((a_max, b_max))
-    }
-
-    /// March rows 0..=N in two row buffers, calling `on_row(α_i, β_i)` on each; the last row
-    /// goes into `out`.
-    fn march_rows(
-        &mut self,
-        params: &PlantParams,
-        out: &mut Gains,
-        mut on_row: impl FnMut(&[f64], &[f64]),
-    ) -> Result<()> {
-        out.check_len(self.n)?;
-        let n = self.n;
-        let co = Coeffs::new(params, n)?;
-        let Self { rows, feet, .. } = self;
-        feet.prepare(&co, n, FEET_BYTES);
-        co.row0(
-            &mut rows.cur_alpha[..1],
-            &mut rows.cur_beta[..1],
-            &mut rows.cur_f[..1],
-        );
-        on_row(&rows.cur_alpha[..1], &rows.cur_beta[..1]);
-        for i in 1..=n {
-            // prev2 ← prev, prev ← cur; the old prev2 becomes the new cur.
-            std::mem::swap(&mut rows.prev2_alpha, &mut rows.prev_alpha);
-            std::mem::swap(&mut rows.prev_alpha, &mut rows.cur_alpha);
-            std::mem::swap(&mut rows.prev_beta, &mut rows.cur_beta);
-            std::mem::swap(&mut rows.prev2_f, &mut rows.prev_f);
-            std::mem::swap(&mut rows.prev_f, &mut rows.cur_f);
-            let i2 = i.saturating_sub(1);
-            co.row(
-                i,
-                [
-                    &rows.prev_alpha[..i],
-                    &rows.prev_beta[..i],
-                    &rows.prev_f[..i],
-                ],
-                [&rows.prev2_alpha[..i2], &rows.prev2_f[..i2]],
-                [
-                    &mut rows.cur_alpha[..=i],
-                    &mut rows.cur_beta[..=i],
-                    &mut rows.cur_f[..=i],
-                ],
-                feet.row(&co, i),
-            );
-            on_row(&rows.cur_alpha[..=i], &rows.cur_beta[..=i]);
-        }
-        out.alpha.copy_from_slice(&rows.cur_alpha);
-        out.beta.copy_from_slice(&rows.cur_beta);
-        finite_or_overflow(&out.alpha, &out.beta, n)
     }
 
     /// Both kernels on the whole triangle into `out` (which must have `out.n == N`).
     pub fn kernels(&mut self, params: &PlantParams, out: &mut Kernels) -> Result<()> {
-        self.kernels_with(params, out, Coeffs::row)
+        self.kernels_with(params, out, Lanes::Detect)
     }
 
-    /// [`KernelSolver::kernels`] with each row filled by `row` (the tests' portable rows).
+    /// [`KernelSolver::kernels`] on the given lanes.
     fn kernels_with(
         &mut self,
         params: &PlantParams,
         out: &mut Kernels,
-        row: impl Fn(&Coeffs, usize, [&[f64]; 3], [&[f64]; 2], [&mut [f64]; 3], &[(usize, Foot)]),
+        lanes: Lanes,
     ) -> Result<()> {
         let len = Triangle { n: self.n }.len();
         if out.n != self.n || out.alpha.len() != len || out.beta.len() != len {
@@ -666,38 +667,103 @@ impl KernelSolver {
                 got: out.alpha.len(),
             });
         }
-        let co = Coeffs::new(params, self.n)?;
-        let Self { rows, feet, n, .. } = self;
-        feet.prepare(&co, *n, FEET_BYTES);
-        co.row0(
-            &mut out.alpha[..1],
-            &mut out.beta[..1],
-            &mut rows.cur_f[..1],
-        );
-        for i in 1..=*n {
-            std::mem::swap(&mut rows.prev2_f, &mut rows.prev_f);
-            std::mem::swap(&mut rows.prev_f, &mut rows.cur_f);
-            let s = Triangle::row_start(i);
-            let (pa, ca) = out.alpha.split_at_mut(s);
-            let (pb, cb) = out.beta.split_at_mut(s);
-            let p0 = Triangle::row_start(i - 1);
-            let p2 = if i >= 2 {
-                Triangle::row_start(i - 2)
-            } else {
-                0
-            };
-            let i2 = i.saturating_sub(1);
-            row(
-                &co,
-                i,
-                [&pa[p0..], &pb[p0..], &rows.prev_f[..i]],
-                [&pa[p2..p2 + i2], &rows.prev2_f[..i2]],
-                [&mut ca[..=i], &mut cb[..=i], &mut rows.cur_f[..=i]],
-                feet.row(&co, i),
-            );
-        }
-        finite_or_overflow(&out.alpha, &out.beta, *n)
+        let Self { n, rows, feet } = self;
+        let mut store = TriangleRows {
+            alpha: &mut out.alpha,
+            beta: &mut out.beta,
+            f: rows,
+        };
+        march(params, *n, &mut store, feet, lanes, |_, _| {})?;
+        finite_or_overflow(&out.alpha, &out.beta, self.n)
     }
+
+    /// March rows 0..=N in the row buffers (row N stays in `rows.cur_*`), calling
+    /// `on_row(α_i, β_i)` on each.
+    fn march_rows(
+        &mut self,
+        params: &PlantParams,
+        on_row: impl FnMut(&[f64], &[f64]),
+    ) -> Result<()> {
+        let lanes = Lanes::Detect;
+        march(
+            params,
+            self.n,
+            &mut *self.rows,
+            &mut self.feet,
+            lanes,
+            on_row,
+        )
+    }
+
+    /// Row N of the last march into `out`, checked finite.
+    fn last_row(&self, out: &mut Gains) -> Result<()> {
+        out.alpha.copy_from_slice(&self.rows.cur_alpha);
+        out.beta.copy_from_slice(&self.rows.cur_beta);
+        finite_or_overflow(&out.alpha, &out.beta, self.n)
+    }
+}
+
+/// March rows 0..=N of the plant `params` on N intervals in `store`, calling
+/// `on_row(α_i, β_i)` on each, on the given lanes.
+fn march(
+    params: &PlantParams,
+    n: usize,
+    store: &mut impl RowStore,
+    feet: &mut Feet,
+    lanes: Lanes,
+    on_row: impl FnMut(&[f64], &[f64]),
+) -> Result<()> {
+    let co = Coeffs::new(params, n)?;
+    feet.prepare(&co, n, FEET_BYTES);
+    let avx = lanes.avx();
+    #[cfg(target_arch = "x86_64")]
+    if avx {
+        // SAFETY: the processor supports AVX (`Lanes::avx`).
+        unsafe { march_avx(&co, n, store, feet, on_row) };
+        return Ok(());
+    }
+    let _ = avx;
+    march_portable(&co, n, store, feet, on_row);
+    Ok(())
+}
+
+/// The rows of [`march`], compiled as they are and inside the AVX twin [`march_avx`], with
+/// the rows inlined into one loop: the coefficients stay in registers from row to row, and
+/// short rows get the wide lanes too (at N = 50 the gains measured 4.8 → 3.4 µs against
+/// AVX rows from 64 points on, called one by one).
+#[inline(always)]
+fn march_portable(
+    co: &Coeffs,
+    n: usize,
+    store: &mut impl RowStore,
+    feet: &mut Feet,
+    mut on_row: impl FnMut(&[f64], &[f64]),
+) {
+    let (_, _, [ca, cb, cf]) = store.rows(0);
+    co.row0(ca, cb, cf);
+    on_row(ca, cb);
+    for i in 1..=n {
+        let (prev, prev2, [ca, cb, cf]) = store.rows(i);
+        co.row(i, prev, prev2, [&mut *ca, &mut *cb, cf], feet.row(co, i));
+        on_row(ca, cb);
+    }
+}
+
+/// [`march_portable`] with AVX enabled (the same operations, so the same bits).
+///
+/// # Safety
+///
+/// The processor must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn march_avx(
+    co: &Coeffs,
+    n: usize,
+    store: &mut impl RowStore,
+    feet: &mut Feet,
+    on_row: impl FnMut(&[f64], &[f64]),
+) {
+    march_portable(co, n, store, feet, on_row)
 }
 
 fn finite_or_overflow(a: &[f64], b: &[f64], n: usize) -> Result<()> {
@@ -744,12 +810,12 @@ mod tests {
         }
     }
 
-    /// The rows that run with AVX (from [`AVX_MIN_ROW`] points on) give the portable loop's
-    /// bits: the whole triangle marched with the portable row alone is the solver's, for
-    /// feet on nodes (λ = μ) and between them (λ/μ = 17/6).
+    /// The march with AVX gives the portable march's bits: the whole triangle marched on
+    /// baseline x86-64 registers is the solver's, for feet on nodes (λ = μ) and between them
+    /// (λ/μ = 17/6), on rows short and long.
     #[test]
     fn avx_rows_give_the_portable_rows_bits() {
-        let n = AVX_MIN_ROW + 40;
+        let n = 104;
         for (lambda, mu) in [(1.0, 1.0), (17.0, 6.0)] {
             let p = PlantParams::new(lambda, mu, 0.7, [0.4, -0.6, 1.0, 0.8]).unwrap();
             let mut want = Kernels::zeros(n);
@@ -760,7 +826,7 @@ mod tests {
             let mut portable = Kernels::zeros(n);
             KernelSolver::new(n)
                 .unwrap()
-                .kernels_with(&p, &mut portable, Coeffs::row_portable)
+                .kernels_with(&p, &mut portable, Lanes::Portable)
                 .unwrap();
             let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(

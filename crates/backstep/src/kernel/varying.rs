@@ -37,7 +37,7 @@ use crate::error::{Error, Result};
 use crate::grid::{check_n, Triangle};
 use crate::plant::Theta;
 use crate::plant::VaryingGrid;
-use crate::simd::avx_twin;
+use crate::simd::Lanes;
 
 /// Smallest pivot of a local trapezoid system that the march accepts (as in [`super::march`]).
 const MIN_PIVOT: f64 = 1e-3;
@@ -397,7 +397,7 @@ impl VaryingSolver {
     /// The gains α(1, ·), β(1, ·) for m_i = θ_i g_i into `out`, O(N) memory, no allocation.
     pub fn gains(&mut self, theta: &Theta, out: &mut Gains) -> Result<()> {
         out.check_len(self.grid.n)?;
-        self.march(theta, |_, _, _| {})?;
+        self.march(theta, Lanes::Detect, |_, _, _| {})?;
         out.alpha.copy_from_slice(&self.cur_alpha);
         out.beta.copy_from_slice(&self.cur_beta);
         Ok(())
@@ -407,7 +407,7 @@ impl VaryingSolver {
     pub fn gains_and_max_abs(&mut self, theta: &Theta, out: &mut Gains) -> Result<(f64, f64)> {
         out.check_len(self.grid.n)?;
         let (mut a_max, mut b_max) = (0.0_f64, 0.0_f64);
-        self.march(theta, |_, a, b| {
+        self.march(theta, Lanes::Detect, |_, a, b| {
             a_max = a.iter().fold(a_max, |m, v| m.max(v.abs()));
             b_max = b.iter().fold(b_max, |m, v| m.max(v.abs()));
         })?;
@@ -418,6 +418,11 @@ impl VaryingSolver {
 
     /// Both kernels on the whole triangle into `out` (which must have `out.n == N`).
     pub fn kernels(&mut self, theta: &Theta, out: &mut Kernels) -> Result<()> {
+        self.kernels_with(theta, out, Lanes::Detect)
+    }
+
+    /// [`VaryingSolver::kernels`] on the given lanes.
+    fn kernels_with(&mut self, theta: &Theta, out: &mut Kernels, lanes: Lanes) -> Result<()> {
         let n = self.grid.n;
         let len = Triangle { n }.len();
         if out.n != n || out.alpha.len() != len || out.beta.len() != len {
@@ -427,7 +432,7 @@ impl VaryingSolver {
                 got: out.alpha.len(),
             });
         }
-        self.march(theta, |i, a, b| {
+        self.march(theta, lanes, |i, a, b| {
             let s = Triangle::row_start(i);
             out.alpha[s..=s + i].copy_from_slice(a);
             out.beta[s..=s + i].copy_from_slice(b);
@@ -461,6 +466,7 @@ impl VaryingSolver {
     fn march(
         &mut self,
         theta: &Theta,
+        lanes: Lanes,
         mut on_row: impl FnMut(usize, &[f64], &[f64]),
     ) -> Result<()> {
         if let Some((i, v)) = theta.iter().enumerate().find(|(_, v)| !v.is_finite()) {
@@ -492,7 +498,7 @@ impl VaryingSolver {
         self.rhs_at(0, 0);
         on_row(0, &self.cur_alpha[..1], &self.cur_beta[..1]);
         let mut plans = std::mem::take(&mut self.plans);
-        let rows = self.rows(&mut plans, on_row);
+        let rows = self.rows(&mut plans, lanes, on_row);
         self.plans = plans;
         rows?;
         if self
@@ -507,8 +513,44 @@ impl VaryingSolver {
         }
     }
 
-    /// Rows 1..=N of the march, with the feet from `plans`.
+    /// Rows 1..=N of the march, with the feet from `plans`, on the given lanes: as compiled
+    /// and inside an AVX twin ([`VaryingSolver::rows_avx`]), with the rows inlined into one
+    /// loop (at N = 50 the gains measured 21.1 → 18.7 µs against the runs alone with AVX).
     fn rows(
+        &mut self,
+        plans: &mut Plans,
+        lanes: Lanes,
+        on_row: impl FnMut(usize, &[f64], &[f64]),
+    ) -> Result<()> {
+        let avx = lanes.avx();
+        #[cfg(target_arch = "x86_64")]
+        if avx {
+            // SAFETY: the processor supports AVX (`Lanes::avx`).
+            return unsafe { self.rows_avx(plans, on_row) };
+        }
+        let _ = avx;
+        self.rows_portable(plans, on_row)
+    }
+
+    /// [`VaryingSolver::rows_portable`] with AVX enabled (the same operations, so the same
+    /// bits).
+    ///
+    /// # Safety
+    ///
+    /// The processor must support AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn rows_avx(
+        &mut self,
+        plans: &mut Plans,
+        on_row: impl FnMut(usize, &[f64], &[f64]),
+    ) -> Result<()> {
+        self.rows_portable(plans, on_row)
+    }
+
+    /// The loop of [`VaryingSolver::rows`].
+    #[inline(always)]
+    fn rows_portable(
         &mut self,
         plans: &mut Plans,
         mut on_row: impl FnMut(usize, &[f64], &[f64]),
@@ -720,6 +762,7 @@ impl VaryingSolver {
     /// w0 F_ij + w1 F(row i−1) + w2 F(row i−2) of the quadratic through the three points,
     /// when the characteristic's point on row i−2 exists; the trapezoid rule otherwise (and
     /// from the diagonal or from ξ = 0).
+    #[inline(always)]
     fn row(&mut self, i: usize, segments: &[Segment]) -> Result<()> {
         let r = self.grid.q * self.grid.lambda[0] / self.grid.mu[0];
         let m4x = self.tables.m4[i];
@@ -771,7 +814,7 @@ impl VaryingSolver {
                         f_alpha: &mut self.rhs.cur_a,
                         f_beta: &mut self.rhs.cur_b,
                     };
-                    if !rows.run(run, out) {
+                    if !rows.run_portable(run, out) {
                         let t = &self.tables;
                         let bad = (run.j0..run.j1)
                             .map(|j| local_system([am[0]; 2], t.local(j), m4x).1)
@@ -912,8 +955,6 @@ fn at3(v: &[&[f64]; 3], t: usize) -> [f64; 3] {
 }
 
 impl RunRow<'_> {
-    avx_twin!(run, run_avx, run_portable, (run: Run, out: RunOut<'_>) -> bool);
-
     /// α, β and the right-hand sides along both ([`rhs`]) at the run's points, with the
     /// operations of [`VaryingSolver::row`] for a point with both feet on row i−1 and both
     /// second points; false when a local system's determinant is below [`MIN_PIVOT`] or NaN.
@@ -1018,9 +1059,10 @@ mod tests {
     use super::*;
     use crate::plant::{Coefficient, VaryingPlant};
 
-    /// The runs give the bits of the same points marched one by one, on plants whose
-    /// characteristics reach rows, the diagonal and ξ = 0, with λ/μ from about 0.1 to 6
-    /// (stencils shifted by a fraction of a node up to several nodes), and with m2 = 0.
+    /// The runs give the bits of the same points marched one by one, with AVX or without, on
+    /// plants whose characteristics reach rows, the diagonal and ξ = 0, with λ/μ from about
+    /// 0.1 to 6 (stencils shifted by a fraction of a node up to several nodes), and with
+    /// m2 = 0.
     #[test]
     fn runs_give_the_bits_of_the_points_one_by_one() {
         let e = |s: &str| Coefficient::Expression(s.into());
@@ -1072,6 +1114,12 @@ mod tests {
                     assert_eq!(bits(&a.alpha), bits(&b.alpha), "N = {n}, θ = {theta:?}");
                     assert_eq!(bits(&a.beta), bits(&b.beta), "N = {n}, θ = {theta:?}");
                     per_row.kernels(&theta, &mut b).unwrap();
+                    assert_eq!(bits(&a.alpha), bits(&b.alpha), "N = {n}, θ = {theta:?}");
+                    assert_eq!(bits(&a.beta), bits(&b.beta), "N = {n}, θ = {theta:?}");
+                    // The march with AVX gives the bits of the march on baseline registers.
+                    points
+                        .kernels_with(&theta, &mut b, Lanes::Portable)
+                        .unwrap();
                     assert_eq!(bits(&a.alpha), bits(&b.alpha), "N = {n}, θ = {theta:?}");
                     assert_eq!(bits(&a.beta), bits(&b.beta), "N = {n}, θ = {theta:?}");
                 }

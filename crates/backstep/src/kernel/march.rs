@@ -524,20 +524,24 @@ impl Coeffs {
         off_band.map(move |j| (j, self.foot(i, j)))
     }
 
-    /// Fill row i (`cur`: α, β, F, length i+1) from rows i−1 (`prev`: α, β, F, length i)
-    /// and i−2 (`prev2`: α, F, length i−1, empty for i = 1).
+    /// Fill row i (`ca`, `cb`, `cf`: α, β, F, length i+1) from rows i−1 and i−2 (`prev`:
+    /// α, β, F of row i−1, length i, and α, F of row i−2, length i−1, empty for i = 1).
+    ///
+    /// The row's three outputs are parameters of their own: a mutable reference parameter
+    /// tells the compiler that nothing else reaches its memory, so the band's loop runs
+    /// without checks for overlap (an array of them does not; at N = 50 the gains measured
+    /// 5–20 % faster without the checks).
     #[inline(always)]
     fn row(
         &self,
         i: usize,
-        prev: [&[f64]; 3],
-        prev2: [&[f64]; 2],
-        cur: [&mut [f64]; 3],
+        prev: [&[f64]; 5],
+        ca: &mut [f64],
+        cb: &mut [f64],
+        cf: &mut [f64],
         feet: &[(usize, Foot)],
     ) {
-        let [pa, pb, pf] = prev;
-        let [ppa, ppf] = prev2;
-        let [ca, cb, cf] = cur;
+        let [pa, pb, pf, ppa, ppf] = prev;
         debug_assert!(i >= 1 && pa.len() == i && ca.len() == i + 1);
         let x_i = i as f64 * self.h;
         ca[i] = self.alpha_diag;
@@ -743,8 +747,8 @@ fn march_portable(
     co.row0(ca, cb, cf);
     on_row(ca, cb);
     for i in 1..=n {
-        let (prev, prev2, [ca, cb, cf]) = store.rows(i);
-        co.row(i, prev, prev2, [&mut *ca, &mut *cb, cf], feet.row(co, i));
+        let ([pa, pb, pf], [ppa, ppf], [ca, cb, cf]) = store.rows(i);
+        co.row(i, [pa, pb, pf, ppa, ppf], ca, cb, cf, feet.row(co, i));
         on_row(ca, cb);
     }
 }

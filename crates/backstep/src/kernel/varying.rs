@@ -808,13 +808,14 @@ impl VaryingSolver {
                         am,
                         m4x,
                     };
-                    let out = RunOut {
-                        alpha: &mut self.cur_alpha,
-                        beta: &mut self.cur_beta,
-                        f_alpha: &mut self.rhs.cur_a,
-                        f_beta: &mut self.rhs.cur_b,
-                    };
-                    if !rows.run_portable(run, out) {
+                    let ok = rows.run_portable(
+                        run,
+                        &mut self.cur_alpha,
+                        &mut self.cur_beta,
+                        &mut self.rhs.cur_a,
+                        &mut self.rhs.cur_b,
+                    );
+                    if !ok {
                         let t = &self.tables;
                         let bad = (run.j0..run.j1)
                             .map(|j| local_system([am[0]; 2], t.local(j), m4x).1)
@@ -920,14 +921,6 @@ struct RunRow<'a> {
     m4x: f64,
 }
 
-/// What a run writes on row i: α, β and the right-hand sides along both.
-struct RunOut<'a> {
-    alpha: &'a mut [f64],
-    beta: &'a mut [f64],
-    f_alpha: &'a mut [f64],
-    f_beta: &'a mut [f64],
-}
-
 /// Three slices of `len` values from k, k+1, k+2.
 #[inline(always)]
 fn three(v: &[f64], k: usize, len: usize) -> [&[f64]; 3] {
@@ -957,9 +950,19 @@ fn at3(v: &[&[f64]; 3], t: usize) -> [f64; 3] {
 impl RunRow<'_> {
     /// α, β and the right-hand sides along both ([`rhs`]) at the run's points, with the
     /// operations of [`VaryingSolver::row`] for a point with both feet on row i−1 and both
-    /// second points; false when a local system's determinant is below [`MIN_PIVOT`] or NaN.
+    /// second points, into row i's α, β and right-hand sides; false when a local system's
+    /// determinant is below [`MIN_PIVOT`] or NaN. The four outputs are parameters of their own,
+    /// so that the compiler knows nothing else reaches them (no checks for overlap in the
+    /// loops).
     #[inline(always)]
-    fn run_portable(&self, run: Run, out: RunOut<'_>) -> bool {
+    fn run_portable(
+        &self,
+        run: Run,
+        alpha_out: &mut [f64],
+        beta_out: &mut [f64],
+        f_alpha_out: &mut [f64],
+        f_beta_out: &mut [f64],
+    ) -> bool {
         let (j0, len) = (run.j0, run.j1 - run.j0);
         let k = run.off.map(|o| j0.wrapping_add_signed(o));
         let (tl, tm) = (self.t_lambda, self.t_mu);
@@ -975,10 +978,10 @@ impl RunRow<'_> {
         let t = self.tables;
         let (a, m2) = (&t.a[j0..j0 + len], &t.m2[j0..j0 + len]);
         let (m3, b) = (&t.m3[j0..j0 + len], &t.b[j0..j0 + len]);
-        let cur_alpha = &mut out.alpha[j0..j0 + len];
-        let cur_beta = &mut out.beta[j0..j0 + len];
-        let f_alpha = &mut out.f_alpha[j0..j0 + len];
-        let f_beta = &mut out.f_beta[j0..j0 + len];
+        let cur_alpha = &mut alpha_out[j0..j0 + len];
+        let cur_beta = &mut beta_out[j0..j0 + len];
+        let f_alpha = &mut f_alpha_out[j0..j0 + len];
+        let f_beta = &mut f_beta_out[j0..j0 + len];
         let ([d_1, d_2], am, m4x) = (self.delta, self.am, self.m4x);
         let mut bad = false;
         for l in 0..len {

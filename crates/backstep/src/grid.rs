@@ -168,6 +168,16 @@ pub fn l2_norm(f: &[f64]) -> f64 {
     inner_unchecked(f, f).sqrt()
 }
 
+/// Whether every value of `v` is finite, as `v.iter().all(|x| x.is_finite())` but without its
+/// early exit, so that the compiler vectorises the test: a value is ±∞ or NaN when its
+/// exponent bits are all ones. (Over a kernel triangle at N = 1000 the early-exit scan took
+/// about as long as the march.)
+pub(crate) fn all_finite(v: &[f64]) -> bool {
+    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+    v.iter()
+        .fold(true, |ok, x| ok & (x.to_bits() & EXPONENT != EXPONENT))
+}
+
 /// Packed storage of the triangle 0 ≤ j ≤ i ≤ N: row i starts at i(i+1)/2.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Triangle {
@@ -223,6 +233,30 @@ mod tests {
             );
         }
         assert_eq!(got[3].to_bits(), (-0.0_f64).to_bits());
+    }
+
+    /// [`all_finite`] agrees with `is_finite` on the special values, wherever they stand.
+    #[test]
+    fn all_finite_finds_every_infinity_and_nan() {
+        let finite = [
+            0.0,
+            -0.0,
+            1.0,
+            -f64::MAX,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -5e-324,
+        ];
+        assert!(all_finite(&finite));
+        assert!(all_finite(&[]));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN] {
+            for at in 0..=finite.len() {
+                let mut v = finite.to_vec();
+                v.insert(at, bad);
+                assert!(!all_finite(&v), "{bad} at {at}");
+            }
+        }
     }
 
     #[test]

@@ -22,7 +22,7 @@
 //!
 use super::{Gains, Kernels};
 use crate::error::{Error, Result};
-use crate::grid::{check_n, Triangle};
+use crate::grid::{all_finite, check_n, Triangle};
 use crate::plant::PlantParams;
 use crate::simd::Lanes;
 
@@ -677,8 +677,17 @@ impl KernelSolver {
             beta: &mut out.beta,
             f: rows,
         };
-        march(params, *n, &mut store, feet, lanes, |_, _| {})?;
-        finite_or_overflow(&out.alpha, &out.beta, self.n)
+        // Each row checked while it is in cache (a scan of the whole triangle afterwards
+        // read it back from memory: at N = 1000 a third of the solve).
+        let mut finite = true;
+        march(params, *n, &mut store, feet, lanes, |a, b| {
+            finite &= all_finite(a) & all_finite(b);
+        })?;
+        if finite {
+            Ok(())
+        } else {
+            Err(Error::KernelOverflow { n: *n })
+        }
     }
 
     /// March rows 0..=N in the row buffers (row N stays in `rows.cur_*`), calling
@@ -771,7 +780,7 @@ unsafe fn march_avx(
 }
 
 fn finite_or_overflow(a: &[f64], b: &[f64], n: usize) -> Result<()> {
-    if a.iter().chain(b).all(|v| v.is_finite()) {
+    if all_finite(a) && all_finite(b) {
         Ok(())
     } else {
         Err(Error::KernelOverflow { n })
@@ -812,6 +821,29 @@ mod tests {
                 assert_eq!(bits(&got.beta), bits(&want.beta), "β, {what}");
             }
         }
+    }
+
+    /// Couplings whose pivots pass but whose kernels grow past f64 (α grows like e^{(m1−m4)s}
+    /// along its characteristic: m1 = 1190 at N = 600 overflows, half of it reaches 10¹³³) are
+    /// an overflow error, not infinities, from the gains and from the whole triangle, on either
+    /// lanes.
+    #[test]
+    fn kernels_past_f64_are_an_overflow_error() {
+        let n = 600;
+        let p = PlantParams::new(1.0, 1.0, 1.0, [1190.0, 0.5, 1.0, 0.0]).unwrap();
+        let mut solver = KernelSolver::new(n).unwrap();
+        let overflow = |r: Result<()>| matches!(r, Err(Error::KernelOverflow { n: 600 }));
+        assert!(overflow(solver.gains(&p, &mut Gains::zeros(n))));
+        for lanes in [Lanes::Detect, Lanes::Portable] {
+            assert!(overflow(solver.kernels_with(
+                &p,
+                &mut Kernels::zeros(n),
+                lanes
+            )));
+        }
+        // Half the coupling stays finite.
+        let p = PlantParams::new(1.0, 1.0, 1.0, [595.0, 0.5, 1.0, 0.0]).unwrap();
+        assert!(solver.kernels(&p, &mut Kernels::zeros(n)).is_ok());
     }
 
     /// The march with AVX gives the portable march's bits: the whole triangle marched on

@@ -257,12 +257,22 @@ impl GuardLog {
 /// each as the same list of components (α and β, or g alone) stacked point by point.
 pub(crate) fn discrepancy(hat: &[&[f64]], coarse: &[&[f64]], half: &[&[f64]]) -> f64 {
     let (mut diff, mut own, mut size) = (0.0, 0.0, 0.0);
-    let sum = |f: &dyn Fn(usize) -> f64| (0..coarse.len()).map(f).fold(0.0, |s, v| s + v);
     for j in 0..coarse[0].len() {
-        diff += sum(&|c| (hat[c][j] - coarse[c][j]).powi(2));
-        size += sum(&|c| coarse[c][j] * coarse[c][j]);
+        // Per point, each sum over the components from 0, then added to its total.
+        let (mut diff_j, mut size_j, mut own_j) = (0.0, 0.0, 0.0);
+        for c in 0..coarse.len() {
+            let e = hat[c][j] - coarse[c][j];
+            diff_j += e * e;
+            size_j += coarse[c][j] * coarse[c][j];
+            if j % 2 == 0 {
+                let e = coarse[c][j] - half[c][j / 2];
+                own_j += e * e;
+            }
+        }
+        diff += diff_j;
+        size += size_j;
         if j % 2 == 0 {
-            own += sum(&|c| (coarse[c][j] - half[c][j / 2]).powi(2));
+            own += own_j;
         }
     }
     // Common points: every second coarse point; scale their sum to the full count.
@@ -399,5 +409,34 @@ impl GainSource for GuardedGains {
 
     fn name(&self) -> &str {
         "neural"
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::discrepancy;
+
+    /// The discrepancy against its closed form: operator values 10 % off the coarse solve give
+    /// d = 0.1; a half-grid solve that differs from the coarse one at a common point by δ
+    /// lowers it by e_c = (δ² · 5/3)^{1/2} / 3 / ‖g_c‖ (five coarse points, three common).
+    #[test]
+    fn discrepancy_matches_its_closed_form() {
+        let alpha = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let beta = [0.5, -1.0, 0.25, 2.0, -3.0];
+        let hat_a = alpha.map(|v| 1.1 * v);
+        let hat_b = beta.map(|v| 1.1 * v);
+        let half_a = [alpha[0], alpha[2], alpha[4]];
+        let half_b = [beta[0], beta[2], beta[4]];
+        let size = alpha.iter().chain(&beta).map(|v| v * v).sum::<f64>().sqrt();
+        let d = discrepancy(&[&hat_a, &hat_b], &[&alpha, &beta], &[&half_a, &half_b]);
+        assert!((d - 0.1).abs() < 1e-14, "{d}");
+        let delta = 0.3;
+        let half_a = [alpha[0], alpha[2] + delta, alpha[4]];
+        let d = discrepancy(&[&hat_a, &hat_b], &[&alpha, &beta], &[&half_a, &half_b]);
+        let own = (delta * delta * 5.0 / 3.0).sqrt() / 3.0;
+        assert!((d - (0.1 - own / size)).abs() < 1e-14, "{d}");
+        // An operator closer than the coarse solve's own error: no discrepancy.
+        let d = discrepancy(&[&alpha, &beta], &[&alpha, &beta], &[&half_a, &half_b]);
+        assert_eq!(d, 0.0);
     }
 }

@@ -697,15 +697,8 @@ impl KernelSolver {
         params: &PlantParams,
         on_row: impl FnMut(&[f64], &[f64]),
     ) -> Result<()> {
-        let lanes = Lanes::Detect;
-        march(
-            params,
-            self.n,
-            &mut *self.rows,
-            &mut self.feet,
-            lanes,
-            on_row,
-        )
+        let Self { n, rows, feet } = self;
+        march(params, *n, &mut **rows, feet, Lanes::Detect, on_row)
     }
 
     /// Row N of the last march into `out`, checked finite.
@@ -728,15 +721,15 @@ fn march(
 ) -> Result<()> {
     let co = Coeffs::new(params, n)?;
     feet.prepare(&co, n, FEET_BYTES);
-    let avx = lanes.avx();
-    #[cfg(target_arch = "x86_64")]
-    if avx {
-        // SAFETY: the processor supports AVX (`Lanes::avx`).
-        unsafe { march_avx(&co, n, store, feet, on_row) };
-        return Ok(());
+    if lanes.avx() {
+        // SAFETY: the processor supports AVX (`Lanes::avx`, false off x86-64).
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            march_avx(&co, n, store, feet, on_row)
+        };
+    } else {
+        march_portable(&co, n, store, feet, on_row);
     }
-    let _ = avx;
-    march_portable(&co, n, store, feet, on_row);
     Ok(())
 }
 

@@ -522,13 +522,11 @@ impl VaryingSolver {
         lanes: Lanes,
         on_row: impl FnMut(usize, &[f64], &[f64]),
     ) -> Result<()> {
-        let avx = lanes.avx();
-        #[cfg(target_arch = "x86_64")]
-        if avx {
-            // SAFETY: the processor supports AVX (`Lanes::avx`).
+        if lanes.avx() {
+            // SAFETY: the processor supports AVX (`Lanes::avx`, false off x86-64).
+            #[cfg(target_arch = "x86_64")]
             return unsafe { self.rows_avx(plans, on_row) };
         }
-        let _ = avx;
         self.rows_portable(plans, on_row)
     }
 

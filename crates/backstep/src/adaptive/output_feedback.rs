@@ -25,6 +25,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::delay_line::DelayLine;
+use super::filter_integrals::FilterIntegrals;
 use crate::error::{positive, Error, Result};
 use crate::grid::{human_bytes, trapezoid_weights, MAX_TRIANGLE_BYTES};
 use crate::kernel::canonical::{CanonicalBounds, CanonicalEstimate};
@@ -168,71 +170,6 @@ impl AdaptiveOutputConfig {
     }
 }
 
-/// Samples of a signal at t_k = k dt, zero before t = 0, read back at fractional sample
-/// indices by linear interpolation; keeps the last `capacity` (rounded up to a power of two)
-/// samples.
-#[derive(Debug, Clone)]
-struct DelayLine {
-    buf: Vec<f64>,
-    mask: usize,
-    len: usize,
-}
-
-impl DelayLine {
-    fn new(capacity: usize) -> Self {
-        let capacity = capacity.next_power_of_two();
-        Self {
-            buf: vec![0.0; capacity],
-            mask: capacity - 1,
-            len: 0,
-        }
-    }
-
-    fn push(&mut self, v: f64) {
-        self.buf[self.len & self.mask] = v;
-        self.len += 1;
-    }
-
-    fn sample(&self, k: usize) -> f64 {
-        self.buf[k & self.mask]
-    }
-
-    /// The signal at sample index `k − back` (`back` ≥ 0), 0 before the first sample.
-    fn at(&self, k: usize, back: f64) -> f64 {
-        self.read(k as f64 - back)
-    }
-
-    /// The signal at the fractional sample index `p`.
-    #[inline]
-    fn read(&self, p: f64) -> f64 {
-        if p < 0.0 || self.len == 0 {
-            return 0.0;
-        }
-        let newest = self.len - 1;
-        let i = p as usize;
-        if i >= newest {
-            return self.sample(newest);
-        }
-        let f = p - i as f64;
-        (1.0 - f) * self.buf[i & self.mask] + f * self.buf[(i + 1) & self.mask]
-    }
-
-    /// Σ_j w_j s(t_k − (back + j step) dt): a filter integral over delays that grow linearly
-    /// with j; the samples before t = 0 contribute nothing.
-    fn weighted_sum(&self, k: usize, back: f64, step: f64, w: &[f64]) -> f64 {
-        let p0 = k as f64 - back;
-        let mut sum = 0.0;
-        for (j, wj) in w.iter().enumerate() {
-            let p = p0 - j as f64 * step;
-            if p < 0.0 {
-                break;
-            }
-            sum += wj * self.read(p);
-        }
-        sum
-    }
-}
-
 /// The adaptive output-feedback controller, with ĝ from `S`. An [`OutputController`]: put it
 /// behind [`crate::sim::Measured`] with an anti-collocated sensor.
 #[derive(Debug, Clone)]
@@ -255,6 +192,8 @@ pub struct AdaptiveOutputFeedback<S> {
     w: Vec<f64>,
     /// Regressor at the last update: ν(0), w_j P(0, x_j), w_j M(0, x_j).
     r: Vec<f64>,
+    /// The double integrals of the law as correlations with the delay line of y.
+    integrals: FilterIntegrals,
     scratch: Vec<f64>,
 }
 
@@ -304,6 +243,7 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
             });
         }
         let w = trapezoid_weights(n);
+        let integrals = FilterIntegrals::new(known.lambda, known.mu, known.q, &w, dt);
         let gamma = (cfg.estimator == Estimator::LeastSquares).then(|| {
             let mut g = vec![0.0; p * p];
             g[0] = cfg.gamma_rho;
@@ -327,6 +267,7 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
             w,
             r: vec![0.0; p],
             scratch: vec![0.0; p],
+            integrals,
             cfg,
             setup,
         })
@@ -450,8 +391,7 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
         self.source.control_kernel(&self.theta_hat, &mut self.g)?;
         let n = self.setup.n;
         let known = self.setup.plant;
-        let (lambda, mu, q, dt) = (known.lambda, known.mu, known.q, self.setup.dt);
-        let dx = 1.0 / n as f64;
+        let (mu, dt) = (known.mu, self.setup.dt);
         let g = &self.g;
         let g_at = |s: f64| {
             let p = (s * n as f64).clamp(0.0, n as f64);
@@ -480,29 +420,10 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
             path += 0.5 * mu * rest * (g_at(mu * whole as f64 * dt) * u_past(whole) + g[n] * end);
         }
         // ∫ ĝ(1 − x) (β̂ − ρ̂ν)(x) dx and ∫ κ̂ η.
-        let y = &self.y;
-        let (to_mu, to_lambda) = (dx / (mu * dt), dx / (lambda * dt));
-        let (yp, wk) = self.scratch.split_at_mut(n + 1);
-        for (d, v) in yp.iter_mut().enumerate() {
-            *v = y.at(k, d as f64 * to_mu) / mu;
-        }
-        // q w_j κ̂_j: the weights of the M and η integrals.
-        for j in 0..=n {
-            wk[j] = q * self.w[j] * self.kappa_hat[j];
-        }
-        let wk = &wk[..=n];
-        let mut a = 0.0;
-        for i in 0..=n {
-            let mut inner = 0.0;
-            for j in i..=n {
-                let wj = if j == i || j == n { 0.5 * dx } else { dx };
-                inner += wj * self.theta_hat[j] * yp[j - i];
-            }
-            inner += y.weighted_sum(k, (n - i) as f64 * to_mu, to_lambda, wk);
-            a += self.w[i] * g[n - i] * inner;
-        }
-        let eta = y.weighted_sum(k, 0.0, to_lambda, wk);
-        Ok((self.rho_hat * path + a - eta) / (self.rho_hat * (1.0 - c0)))
+        let integrals = self
+            .integrals
+            .evaluate(&self.y, k, g, &self.theta_hat, &self.kappa_hat);
+        Ok((self.rho_hat * path + integrals.beta - integrals.eta) / (self.rho_hat * (1.0 - c0)))
     }
 }
 
@@ -525,12 +446,12 @@ impl<S: ControlKernelSource> OutputController for AdaptiveOutputFeedback<S> {
         Ok(u)
     }
     fn observe(&mut self, t: f64, y_old: f64, y_new: f64, u: f64) -> Result<()> {
-        if self.y.len == 0 {
+        if self.y.len() == 0 {
             self.y.push(y_old);
         }
         self.y.push(y_new);
         self.u.push(u);
-        let k = self.y.len - 1;
+        let k = self.y.len() - 1;
         self.adapt(k, y_new);
         let finite = self.rho_hat.is_finite()
             && self

@@ -8,13 +8,15 @@
 //!   the only measurement; estimates of the canonical form (ρ, θ, κ) from delay lines of y and
 //!   U, and the control kernel ĝ of θ̂ at every step from a [`crate::kernel::ControlKernelSource`].
 //!   Its filter double integrals are correlations with the delay line of y, taken by FFT
-//!   (`filter_integrals`, on the delay lines of `delay_line`).
+//!   (`filter_integrals`, on the delay lines of `delay_line`); its least-squares covariance is
+//!   `least_squares`.
 
 pub mod controller;
 mod delay_line;
 mod filter_integrals;
 pub mod filters;
 pub mod laws;
+mod least_squares;
 pub mod output_feedback;
 
 pub use controller::{AdaptiveConfig, AdaptiveController};

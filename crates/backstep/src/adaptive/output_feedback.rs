@@ -27,6 +27,7 @@ use serde::{Deserialize, Serialize};
 
 use super::delay_line::DelayLine;
 use super::filter_integrals::FilterIntegrals;
+use super::least_squares::Covariance;
 use crate::error::{positive, Error, Result};
 use crate::grid::{human_bytes, trapezoid_weights, MAX_TRIANGLE_BYTES};
 use crate::kernel::canonical::{CanonicalBounds, CanonicalEstimate};
@@ -186,15 +187,16 @@ pub struct AdaptiveOutputFeedback<S> {
     kappa_hat: Vec<f64>,
     g: Vec<f64>,
     epsilon: f64,
-    /// Least squares: Γ on the 2N + 3 values (ρ, θ_j, κ_j), row-major.
-    gamma: Option<Vec<f64>>,
+    /// Least squares: Γ on the 2N + 3 values (ρ, θ_j, κ_j).
+    gamma: Option<Covariance>,
     /// Trapezoidal weights on the grid.
     w: Vec<f64>,
     /// Regressor at the last update: ν(0), w_j P(0, x_j), w_j M(0, x_j).
     r: Vec<f64>,
+    /// The delays of P(0, x_j) and M(0, x_j) in samples, x_j/(μ dt) and (1/μ + x_j/λ)/dt.
+    delays: Vec<(f64, f64)>,
     /// The double integrals of the law as correlations with the delay line of y.
     integrals: FilterIntegrals,
-    scratch: Vec<f64>,
 }
 
 impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
@@ -245,14 +247,24 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
         let w = trapezoid_weights(n);
         let integrals = FilterIntegrals::new(known.lambda, known.mu, known.q, &w, dt);
         let gamma = (cfg.estimator == Estimator::LeastSquares).then(|| {
-            let mut g = vec![0.0; p * p];
-            g[0] = cfg.gamma_rho;
+            let mut d = vec![0.0; p];
+            d[0] = cfg.gamma_rho;
             for j in 0..=n {
-                g[(1 + j) * (p + 1)] = cfg.gamma_theta / w[j];
-                g[(n + 2 + j) * (p + 1)] = cfg.gamma_kappa / w[j];
+                d[1 + j] = cfg.gamma_theta / w[j];
+                d[n + 2 + j] = cfg.gamma_kappa / w[j];
             }
-            g
+            Covariance::diagonal(&d)
         });
+        let dx = 1.0 / n as f64;
+        let delays = (0..=n)
+            .map(|j| {
+                let x = j as f64 * dx;
+                (
+                    (x / known.mu) / dt,
+                    (1.0 / known.mu + x / known.lambda) / dt,
+                )
+            })
+            .collect();
         Ok(Self {
             bounds,
             source,
@@ -266,7 +278,7 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
             gamma,
             w,
             r: vec![0.0; p],
-            scratch: vec![0.0; p],
+            delays,
             integrals,
             cfg,
             setup,
@@ -304,15 +316,14 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
     fn regressor(&mut self, k: usize) -> f64 {
         let n = self.setup.n;
         let known = self.setup.plant;
-        let (lambda, mu, q) = (known.lambda, known.mu, known.q);
-        let dx = 1.0 / n as f64;
+        let (mu, q) = (known.mu, known.q);
         let nu0 = self.u.at(k, self.steps(1.0 / mu));
         let mut n2 = 1.0 + nu0 * nu0;
         self.r[0] = nu0;
         for j in 0..=n {
-            let x = j as f64 * dx;
-            let p = self.y.at(k, self.steps(x / mu)) / mu;
-            let m = q * self.y.at(k, self.steps(1.0 / mu + x / lambda));
+            let (to_p, to_m) = self.delays[j];
+            let p = self.y.at(k, to_p) / mu;
+            let m = q * self.y.at(k, to_m);
             n2 += self.w[j] * (p * p + m * m);
             self.r[1 + j] = self.w[j] * p;
             self.r[n + 2 + j] = self.w[j] * m;
@@ -360,26 +371,11 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
             Some(gamma) => {
                 // p̂ += Γ r dt ε/n²; Γ ← Γ − c Γ r rᵀ Γ / (1 + c rᵀ Γ r), c = dt/n² (the
                 // exact update of Γ⁻¹ += c r rᵀ, which keeps Γ symmetric positive definite).
-                let p = r.len();
-                let gr = &mut self.scratch;
-                for a in 0..p {
-                    let row = &gamma[a * p..(a + 1) * p];
-                    gr[a] = row.iter().zip(r).map(|(g, r)| g * r).sum();
-                }
+                let gr = gamma.gain(r, dt / n2);
                 self.rho_hat += e * gr[0];
                 for j in 0..=n {
                     self.theta_hat[j] += e * gr[1 + j];
                     self.kappa_hat[j] += e * gr[n + 2 + j];
-                }
-                let c = dt / n2;
-                let rgr: f64 = r.iter().zip(gr.iter()).map(|(r, g)| r * g).sum();
-                let s = c / (1.0 + c * rgr);
-                for a in 0..p {
-                    let ga = s * gr[a];
-                    let row = &mut gamma[a * p..(a + 1) * p];
-                    for (g, gb) in row.iter_mut().zip(gr.iter()) {
-                        *g -= ga * gb;
-                    }
                 }
             }
         }

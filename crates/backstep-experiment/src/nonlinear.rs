@@ -122,8 +122,13 @@ impl ModelConfig {
                 self.amplitude
             );
         }
-        if !self.wavenumber.is_finite() {
-            bail!("[model] wavenumber = {} must be finite", self.wavenumber);
+        // Eight cells per wavelength 2L/k of sin(kπx/L) at least: |k| ≤ cells/4.
+        let k_max = self.cells as f64 / 4.0;
+        if !(self.wavenumber.is_finite() && self.wavenumber.abs() <= k_max) {
+            bail!(
+                "[model] wavenumber = {} must be finite with |k| ≤ cells/4 = {k_max} (eight cells per wavelength of sin(kπx/L)): use a smaller k or more cells",
+                self.wavenumber
+            );
         }
         if !(self.width.is_finite() && self.width > 0.0) {
             bail!("[model] width = {} must be positive", self.width);

@@ -124,6 +124,13 @@ pub enum Error {
         /// What was observed.
         what: String,
     },
+    /// A nonlinear model's initial state outside its physical domain, or outside the regime
+    /// its boundary conditions need (one wave each way).
+    #[error("the initial state {what}")]
+    InitialState {
+        /// Where and what, e.g. `at x = 412 m is supercritical: …`.
+        what: String,
+    },
     /// One row of a batch of gains failed ([`crate::control::gains_batch`]).
     #[error("row {row}: {source}")]
     BatchRow {

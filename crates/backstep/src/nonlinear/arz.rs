@@ -19,6 +19,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{positive, Error, Result};
 
+/// The relative slack of the physical domain's bounds, for round-off of the scheme.
+const DOMAIN_TOLERANCE: f64 = 1e-9;
+
 /// A stretch of road: its speed, density and relaxation parameters and its equilibrium, in SI
 /// units (m, s, vehicles). `Default` is the preset of Yu & Krstić (Automatica 2019) that
 /// PDEControlGym's traffic environment uses: v_m = 40 m/s, ρ_m = 0.16 veh/m, γ = 1, τ = 60 s,
@@ -159,8 +162,29 @@ impl BalanceLaw for Arz {
         [0.0, -u[1] / self.tau]
     }
 
-    fn admissible(&self, u: State) -> bool {
-        u[0] > 0.0 && u[0].is_finite() && u[1].is_finite()
+    /// The road's states: 0 < ρ ≤ ρ_m and v ≥ 0 (traffic runs one way and stops at jam
+    /// density), to a relative 10⁻⁹ for round-off.
+    fn outside_domain(&self, u: State) -> Option<String> {
+        let [rho, y] = u;
+        if !(rho.is_finite() && y.is_finite()) {
+            return Some(format!("the state (ρ, y) = ({rho}, {y}) is not finite"));
+        }
+        if rho <= 0.0 {
+            return Some(format!("density ρ = {rho:.6} veh/m is not positive"));
+        }
+        if rho > self.rho_m * (1.0 + DOMAIN_TOLERANCE) {
+            return Some(format!(
+                "density ρ = {rho:.6} veh/m is above the jam density ρ_m = {} veh/m",
+                self.rho_m
+            ));
+        }
+        let v = self.velocity(u);
+        if v < -DOMAIN_TOLERANCE * self.v_m {
+            return Some(format!(
+                "speed v = {v:.6} m/s is negative (traffic runs from x = 0 to x = L)"
+            ));
+        }
+        None
     }
 
     /// A closed end: the same density with the speed reversed.
@@ -185,6 +209,13 @@ impl BalanceLaw for Arz {
                 Ok(self.state(q / v, v))
             }
             Side::Right => {
+                if q.is_nan() || q < 0.0 {
+                    return Err(Error::InvalidParameter {
+                        name: "outlet flow".into(),
+                        value: q,
+                        reason: "must be at least 0 veh/s: vehicles leave the road at x = L, none enter there",
+                    });
+                }
                 let w = v + self.p(interior[0]);
                 let rho = self.congested_density(w, q);
                 Ok(self.state(rho, w - self.p(rho)))
@@ -249,6 +280,17 @@ impl Model for Arz {
 
     fn physical(&self, u: State) -> [f64; 2] {
         [u[0], self.velocity(u)]
+    }
+
+    /// Congested traffic, v − γp(ρ) < 0 < v: one wave each way.
+    fn outside_regime(&self, u: State) -> Option<String> {
+        let (rho, v) = (u[0], self.velocity(u));
+        let slow = v - self.gamma * self.p(rho);
+        (!(slow < 0.0 && v > 0.0)).then(|| {
+            format!(
+                "density ρ = {rho:.6} veh/m with speed v = {v:.4} m/s is not congested traffic (v − γp(ρ) = {slow:.4} m/s must be < 0 < v)"
+            )
+        })
     }
 
     fn linearization(&self) -> Result<VaryingPlant> {

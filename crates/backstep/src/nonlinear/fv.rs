@@ -43,8 +43,9 @@ pub trait BalanceLaw {
     fn source(&self, _x: f64, _u: State) -> State {
         [0.0, 0.0]
     }
-    /// Whether U is a physical state (a positive density, a non-negative depth, finite).
-    fn admissible(&self, u: State) -> bool;
+    /// Why U is not a physical state, in the model's words ("density ρ = 0.2 veh/m above
+    /// the jam density ρ_m = 0.16 veh/m"); `None` inside the physical domain.
+    fn outside_domain(&self, u: State) -> Option<String>;
     /// Bounds (s_L, s_R) of the wave speeds of the Riemann problem (U_L, U_R) for the HLL
     /// flux; by default Davis' estimate min/max of both states' eigenvalues.
     fn wave_speeds(&self, l: State, r: State) -> (f64, f64) {
@@ -201,7 +202,16 @@ impl<M: BalanceLaw> FiniteVolume<M> {
             balance: None,
             u,
         };
-        fv.check_admissible()?;
+        for (i, c) in fv.cells_state().iter().enumerate() {
+            if let Some(why) = fv.model.outside_domain(*c) {
+                return Err(Error::InitialState {
+                    what: format!(
+                        "in cell {i} (x = {:.4}) is outside the physical domain: {why}",
+                        (i as f64 + 0.5) * dx
+                    ),
+                });
+            }
+        }
         Ok(fv)
     }
 
@@ -312,7 +322,7 @@ impl<M: BalanceLaw> FiniteVolume<M> {
 
     /// Advance by `duration` in steps no longer than the stable one (the last one shortened to
     /// land on t + duration); returns the number of steps. Fails, leaving a state that is not
-    /// to be used, when a state leaves the admissible set.
+    /// to be used, when a state leaves the physical domain ([`BalanceLaw::outside_domain`]).
     pub fn advance(&mut self, duration: f64) -> Result<usize> {
         let end = self.t + duration;
         let mut steps = 0;
@@ -424,15 +434,15 @@ impl<M: BalanceLaw> FiniteVolume<M> {
         Ok(())
     }
 
+    /// Every cell inside the physical domain, else the first one outside, named with its
+    /// place and what is wrong.
     fn check_admissible(&self) -> Result<()> {
         for (i, c) in self.cells_state().iter().enumerate() {
-            if !self.model.admissible(*c) {
+            if let Some(why) = self.model.outside_domain(*c) {
                 return Err(Error::Diverged {
                     time: self.t,
                     what: format!(
-                        "the finite-volume state ({:.4e}, {:.4e}) in cell {i} (x = {:.4}) is not physical",
-                        c[0],
-                        c[1],
+                        "the state left the physical domain in cell {i} (x = {:.4}): {why}",
                         (i as f64 + 0.5) * self.dx
                     ),
                 });

@@ -35,6 +35,9 @@ pub trait Model: BalanceLaw {
     fn perturbed(&self, x: f64, s: f64) -> State;
     /// The physical variables of U (density and speed, or depth and discharge).
     fn physical(&self, u: State) -> [f64; 2];
+    /// Why U is outside the regime the boundary conditions and the linearisation assume (one
+    /// wave each way: congested traffic, subcritical flow); `None` inside it.
+    fn outside_regime(&self, u: State) -> Option<String>;
     /// The linear plant in (ψ, φ) on ξ ∈ [0, 1]: λ, μ, q and m1..m4.
     fn linearization(&self) -> Result<VaryingPlant>;
 }
@@ -100,8 +103,8 @@ impl<M: Model> BalanceLaw for Actuated<M> {
     fn source(&self, x: f64, u: State) -> State {
         self.model.source(x, u)
     }
-    fn admissible(&self, u: State) -> bool {
-        self.model.admissible(u)
+    fn outside_domain(&self, u: State) -> Option<String> {
+        self.model.outside_domain(u)
     }
     fn wave_speeds(&self, l: State, r: State) -> (f64, f64) {
         self.model.wave_speeds(l, r)
@@ -123,6 +126,9 @@ impl<M: Model> BalanceLaw for Actuated<M> {
         self.model.prescribed(side, interior, value)
     }
 }
+
+/// The fewest intervals N of the loop's grid that read a nonlinear plant.
+pub const MIN_INTERVALS: usize = 4;
 
 /// The finite-volume plant, advanced one control step at a time, read and actuated through
 /// the Riemann variables on the loop's grid ξ_k = k/N.
@@ -156,6 +162,13 @@ impl<M: Model> NonlinearPlant<M> {
         field_every: usize,
     ) -> Result<Self> {
         crate::error::positive("dt", dt)?;
+        if n < MIN_INTERVALS {
+            return Err(Error::InvalidGrid {
+                name: "n",
+                value: n,
+                reason: "a nonlinear plant is read on at least 4 intervals of the loop's grid",
+            });
+        }
         let length = model.length();
         let (inflow, outflow) = (model.inflow(), model.outflow());
         let fv = FiniteVolume::new(
@@ -171,6 +184,16 @@ impl<M: Model> NonlinearPlant<M> {
             initial,
         )?;
         let dx = fv.dx();
+        for (i, c) in fv.cells_state().iter().enumerate() {
+            if let Some(why) = fv.model().model.outside_regime(*c) {
+                return Err(Error::InitialState {
+                    what: format!(
+                        "at x = {:.4} (cell {i}) is outside the regime the boundary conditions need, one wave each way: {why}; a smaller amplitude of the initial wave stays in it",
+                        (i as f64 + 0.5) * dx
+                    ),
+                });
+            }
+        }
         let star: Vec<State> = (0..cells)
             .map(|i| fv.model().model.equilibrium((i as f64 + 0.5) * dx))
             .collect();

@@ -160,8 +160,13 @@ impl BalanceLaw for SaintVenant {
         ]
     }
 
-    fn admissible(&self, u: State) -> bool {
-        u[0] >= 0.0 && u[0].is_finite() && u[1].is_finite()
+    /// Depth H ≥ 0 (a dry cell is a state), both variables finite.
+    fn outside_domain(&self, u: State) -> Option<String> {
+        let [h, q] = u;
+        if !(h.is_finite() && q.is_finite()) {
+            return Some(format!("the state (H, Q) = ({h}, {q}) is not finite"));
+        }
+        (h < 0.0).then(|| format!("depth H = {h:.6} m is negative"))
     }
 
     /// Einfeldt's bounds (HLLE, positively conservative: Einfeldt, Munz, Roe and Sjögreen,
@@ -207,8 +212,8 @@ impl BalanceLaw for SaintVenant {
     fn prescribed(&self, side: Side, interior: State, q: f64) -> Result<State> {
         let (v, c) = (Self::velocity(interior), self.celerity(interior[0]));
         let h = match side {
-            Side::Left => self.depth_with_invariant(q, v - 2.0 * c, -1.0)?,
-            Side::Right => self.depth_with_invariant(q, v + 2.0 * c, 1.0)?,
+            Side::Left => self.depth_with_invariant(q, v - 2.0 * c, -1.0, "inflow discharge")?,
+            Side::Right => self.depth_with_invariant(q, v + 2.0 * c, 1.0, "gate discharge")?,
         };
         Ok([h, q])
     }
@@ -217,7 +222,7 @@ impl BalanceLaw for SaintVenant {
 impl SaintVenant {
     /// The subcritical depth H > H_c = (Q²/g)^{1/3} with Q/H + 2σ√(gH) = r (σ = ±1), by
     /// bisection: on H > H_c the left side is monotone in H.
-    fn depth_with_invariant(&self, q: f64, r: f64, sigma: f64) -> Result<f64> {
+    fn depth_with_invariant(&self, q: f64, r: f64, sigma: f64, name: &str) -> Result<f64> {
         let f = |h: f64| q / h + sigma * 2.0 * (self.g * h).sqrt() - r;
         let hc = (q * q / self.g).cbrt().max(DRY);
         let (mut lo, mut hi) = (hc, hc.max(1.0));
@@ -229,9 +234,9 @@ impl SaintVenant {
             tries += 1;
             if tries > 200 || !hi.is_finite() {
                 return Err(Error::InvalidParameter {
-                    name: "discharge".into(),
+                    name: name.into(),
                     value: q,
-                    reason: "no subcritical depth carries this discharge with the interior flow",
+                    reason: "no subcritical depth carries this discharge with the flow next to it: the flow there is no longer subcritical",
                 });
             }
         }
@@ -305,6 +310,22 @@ impl Model for SaintVenant {
 
     fn physical(&self, u: State) -> [f64; 2] {
         u
+    }
+
+    /// Subcritical flow, H > 0 and |V| < √(gH): one wave each way.
+    fn outside_regime(&self, u: State) -> Option<String> {
+        let (h, q) = (u[0], u[1]);
+        if h <= DRY {
+            return Some(format!(
+                "depth H = {h:.6} m is dry (the channel needs H > 0)"
+            ));
+        }
+        let froude = Self::velocity(u).abs() / self.celerity(h);
+        (froude >= 1.0).then(|| {
+            format!(
+                "depth H = {h:.4} m with discharge Q = {q:.4} m²/s is supercritical (Froude number {froude:.3} ≥ 1)"
+            )
+        })
     }
 
     fn linearization(&self) -> Result<VaryingPlant> {

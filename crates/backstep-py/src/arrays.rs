@@ -142,18 +142,3 @@ fn real_array<'py>(obj: &Borrowed<'_, 'py, PyAny>) -> PyResult<Bound<'py, PyAny>
     }
     a.call_method1("astype", ("float64",))
 }
-
-/// A count or size given as a Python int: refused with its name when negative.
-pub fn count(name: &str, v: i64) -> PyResult<usize> {
-    usize::try_from(v)
-        .map_err(|_| PyValueError::new_err(format!("{name} must be an integer ≥ 0, got {v}")))
-}
-
-/// A seed given as a Python int: 0 ≤ seed < 2⁶⁴.
-pub fn seed(name: &str, v: i128) -> PyResult<u64> {
-    u64::try_from(v).map_err(|_| {
-        PyValueError::new_err(format!(
-            "{name} must be an integer with 0 ≤ {name} < 2**64, got {v}"
-        ))
-    })
-}

@@ -12,8 +12,12 @@ use indicatif::ProgressBar;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{count, rows, seed as seed_of, vec1};
+use crate::args::{
+    count, flag, real, seed as seed_of, shard as shard_of, Flag, Int, Real, ShardArg,
+};
+use crate::arrays::{rows, vec1};
 use crate::errors::IntoPy;
+use pyo3::exceptions::PyValueError;
 
 fn to_dict<'py>(py: Python<'py>, data: KernelDataset) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -43,25 +47,29 @@ fn to_dict<'py>(py: Python<'py>, data: KernelDataset) -> PyResult<Bound<'py, PyD
 /// ``out`` (safetensors) when given. ``config`` (an experiment file or mapping, or a plant
 /// mapping) gives the plant family: its lambda(x), mu(x), q and shapes g are kept, its m is
 /// replaced by the draws theta. Returns ``m``, ``alpha``, ``beta`` (packed by rows), ``x``,
-/// ``xi``, ``config``, ``shard`` and ``first``.
+/// ``xi``, ``config``, ``shard`` and ``first``. ``dry_run=True`` makes every check of the
+/// arguments (the memory one included) and returns ``None`` without solving a kernel.
 #[pyfunction]
-#[pyo3(signature = (samples=2000, n=50, seed=0, m_bar=4.0, lam=None, mu=None, q=None, shard=None, out=None, config=None))]
+#[pyo3(signature = (samples=Int::of(2000), n=Int::of(50), seed=Int::of(0), m_bar=Real::of(4.0), lam=None, mu=None, q=None, shard=None, out=None, config=None, *, dry_run=Flag::of(false)))]
 #[allow(clippy::too_many_arguments)]
 pub fn dataset<'py>(
     py: Python<'py>,
-    samples: i64,
-    n: i64,
-    seed: i128,
-    m_bar: f64,
-    lam: Option<f64>,
-    mu: Option<f64>,
-    q: Option<f64>,
-    shard: Option<&str>,
+    samples: Int,
+    n: Int,
+    seed: Int,
+    m_bar: Real,
+    lam: Option<Real>,
+    mu: Option<Real>,
+    q: Option<Real>,
+    shard: Option<ShardArg>,
     out: Option<PathBuf>,
     config: Option<&Bound<'py, PyAny>>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let (samples, n) = (count("samples", samples)?, count("n", n)?);
-    let seed = seed_of("seed", seed)?;
+    dry_run: Flag,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let (samples, n) = (count("samples", &samples)?, count("n", &n)?);
+    let seed = seed_of("seed", &seed)?;
+    let m_bar = real("m_bar", &m_bar)?;
+    let (lam, mu, q) = crate::kernels::plant_numbers(&lam, &mu, &q)?;
     let overrides = PlantOverrides {
         lambda: lam,
         mu,
@@ -69,8 +77,17 @@ pub fn dataset<'py>(
         m: None,
     };
     let plant = overrides.apply(crate::config::plant(py, config)?).py()?;
-    let shard: Option<Shard> = shard.map(str::parse).transpose().py()?;
+    let shard: Option<Shard> = shard
+        .map(|s| {
+            shard_of("shard", &s)?
+                .parse()
+                .map_err(|e| PyValueError::new_err(format!("shard: {e}")))
+        })
+        .transpose()?;
     let config = family_dataset(&plant, samples, n, seed, m_bar, shard).py()?;
+    if flag("dry_run", &dry_run)? {
+        return Ok(None);
+    }
     let data = py
         .detach(|| -> anyhow::Result<KernelDataset> {
             let data = KernelDataset::generate_part(&config, shard, &ProgressBar::hidden())?;
@@ -81,7 +98,7 @@ pub fn dataset<'py>(
             Ok(data)
         })
         .py()?;
-    to_dict(py, data)
+    to_dict(py, data).map(Some)
 }
 
 /// Join data-set files (every shard of one data set once, in any order) as

@@ -20,7 +20,8 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{count, four, rows, triangle, vec1, Floats, Pair1, Pair2, Rows4};
+use crate::args::{count, flag, real, real_opt, text, Flag, Int, Real, Text};
+use crate::arrays::{four, rows, triangle, vec1, Floats, Pair1, Pair2, Rows4};
 use crate::config::plant;
 use crate::errors::{warn, IntoPy};
 
@@ -41,22 +42,29 @@ use crate::errors::{warn, IntoPy};
 /// ``allow_extrapolation=True`` (the numerical solver then answers and ``fallback`` is
 /// ``"domain"``).
 #[pyfunction]
-#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=50, full=false, source="numerical", model=None, config=None, allow_extrapolation=false))]
+#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=Int::of(50), full=Flag::of(false), source=Text::of("numerical"), model=None, config=None, allow_extrapolation=Flag::of(false)))]
 #[allow(clippy::too_many_arguments)]
 pub fn kernels<'py>(
     py: Python<'py>,
-    lam: Option<f64>,
-    mu: Option<f64>,
-    q: Option<f64>,
+    lam: Option<Real>,
+    mu: Option<Real>,
+    q: Option<Real>,
     m: Option<Floats>,
-    n: i64,
-    full: bool,
-    source: &str,
+    n: Int,
+    full: Flag,
+    source: Text,
     model: Option<PathBuf>,
     config: Option<&Bound<'py, PyAny>>,
-    allow_extrapolation: bool,
+    allow_extrapolation: Flag,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let n = count("n", n)?;
+    let n = count("n", &n)?;
+    let (lam, mu, q) = plant_numbers(&lam, &mu, &q)?;
+    let (full, allow_extrapolation) = (
+        flag("full", &full)?,
+        flag("allow_extrapolation", &allow_extrapolation)?,
+    );
+    let source = text("source", &source)?;
+    let source = source.as_str();
     if let Some(system) = crate::nm::system_of(py, config)? {
         let refused = [
             ("lam", lam.map(|v| format!("{v:?}"))),
@@ -114,24 +122,27 @@ pub fn kernels<'py>(
 /// of the plant's dual (default models: ``deeponet-observer`` anti-collocated, ``deeponet``
 /// collocated; constant coefficients).
 #[pyfunction]
-#[pyo3(signature = (sensor="anti-collocated", lam=None, mu=None, q=None, m=None, n=50, config=None, source="numerical", model=None))]
+#[pyo3(signature = (sensor=Text::of("anti-collocated"), lam=None, mu=None, q=None, m=None, n=Int::of(50), config=None, source=Text::of("numerical"), model=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn observer_gains<'py>(
     py: Python<'py>,
-    sensor: &str,
-    lam: Option<f64>,
-    mu: Option<f64>,
-    q: Option<f64>,
+    sensor: Text,
+    lam: Option<Real>,
+    mu: Option<Real>,
+    q: Option<Real>,
     m: Option<Floats>,
-    n: i64,
+    n: Int,
     config: Option<&Bound<'py, PyAny>>,
-    source: &str,
+    source: Text,
     model: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let sensor: Sensor = sensor.parse().map_err(PyValueError::new_err)?;
-    let n = count("n", n)?;
+    let sensor: Sensor = text("sensor", &sensor)?
+        .parse()
+        .map_err(PyValueError::new_err)?;
+    let n = count("n", &n)?;
+    let (lam, mu, q) = plant_numbers(&lam, &mu, &q)?;
     let plant = overridden_plant(py, config, lam, mu, q, m)?;
-    let source = source_of(source, &model)?;
+    let source = source_of(&text("source", &source)?, &model)?;
     let r = py
         .detach(|| observer_gains_of(&plant, sensor, n, source, model.as_deref()))
         .py()?;
@@ -149,17 +160,18 @@ pub fn observer_gains<'py>(
 /// ``x``, ``theta``, ``kappa``, ``rho`` and the control kernel ``g`` of theta, with
 /// ``solve_seconds``; the plant as for :func:`kernels` (constant coefficients, q != 0).
 #[pyfunction]
-#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=50, config=None))]
+#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=Int::of(50), config=None))]
 pub fn canonical_form<'py>(
     py: Python<'py>,
-    lam: Option<f64>,
-    mu: Option<f64>,
-    q: Option<f64>,
+    lam: Option<Real>,
+    mu: Option<Real>,
+    q: Option<Real>,
     m: Option<Floats>,
-    n: i64,
+    n: Int,
     config: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let n = count("n", n)?;
+    let n = count("n", &n)?;
+    let (lam, mu, q) = plant_numbers(&lam, &mu, &q)?;
     let plant = overridden_plant(py, config, lam, mu, q, m)?;
     let r = py.detach(|| canonical_form_of(&plant, n)).py()?;
     let d = PyDict::new(py);
@@ -171,6 +183,19 @@ pub fn canonical_form<'py>(
     d.set_item("g", vec1(py, r.g))?;
     d.set_item("solve_seconds", r.solve_seconds)?;
     Ok(d)
+}
+
+/// The optional numbers λ, μ, q of a plant, by their Python names.
+pub(crate) fn plant_numbers(
+    lam: &Option<Real>,
+    mu: &Option<Real>,
+    q: &Option<Real>,
+) -> PyResult<(Option<f64>, Option<f64>, Option<f64>)> {
+    Ok((
+        real_opt("lam", lam.as_ref())?,
+        real_opt("mu", mu.as_ref())?,
+        real_opt("q", q.as_ref())?,
+    ))
 }
 
 /// The kernel source named `source`; a `model` is only read by the operator.
@@ -215,11 +240,12 @@ impl KernelSolver {
 impl KernelSolver {
     /// Solver for λ, μ, q on N intervals.
     #[new]
-    #[pyo3(signature = (n=50, lam=1.0, mu=1.0, q=1.0))]
-    fn new(n: i64, lam: f64, mu: f64, q: f64) -> PyResult<Self> {
+    #[pyo3(signature = (n=Int::of(50), lam=Real::of(1.0), mu=Real::of(1.0), q=Real::of(1.0)))]
+    fn new(n: Int, lam: Real, mu: Real, q: Real) -> PyResult<Self> {
+        let (lam, mu, q) = (real("lam", &lam)?, real("mu", &mu)?, real("q", &q)?);
         Ok(Self {
             plant: KnownPlant::new(lam, mu, q).py()?,
-            solver: Solver::new(count("n", n)?).py()?,
+            solver: Solver::new(count("n", &n)?).py()?,
         })
     }
 

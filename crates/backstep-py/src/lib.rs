@@ -7,6 +7,7 @@
 //! arrays, so that a config file, a refusal, an error and a number read the same from both.
 //! Long calls release the GIL.
 
+mod args;
 mod arrays;
 mod config;
 mod dataset;

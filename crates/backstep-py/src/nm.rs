@@ -13,9 +13,9 @@ use numpy::IntoPyArray;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use serde_json::Value;
 
 use crate::arrays::vec1;
+use crate::config::malformed;
 use crate::errors::IntoPy;
 
 /// The n + m system of `config` when it has a `[system]` table (a TOML file holding it, or a
@@ -29,17 +29,13 @@ pub fn system_of(py: Python<'_>, config: Option<&Bound<'_, PyAny>>) -> PyResult<
         if !d.contains("system")? {
             return Ok(None);
         }
-        let text: String = py
-            .import("backstep._util")?
-            .call_method1("to_json", (d,))
-            .map_err(|e| PyValueError::new_err(format!("malformed config dict: {e}")))?
-            .extract()?;
-        let mut table: serde_json::Map<String, Value> = serde_json::from_str(&text)
-            .map_err(|e| PyValueError::new_err(format!("malformed config dict: {e}")))?;
-        let system = table.remove("system").unwrap_or(Value::Null);
+        let mut table = crate::config::table(d)?;
+        let system = table
+            .remove("system")
+            .unwrap_or(toml::Value::Boolean(false));
         if let Some(other) = table.keys().next() {
-            return Err(PyValueError::new_err(format!(
-                "malformed config dict: an n + m config holds only the \"system\" table, not \"{other}\""
+            return Err(malformed(&format!(
+                "an n + m config holds only the \"system\" table, not \"{other}\""
             )));
         }
         let config = system_config(system)?;
@@ -92,26 +88,22 @@ pub fn is_system_dict(config: Option<&Bound<'_, PyAny>>) -> PyResult<bool> {
 
 /// The `"system"` value of a config mapping as a [`SystemConfig`]; a field that does not
 /// read is named (`system.sigma_pm: invalid type: …`).
-fn system_config(system: Value) -> PyResult<SystemConfig> {
-    let malformed = |what: String| PyValueError::new_err(format!("malformed config dict: {what}"));
-    let Value::Object(fields) = &system else {
-        return Err(malformed(format!(
+fn system_config(system: toml::Value) -> PyResult<SystemConfig> {
+    let toml::Value::Table(fields) = system else {
+        return Err(malformed(&format!(
             "system must be a table (a dict of lambda, mu, sigma_pp, …), got {system}"
         )));
     };
-    serde_json::from_value(system.clone()).map_err(|e| {
-        // Each field alone, beside placeholder speeds, to name the one that fails.
-        for (key, value) in fields {
-            let mut one = serde_json::Map::new();
-            one.insert("lambda".into(), Value::from(vec![1.0]));
-            one.insert("mu".into(), Value::from(vec![1.0]));
-            one.insert(key.clone(), value.clone());
-            if let Err(e) = serde_json::from_value::<SystemConfig>(Value::Object(one)) {
-                return malformed(format!("system.{key}: {e} (got {value})"));
-            }
-        }
-        malformed(format!("system: {e}"))
-    })
+    let mut wrapped = toml::Table::new();
+    wrapped.insert("system".into(), toml::Value::Table(fields));
+    Ok(crate::config::from_table::<NmConfig>(&wrapped)?.system)
+}
+
+/// A config mapping of an n + m system.
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NmConfig {
+    system: SystemConfig,
 }
 
 /// The 2×2-plant arguments that an n + m system does not read, as (name, the value given,
@@ -251,7 +243,8 @@ pub fn simulate<'py>(
     controller: &str,
     args: RunArgs,
     refused: &[(&str, Option<String>)],
-) -> PyResult<Bound<'py, PyDict>> {
+    dry_run: bool,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
     refuse(refused)?;
     if !backstep_nm::controllers::CONTROLLERS.contains(&controller) {
         let names: Vec<String> = backstep_nm::controllers::CONTROLLERS
@@ -266,6 +259,9 @@ pub fn simulate<'py>(
     let mut config = SimConfig::for_run(&system, args.n, args.t_final, args.dt, args.max_steps);
     let nn = config.intervals;
     let (steps, _) = config.steps(&system).py()?;
+    if dry_run {
+        return Ok(None);
+    }
     let stride = steps.checked_div(args.snapshots).unwrap_or(1).max(1);
     if args.snapshots > 0 {
         config = config.with_snapshots(stride);
@@ -329,5 +325,5 @@ pub fn simulate<'py>(
     d.set_item("snapshot_t", vec1(py, snapshot_t))?;
     d.set_item("snapshot_u", array3(py, (k, n, nn + 1), u)?)?;
     d.set_item("snapshot_v", array3(py, (k, m, nn + 1), v)?)?;
-    Ok(d)
+    Ok(Some(d))
 }

@@ -7,6 +7,7 @@ use backstep_experiment::{Experiment, ModelConfig};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+use crate::args::{real, real_opt, seed as seed_of, Int, Real};
 use crate::arrays::vec1;
 use crate::config::experiment;
 use crate::errors::IntoPy;
@@ -32,10 +33,13 @@ impl NonlinearEpisode {
     fn new(
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
-        amplitude: Option<f64>,
-        sensor_noise: Option<f64>,
-        seed: Option<u64>,
+        amplitude: Option<Real>,
+        sensor_noise: Option<Real>,
+        seed: Option<Int>,
     ) -> PyResult<Self> {
+        let amplitude = real_opt("amplitude", amplitude.as_ref())?;
+        let sensor_noise = real_opt("sensor_noise", sensor_noise.as_ref())?;
+        let seed = seed.map(|s| seed_of("seed", &s)).transpose()?;
         let mut exp = match config {
             Some(_) => experiment(py, config)?,
             None => Experiment::traffic().py()?,
@@ -59,7 +63,8 @@ impl NonlinearEpisode {
     }
 
     /// Hold ``value`` at x = L for one control step.
-    fn step(&mut self, py: Python<'_>, value: f64) -> PyResult<()> {
+    fn step(&mut self, py: Python<'_>, value: Real) -> PyResult<()> {
+        let value = real("value", &value)?;
         let episode = &mut self.episode;
         py.detach(|| episode.step(value)).py()
     }

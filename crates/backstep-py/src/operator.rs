@@ -11,7 +11,8 @@ use backstep_neural::KernelOperator;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::arrays::{count, four, triangle, vec1, Floats, Pair1, Pair2, Rows4};
+use crate::args::{count, flag, real, Flag, Int, Real};
+use crate::arrays::{four, triangle, vec1, Floats, Pair1, Pair2, Rows4};
 use crate::errors::{warn, IntoPy};
 use crate::kernels::batch_rows;
 use backstep::Theta;
@@ -50,17 +51,19 @@ impl NeuralOperator {
     /// Couplings outside the training box are refused unless `allow_extrapolation=True`
     /// (then evaluated, with a warning).
     #[new]
-    #[pyo3(signature = (model=None, n=50, lam=1.0, mu=1.0, q=1.0, allow_extrapolation=false))]
+    #[pyo3(signature = (model=None, n=Int::of(50), lam=Real::of(1.0), mu=Real::of(1.0), q=Real::of(1.0), allow_extrapolation=Flag::of(false)))]
     fn new(
         py: Python<'_>,
         model: Option<PathBuf>,
-        n: i64,
-        lam: f64,
-        mu: f64,
-        q: f64,
-        allow_extrapolation: bool,
+        n: Int,
+        lam: Real,
+        mu: Real,
+        q: Real,
+        allow_extrapolation: Flag,
     ) -> PyResult<Self> {
-        let n = count("n", n)?;
+        let n = count("n", &n)?;
+        let allow_extrapolation = flag("allow_extrapolation", &allow_extrapolation)?;
+        let (lam, mu, q) = (real("lam", &lam)?, real("mu", &mu)?, real("q", &q)?);
         let plant = KnownPlant::new(lam, mu, q).py()?;
         let dir = model_dir(model.as_deref());
         let family = VaryingFamily::from(plant);

@@ -10,7 +10,8 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::arrays::{coefficients, count, four, to_vec, vec1, Floats};
+use crate::args::{count, real, text, Int, Real, Text};
+use crate::arrays::{coefficients, four, to_vec, vec1, Floats};
 use crate::config::plant;
 use crate::errors::IntoPy;
 
@@ -44,20 +45,23 @@ impl Plant {
     /// The plant with true couplings m (default: the paper's, or the config's); the state
     /// starts at ψ = φ = 0.
     #[new]
-    #[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=50, dt=0.005, scheme="characteristic", config=None))]
+    #[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=Int::of(50), dt=Real::of(0.005), scheme=Text::of("characteristic"), config=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        lam: Option<f64>,
-        mu: Option<f64>,
-        q: Option<f64>,
+        lam: Option<Real>,
+        mu: Option<Real>,
+        q: Option<Real>,
         m: Option<Floats>,
-        n: i64,
-        dt: f64,
-        scheme: &str,
+        n: Int,
+        dt: Real,
+        scheme: Text,
         config: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let n = count("n", n)?;
+        let n = count("n", &n)?;
+        let (dt, scheme) = (real("dt", &dt)?, text("scheme", &scheme)?);
+        let scheme = scheme.as_str();
+        let (lam, mu, q) = crate::kernels::plant_numbers(&lam, &mu, &q)?;
         let overrides = PlantOverrides {
             lambda: lam,
             mu,
@@ -99,7 +103,8 @@ impl Plant {
     }
 
     /// Hold φ(1) = U over one control step [t, t + dt] and advance the plant.
-    fn step(&mut self, py: Python<'_>, u: f64) -> PyResult<()> {
+    fn step(&mut self, py: Python<'_>, u: Real) -> PyResult<()> {
+        let u = real("u", &u)?;
         if !u.is_finite() {
             return Err(PyValueError::new_err(format!(
                 "invalid control U = {u}: must be finite"

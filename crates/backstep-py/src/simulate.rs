@@ -11,7 +11,11 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use crate::arrays::{coefficients, count, four, numpy_array, rows, seed as seed_of, vec1, Floats};
+use crate::args::{
+    count, count_opt, flag, flag_opt, real_opt, seed as seed_of, text, text_opt, Flag, Int, Real,
+    Text,
+};
+use crate::arrays::{coefficients, four, numpy_array, rows, vec1, Floats};
 use crate::config::experiment;
 use crate::errors::{one_line, warn, DivergedError, IntoPy};
 
@@ -126,45 +130,77 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
 /// (S, m), ``convergence_time`` (None when the run has not converged), ``t_F``,
 /// ``kernel_seconds``, ``run_seconds``, ``system``; with the states ``snapshot_u``
 /// (K, n, N+1), ``snapshot_v`` (K, m, N+1) at ``snapshot_t`` on the grid ``x``.
+///
+/// ``dry_run=True`` makes every check of the arguments and the config (the limits on memory
+/// and work included) and returns ``None`` without running.
 #[pyfunction]
-#[pyo3(signature = (controller="adaptive", config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=false, full_diagnostics=false, sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None))]
+#[pyo3(signature = (controller=Text::of("adaptive"), config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=Int::of(200), guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=Flag::of(false), full_diagnostics=Flag::of(false), sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, dry_run=Flag::of(false)))]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
-    controller: &str,
+    controller: Text,
     config: Option<&Bound<'py, PyAny>>,
-    lam: Option<f64>,
-    mu: Option<f64>,
-    q: Option<f64>,
+    lam: Option<Real>,
+    mu: Option<Real>,
+    q: Option<Real>,
     m: Option<Floats>,
-    n: Option<i64>,
-    dt: Option<f64>,
-    t_final: Option<f64>,
-    scheme: Option<&str>,
-    max_steps: Option<i64>,
+    n: Option<Int>,
+    dt: Option<Real>,
+    t_final: Option<Real>,
+    scheme: Option<Text>,
+    max_steps: Option<Int>,
     model: Option<PathBuf>,
-    snapshots: i64,
-    guard: Option<bool>,
-    guard_every: Option<i64>,
-    guard_n_coarse: Option<i64>,
-    guard_tolerance: Option<f64>,
-    allow_extrapolation: bool,
-    full_diagnostics: bool,
-    sensor: Option<&str>,
-    sensor_noise: Option<f64>,
-    seed: Option<i128>,
-    save_every: Option<i64>,
-    estimator: Option<&str>,
-    plant: Option<&str>,
-    amplitude: Option<f64>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let counted = |name: &str, v: Option<i64>| v.map(|v| count(name, v)).transpose();
-    let (n, max_steps) = (counted("n", n)?, counted("max_steps", max_steps)?);
-    let (guard_every, guard_n_coarse) = (
-        counted("guard_every", guard_every)?,
-        counted("guard_n_coarse", guard_n_coarse)?,
+    snapshots: Int,
+    guard: Option<Flag>,
+    guard_every: Option<Int>,
+    guard_n_coarse: Option<Int>,
+    guard_tolerance: Option<Real>,
+    allow_extrapolation: Flag,
+    full_diagnostics: Flag,
+    sensor: Option<Text>,
+    sensor_noise: Option<Real>,
+    seed: Option<Int>,
+    save_every: Option<Int>,
+    estimator: Option<Text>,
+    plant: Option<Text>,
+    amplitude: Option<Real>,
+    dry_run: Flag,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let controller = text("controller", &controller)?;
+    let controller = controller.as_str();
+    let (lam, mu, q) = crate::kernels::plant_numbers(&lam, &mu, &q)?;
+    let (dt, t_final) = (
+        real_opt("dt", dt.as_ref())?,
+        real_opt("t_final", t_final.as_ref())?,
     );
-    let snapshots = count("snapshots", snapshots)?;
+    let guard_tolerance = real_opt("guard_tolerance", guard_tolerance.as_ref())?;
+    let sensor_noise = real_opt("sensor_noise", sensor_noise.as_ref())?;
+    let amplitude = real_opt("amplitude", amplitude.as_ref())?;
+    let (scheme, sensor, estimator, plant) = (
+        text_opt("scheme", scheme.as_ref())?,
+        text_opt("sensor", sensor.as_ref())?,
+        text_opt("estimator", estimator.as_ref())?,
+        text_opt("plant", plant.as_ref())?,
+    );
+    let (scheme, sensor, estimator, plant) = (
+        scheme.as_deref(),
+        sensor.as_deref(),
+        estimator.as_deref(),
+        plant.as_deref(),
+    );
+    let guard = flag_opt("guard", guard.as_ref())?;
+    let allow_extrapolation = flag("allow_extrapolation", &allow_extrapolation)?;
+    let full_diagnostics = flag("full_diagnostics", &full_diagnostics)?;
+    let dry_run = flag("dry_run", &dry_run)?;
+    let (n, max_steps) = (
+        count_opt("n", n.as_ref())?,
+        count_opt("max_steps", max_steps.as_ref())?,
+    );
+    let (guard_every, guard_n_coarse) = (
+        count_opt("guard_every", guard_every.as_ref())?,
+        count_opt("guard_n_coarse", guard_n_coarse.as_ref())?,
+    );
+    let snapshots = count("snapshots", &snapshots)?;
     if let Some(system) = crate::nm::system_of(py, config)? {
         let float = |v: Option<f64>| v.map(|v| format!("{v:?}"));
         let text = |v: Option<&str>| v.map(|v| format!("'{v}'"));
@@ -188,8 +224,8 @@ pub fn simulate<'py>(
             ("full_diagnostics", flag(full_diagnostics)),
             ("sensor", text(sensor)),
             ("sensor_noise", float(sensor_noise)),
-            ("seed", seed.map(|v| v.to_string())),
-            ("save_every", save_every.map(|v| v.to_string())),
+            ("seed", seed.as_ref().map(Int::shown)),
+            ("save_every", save_every.as_ref().map(Int::shown)),
             ("estimator", text(estimator)),
             ("plant", text(plant)),
             ("amplitude", float(amplitude)),
@@ -201,10 +237,10 @@ pub fn simulate<'py>(
             max_steps,
             snapshots,
         };
-        return crate::nm::simulate(py, system, controller, args, &refused);
+        return crate::nm::simulate(py, system, controller, args, &refused, dry_run);
     }
-    let save_every = counted("save_every", save_every)?;
-    let seed = seed.map(|s| seed_of("seed", s)).transpose()?;
+    let save_every = count_opt("save_every", save_every.as_ref())?;
+    let seed = seed.map(|s| seed_of("seed", &s)).transpose()?;
     let kind: ControllerKind = controller.parse().map_err(PyValueError::new_err)?;
     let overrides = Overrides {
         plant: PlantOverrides {
@@ -242,6 +278,9 @@ pub fn simulate<'py>(
         amplitude,
     };
     let spec = RunSpec::new(kind, experiment(py, config)?, &overrides, Spelling::Keyword).py()?;
+    if dry_run {
+        return Ok(None);
+    }
     for w in &spec.warnings {
         warn(py, w)?;
     }
@@ -273,6 +312,6 @@ pub fn simulate<'py>(
                 d.unbind(),
             )))
         }
-        None => Ok(d),
+        None => Ok(Some(d)),
     }
 }

@@ -6,6 +6,7 @@ use backstep_experiment::table::table as table_rows;
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 
+use crate::args::{reals, Reals};
 use crate::config::experiment;
 use crate::errors::IntoPy;
 
@@ -17,13 +18,14 @@ use crate::errors::IntoPy;
 /// released during the runs. Raises ``ValueError`` for bad input and ``FileNotFoundError``
 /// for a missing model.
 #[pyfunction]
-#[pyo3(signature = (dx=vec![0.02, 0.01], config=None, model=None))]
+#[pyo3(signature = (dx=Reals::of(&[0.02, 0.01]), config=None, model=None))]
 pub fn table<'py>(
     py: Python<'py>,
-    dx: Vec<f64>,
+    dx: Reals,
     config: Option<&Bound<'py, PyAny>>,
     model: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyList>> {
+    let dx = reals("dx", &dx)?;
     let base = experiment(py, config)?;
     let rows = py
         .detach(move || table_rows(&base, &dx, model.as_deref(), &mut |_, _| {}))

@@ -67,7 +67,7 @@ def test_a_malformed_config_names_the_line_as_the_command_line_does(cli, tmp_pat
     assert text.startswith(f"malformed config {path}:2:1: unknown field `t_finl`")
     assert cli("simulate", "--config", str(path), "--out", str(tmp_path)) == (1, f"error: {text}")
     bad_dict = message(lambda: backstep.simulate(config={"sim": {"dt": "fast"}}), ValueError)
-    assert bad_dict.startswith("malformed config dict: invalid type: string \"fast\"")
+    assert bad_dict.startswith("malformed config dict: sim.dt: invalid type: string \"fast\"")
 
 
 @pytest.mark.parametrize(
@@ -105,3 +105,103 @@ def test_wrong_types_raise_type_error():
         backstep.kernels(n="fifty")
     with pytest.raises(TypeError):
         backstep.simulate(bogus=1)
+
+
+# Words of the binding layer that no message may hold.
+INTERNAL = ("C long", "usize", "PyString", "PyBool", "PyArray", "cannot be converted", "line 1 column")
+
+
+@pytest.mark.parametrize(
+    "call, kind, needle",
+    [
+        (lambda: backstep.kernels(n=2**64), ValueError, "n must be an integer from 0 to 2**64 - 1, got 18446744073709551616"),
+        (lambda: backstep.kernels(n=-1), ValueError, "n must be an integer ≥ 0, got -1"),
+        (lambda: backstep.kernels(n=50.0), TypeError, "n must be an integer ≥ 0, got 50.0 (a float)"),
+        (lambda: backstep.kernels(n=True), TypeError, "n must be an integer ≥ 0, got True (a bool)"),
+        (lambda: backstep.kernels(lam="1"), TypeError, "lam must be a number, got '1' (a str)"),
+        (lambda: backstep.kernels(full=1), TypeError, "full must be True or False, got 1 (an int)"),
+        (lambda: backstep.kernels(source=None), TypeError, "source must be a string, got None (a NoneType)"),
+        (lambda: backstep.observer_gains(sensor=3), TypeError, "sensor must be a string, got 3 (an int)"),
+        (lambda: backstep.canonical_form(q=[1]), TypeError, "q must be a number, got [1] (a list)"),
+        (lambda: backstep.simulate(seed=-1), ValueError, "seed must be an integer with 0 ≤ seed < 2**64, got -1"),
+        (lambda: backstep.simulate(seed=2**70), ValueError, "got 1180591620717411303424"),
+        (lambda: backstep.simulate("adaptive-output-feedback", estimator=1), TypeError, "estimator must be a string, got 1 (an int)"),
+        (lambda: backstep.simulate(controller=7), TypeError, "controller must be a string, got 7 (an int)"),
+        (lambda: backstep.simulate(snapshots=-3), ValueError, "snapshots must be an integer ≥ 0, got -3"),
+        (lambda: backstep.simulate(guard="yes"), TypeError, "guard must be True or False, got 'yes' (a str)"),
+        (lambda: backstep.simulate(t_final="2"), TypeError, "t_final must be a number, got '2' (a str)"),
+        (lambda: backstep.dataset(samples=10, shard=(3, 3)), ValueError, "shard: invalid configuration shard = 3/3"),
+        (lambda: backstep.dataset(samples=10, shard=[3, 3]), TypeError, 'shard must be "I/N" or a pair (I, N) of integers'),
+        (lambda: backstep.dataset(samples=-1), ValueError, "samples must be an integer ≥ 0, got -1"),
+        (lambda: backstep.dataset(m_bar="4"), TypeError, "m_bar must be a number, got '4' (a str)"),
+        (lambda: backstep.table(dx="0.1"), TypeError, "dx must be a list of numbers, got '0.1' (a str)"),
+        (lambda: backstep.KernelSolver(n=5.5), TypeError, "n must be an integer ≥ 0, got 5.5 (a float)"),
+        (lambda: backstep.KernelSolver(lam="x"), TypeError, "lam must be a number, got 'x' (a str)"),
+        (lambda: backstep.NeuralOperator(n=-1), ValueError, "n must be an integer ≥ 0, got -1"),
+        (lambda: backstep.Plant(dt="0.1"), TypeError, "dt must be a number, got '0.1' (a str)"),
+        (lambda: backstep.Plant(n=10).step("1"), TypeError, "u must be a number, got '1' (a str)"),
+        (lambda: backstep.NonlinearEpisode(seed=-1), ValueError, "seed must be an integer with 0 ≤ seed < 2**64, got -1"),
+        (lambda: backstep.NonlinearEpisode(amplitude="big"), TypeError, "amplitude must be a number, got 'big' (a str)"),
+    ],
+)
+def test_every_argument_is_named_with_what_it_must_be_and_what_was_given(call, kind, needle):
+    text = message(call, kind)
+    assert needle in text
+    assert not any(word in text for word in INTERNAL), text
+
+
+def test_numpy_integers_and_floats_are_numbers():
+    r = backstep.simulate("exact", n=np.int64(20), t_final=np.float32(0.5), snapshots=np.int32(0))
+    assert r["n"] == 20 and r["t_final"] == 0.5
+
+
+def config_file(tmp_path, text):
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    "table, toml",
+    [
+        ({"sim": {"t_final": float("nan")}}, "[sim]\nt_final = nan\n"),
+        ({"sim": {"dt": float("inf")}}, "[sim]\ndt = inf\n"),
+        ({"sim": {"plant": {"lambda": 1.0, "mu": 1.0, "q": 1.0, "m": [0.4, float("-inf"), 1.0, 0.8]}}},
+         "[sim.plant]\nlambda = 1.0\nmu = 1.0\nq = 1.0\nm = [0.4, -inf, 1.0, 0.8]\n"),
+        ({"adaptive": {"rho": [float("nan")] * 4}}, "[adaptive]\nrho = [nan, nan, nan, nan]\n"),
+    ],
+)
+def test_nan_and_inf_in_a_config_dict_read_as_in_toml(table, toml, tmp_path):
+    from_dict = message(lambda: backstep.simulate(config=table), ValueError)
+    from_file = message(lambda: backstep.simulate(config=config_file(tmp_path, toml)), ValueError)
+    assert from_dict == from_file
+    assert "malformed" not in from_dict and "NaN" in from_dict or "inf" in from_dict
+
+
+@pytest.mark.parametrize(
+    "config, needle",
+    [
+        ({"sim": {"dt": "fast"}}, 'malformed config dict: sim.dt: invalid type: string "fast", expected a number'),
+        ({"sim": {"n": -1}}, "malformed config dict: sim.n: invalid value: integer `-1`, expected an integer ≥ 0"),
+        ({"sim": {"n": 2**70}}, "malformed config dict: sim.n = 1180591620717411303424 (an int) is out of the range of integers"),
+        ({"sim": {"dt": None}}, "malformed config dict: sim.dt = None: leave the key out for its default"),
+        ({"sim": {"t_finl": 1.0}}, "malformed config dict: sim.t_finl: unknown field `t_finl`"),
+        ({"model": {"kind": "arz", "cells": -1}}, "malformed config dict: model.cells: invalid value: integer `-1`"),
+        ({"model": {"kind": "tidal"}}, "malformed config dict: model.kind: unknown variant `tidal`"),
+        ({"sim": {"plant": {"m": [1, object(), 1, 1]}}}, "malformed config dict: sim.plant.m[1] must be a number, a string"),
+        ({"system": {"mu": [1.0]}}, "malformed config dict: system: missing field `lambda`"),
+        ({1: {}}, "malformed config dict: keys must be strings, got 1 (an int) in the top level"),
+    ],
+)
+def test_a_bad_config_dict_names_its_key_not_an_internal_column(config, needle):
+    text = message(lambda: backstep.simulate(config=config), ValueError)
+    assert text.startswith(needle), text
+    assert not any(word in text for word in INTERNAL), text
+
+
+def test_a_dry_run_makes_the_checks_and_runs_nothing():
+    assert backstep.simulate(dry_run=True) is None
+    assert backstep.simulate("exact", config={"system": {"lambda": [1.0], "mu": [1.0]}}, dry_run=True) is None
+    assert message(lambda: backstep.simulate(n=1, dry_run=True), ValueError) == message(lambda: backstep.simulate(n=1), ValueError)
+    assert backstep.dataset(samples=10, n=8, shard="1/2", dry_run=True) is None
+    assert "samples at N = 50 need" in message(lambda: backstep.dataset(samples=10**9, dry_run=True), ValueError)

@@ -16,11 +16,24 @@ from gymnasium.utils.env_checker import check_env  # noqa: E402
 import backstep.gym as bgym  # noqa: E402
 
 
-def test_the_environment_passes_the_gymnasium_checker():
-    for env in (bgym.HyperbolicEnv(), bgym.HyperbolicEnv(normalize=True, n=20, T=1.0)):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # recommendations (e.g. a [-1, 1] action box)
-            check_env(env, skip_render_check=True)
+OPTION_SETS = [
+    {},
+    {"normalize": True, "n": 20, "T": 1.0},
+    {"observation": "anti-collocated", "sensor_noise": 0.1, "n": 20, "T": 1.0},
+    {"observation": "collocated", "scheme": "upwind", "n": 20, "T": 1.0},
+    {"render_mode": "rgb_array", "n": 20, "T": 1.0, "reset_init_condition_func": bgym.paper_init},
+    {"config": {"lambda": "1 + x", "mu": 2.0, "q": 1.0, "m": [0.4, 0.6, 1.0, 0.8]}, "n": 20, "T": 1.0},
+]
+
+
+@pytest.mark.parametrize("options", OPTION_SETS)
+def test_every_option_set_passes_the_gymnasium_checker(options):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # recommendations (e.g. a [-1, 1] action box)
+        check_env(bgym.HyperbolicEnv(**options), skip_render_check=True)
+
+
+def test_the_environment_is_registered():
     env = gymnasium.make("backstep/Hyperbolic2x2-v0", n=20, T=0.5)
     obs, _ = env.reset(seed=1)
     assert obs.shape == (2, 21) and env.observation_space.contains(obs)
@@ -94,7 +107,7 @@ def test_render_bad_settings_resets_and_pickling():
     frame = env.render()
     assert frame.shape == (240, 400, 3) and frame.dtype == np.uint8
     assert (frame == (31, 119, 180)).all(axis=-1).any() and (frame == (214, 39, 40)).all(axis=-1).any()
-    with pytest.raises(ValueError, match="dt = -1: must be finite and > 0"):
+    with pytest.raises(ValueError, match="dt must be > 0, got -1.0"):
         bgym.HyperbolicEnv(dt=-1)
     with pytest.raises(ValueError, match="unknown render_mode"):
         bgym.HyperbolicEnv(render_mode="movie")
@@ -137,3 +150,37 @@ def test_boundary_observations_with_seeded_noise():
     assert a == b and a[0] != bgym.HyperbolicEnv(n=20, observation="anti-collocated").reset(seed=9)[0][0]
     with pytest.raises(ValueError, match="unknown observation"):
         bgym.HyperbolicEnv(observation="middle")
+
+
+@pytest.mark.parametrize(
+    "action, message",
+    [
+        (np.zeros(3), r"the action must be an array of shape \(1,\) \(the boundary value U\), got shape \(3,\)"),
+        (np.zeros(0), r"got shape \(0,\)"),
+        (0.5, r"got shape \(\)"),
+        (None, "got None"),
+        (np.array([np.inf]), "and finite, got inf"),
+    ],
+)
+def test_an_action_of_another_shape_or_not_finite_is_refused(action, message):
+    env = bgym.HyperbolicEnv(n=20, T=1.0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
+
+
+@pytest.mark.parametrize(
+    "kwargs, kind, message",
+    [
+        ({"n": 5.5}, TypeError, r"n must be an integer >= 2, got 5.5 \(float\)"),
+        ({"T": float("inf")}, ValueError, "T must be finite, got inf"),
+        ({"dt": None}, TypeError, "dt must be a number, got None"),
+        ({"sensor_noise": -0.1}, ValueError, "sensor_noise must be >= 0, got -0.1"),
+        ({"max_control_value": 0}, ValueError, "max_control_value must be > 0, got 0.0"),
+        ({"normalize": 1}, TypeError, "normalize must be True or False, got 1"),
+        ({"m": [1, 2, 3]}, ValueError, "m needs exactly four values"),
+    ],
+)
+def test_bad_settings_are_refused_by_name(kwargs, kind, message):
+    with pytest.raises(kind, match=message):
+        bgym.HyperbolicEnv(**kwargs)

@@ -118,3 +118,40 @@ def test_rollouts_are_the_same_on_one_and_two_workers(local_ray):
     two = scale.rollouts("backstep/TrafficARZ-v0", "backstepping_action", episodes=4, seed=20, env_kwargs=kwargs, workers=2)
     assert one == two and [e["seed"] for e in one] == [20, 21, 22, 23]
     assert all(e["steps"] == 20 for e in one)
+
+
+@pytest.mark.parametrize(
+    "call, kind, needle",
+    [
+        (lambda out: scale.dataset(samples=10, n=1, shards=2, out=out), ValueError, "invalid grid size n = 1: need at least 2 intervals"),
+        (lambda out: scale.dataset(samples=10**9, shards=2, out=out), ValueError, "samples at N = 50 need"),
+        (lambda out: scale.dataset(samples=0, out=out), ValueError, "samples must be an integer >= 1, got 0"),
+        (lambda out: scale.dataset(samples=10, shards=2.5, out=out), TypeError, "shards must be an integer >= 1, got 2.5"),
+        (lambda out: scale.dataset(samples=10, shards=2, seed=-1, out=out), ValueError, "seed must be an integer with 0 ≤ seed < 2**64, got -1"),
+        (lambda out: scale.sweep([{"controller": "exact"}, {"controller": "bogus"}]), ValueError, 'run 1: unknown controller "bogus"'),
+        (lambda out: scale.sweep([{"controller": "exact", "n": 1}]), ValueError, "run 0: invalid grid size n = 1"),
+        (lambda out: scale.sweep([{"controller": "exact", "tfinal": 1.0}]), TypeError, "run 0: "),
+        (lambda out: scale.rollouts("backstep/TrafficARZ-v0", "fly", episodes=2), ValueError,
+         "policy 'fly' is not a baseline of TrafficARZEnv: use one of backstepping_action, open_loop_action, output_feedback_action"),
+        (lambda out: scale.rollouts("backstep/TrafficARZ-v0", 3, episodes=2), TypeError, "policy must be the name of a baseline or a function"),
+        (lambda out: scale.rollouts("backstep/TrafficARZ-v0", "open_loop_action", episodes=2, env_kwargs={"nodes": 5.5}), TypeError,
+         "nodes must be an integer >= 5, got 5.5"),
+        (lambda out: scale.rollouts("backstep/TrafficARZ-v0", "open_loop_action", episodes=-1), ValueError, "episodes must be an integer >= 0, got -1"),
+    ],
+)
+def test_bad_input_is_refused_in_the_caller_before_ray_starts(call, kind, needle, tmp_path):
+    ray.shutdown()
+    with pytest.raises(kind) as info:
+        call(tmp_path / "d.safetensors")
+    assert needle in str(info.value) and "ray::" not in str(info.value) and "\x1b[" not in str(info.value)
+    assert not ray.is_initialized()
+
+
+def test_a_failure_inside_a_task_is_the_librarys_own_exception(local_ray, capfd):
+    local_ray()
+    with pytest.raises(ValueError) as info:
+        scale.rollouts("backstep/TrafficARZ-v0", lambda env, obs: np.zeros(5), episodes=3, env_kwargs={"T": 1.0}, workers=2)
+    assert type(info.value) is ValueError
+    assert str(info.value).startswith("the action must be an array of shape (1,)"), str(info.value)
+    ray.shutdown()
+    assert "Unhandled error" not in capfd.readouterr().err

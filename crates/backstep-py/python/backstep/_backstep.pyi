@@ -2,7 +2,7 @@
 
 import os
 import sys
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Literal, Mapping, Optional, Sequence, Tuple, Union, overload
 
 if sys.version_info >= (3, 11):
     from typing import NotRequired, TypedDict
@@ -252,6 +252,7 @@ def canonical_form(
     of theta; the plant as for :func:`kernels` (constant coefficients, q != 0). These are what
     ``simulate("adaptive-output-feedback")`` estimates (docs/adaptive-output.md)."""
 
+@overload
 def simulate(
     controller: str = "adaptive",
     config: Union[None, PathLike, Mapping[str, Any]] = None,
@@ -280,7 +281,69 @@ def simulate(
     estimator: Optional[str] = None,
     plant: Optional[str] = None,
     amplitude: Optional[float] = None,
-) -> SimulateResult:
+    dry_run: Literal[False] = False,
+) -> SimulateResult: ...
+@overload
+def simulate(
+    controller: str = "adaptive",
+    config: Union[None, PathLike, Mapping[str, Any]] = None,
+    *,
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
+    m: Optional[Sequence[float]] = None,
+    n: Optional[int] = None,
+    dt: Optional[float] = None,
+    t_final: Optional[float] = None,
+    scheme: Optional[str] = None,
+    max_steps: Optional[int] = None,
+    model: Optional[PathLike] = None,
+    snapshots: int = 200,
+    guard: Optional[bool] = None,
+    guard_every: Optional[int] = None,
+    guard_n_coarse: Optional[int] = None,
+    guard_tolerance: Optional[float] = None,
+    allow_extrapolation: bool = False,
+    full_diagnostics: bool = False,
+    sensor: Optional[str] = None,
+    sensor_noise: Optional[float] = None,
+    seed: Optional[int] = None,
+    save_every: Optional[int] = None,
+    estimator: Optional[str] = None,
+    plant: Optional[str] = None,
+    amplitude: Optional[float] = None,
+    dry_run: Literal[True],
+) -> None: ...
+def simulate(
+    controller: str = "adaptive",
+    config: Union[None, PathLike, Mapping[str, Any]] = None,
+    *,
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
+    m: Optional[Sequence[float]] = None,
+    n: Optional[int] = None,
+    dt: Optional[float] = None,
+    t_final: Optional[float] = None,
+    scheme: Optional[str] = None,
+    max_steps: Optional[int] = None,
+    model: Optional[PathLike] = None,
+    snapshots: int = 200,
+    guard: Optional[bool] = None,
+    guard_every: Optional[int] = None,
+    guard_n_coarse: Optional[int] = None,
+    guard_tolerance: Optional[float] = None,
+    allow_extrapolation: bool = False,
+    full_diagnostics: bool = False,
+    sensor: Optional[str] = None,
+    sensor_noise: Optional[float] = None,
+    seed: Optional[int] = None,
+    save_every: Optional[int] = None,
+    estimator: Optional[str] = None,
+    plant: Optional[str] = None,
+    amplitude: Optional[float] = None,
+    dry_run: bool = False,
+) -> Optional[SimulateResult]:
     """Run the closed loop as ``backstep simulate`` does, without writing files.
 
     ``plant="nonlinear"`` closes the loop on the PDE of the config's ``[model]``
@@ -337,6 +400,9 @@ def simulate(
     ``t_F``, ``kernel_seconds``, ``run_seconds``, ``system`` -- and ``snapshot_u``
     (K, n, N+1), ``snapshot_v`` (K, m, N+1) at the times ``snapshot_t`` on the grid ``x``.
     The 2x2 keywords (``lam``, ``scheme``, ``guard``, ``sensor``, ...) are refused for one.
+
+    ``dry_run=True`` makes every check of the arguments and the config (the limits on memory
+    and work included) and returns ``None`` without running.
     """
 
 class TableRow(TypedDict):
@@ -376,6 +442,7 @@ def table(
     the command (every grid, the controllers' settings, the kernel work, the model); the GIL
     is released during the runs."""
 
+@overload
 def dataset(
     samples: int = 2000,
     n: int = 50,
@@ -384,12 +451,44 @@ def dataset(
     lam: Optional[float] = None,
     mu: Optional[float] = None,
     q: Optional[float] = None,
-    shard: Optional[str] = None,
+    shard: Union[None, str, Tuple[int, int]] = None,
     out: Optional[PathLike] = None,
     config: Config = None,
-) -> DatasetResult:
+    *,
+    dry_run: Literal[False] = False,
+) -> DatasetResult: ...
+@overload
+def dataset(
+    samples: int = 2000,
+    n: int = 50,
+    seed: int = 0,
+    m_bar: float = 4.0,
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
+    shard: Union[None, str, Tuple[int, int]] = None,
+    out: Optional[PathLike] = None,
+    config: Config = None,
+    *,
+    dry_run: Literal[True],
+) -> None: ...
+def dataset(
+    samples: int = 2000,
+    n: int = 50,
+    seed: int = 0,
+    m_bar: float = 4.0,
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
+    shard: Union[None, str, Tuple[int, int]] = None,
+    out: Optional[PathLike] = None,
+    config: Config = None,
+    *,
+    dry_run: bool = False,
+) -> Optional[DatasetResult]:
     """Kernels for seeded couplings m uniform in [-m_bar, m_bar]^4, as ``backstep dataset``
-    makes them (in parallel, GIL released): all ``samples``, or ``shard="I/N"`` of them
+    makes them (in parallel, GIL released): all ``samples``, or ``shard="I/N"`` (or the pair
+    ``(I, N)``) of them
     (samples floor(I S/N) to floor((I+1) S/N) - 1, equal to those of the whole set). Written to
     ``out`` (safetensors) when given. ``config`` (as for :func:`kernels`) gives a plant
     family: its lambda(x), mu(x), q and shapes g are kept and m is replaced by the draws
@@ -397,7 +496,8 @@ def dataset(
 
     Returns ``m`` (S, 4), ``alpha``, ``beta`` (S, P) packed by rows (P = (N+1)(N+2)/2), the
     coordinates ``x``, ``xi`` (P), ``config``, ``shard`` (``"I/N"`` or None) and ``first``
-    (the index of the first sample)."""
+    (the index of the first sample). ``dry_run=True`` makes every check of the arguments (the
+    memory one of the shard included) and returns ``None`` without solving a kernel."""
 
 def merge_datasets(files: Sequence[PathLike], out: Optional[PathLike] = None) -> DatasetResult:
     """Join data-set files (every shard of one data set once, any order) into the whole set,
@@ -474,7 +574,10 @@ class NonlinearEpisode:
         seed: Optional[int] = None,
     ) -> None: ...
     def step(self, value: float) -> None:
-        """Hold ``value`` at x = L for one control step."""
+        """Hold ``value`` at x = L for one control step. A value the outlet cannot take (a
+        negative outlet flow) raises ``ValueError``; a state that leaves the model's physical
+        domain (a density above jam, a negative speed or depth) :class:`DivergedError`, naming
+        the quantity."""
     def fields(self) -> Tuple[Array, Array]:
         """The two physical fields at the N + 1 grid points (SI)."""
     def x(self) -> Array:

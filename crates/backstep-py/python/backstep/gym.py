@@ -36,6 +36,7 @@ except ImportError as e:  # pragma: no cover - exercised only without gymnasium
     ) from e
 import numpy as np
 
+from backstep import _env
 from backstep._backstep import Plant, backstepping_u, kernels
 
 PAPER_M = (0.4, 0.6, 1.0, 0.8)
@@ -59,7 +60,7 @@ def l2_norm(f: np.ndarray, dx: float) -> float:
     return float(np.sqrt(dx * (sq.sum() - 0.5 * (sq[0] + sq[-1]))))
 
 
-class HyperbolicEnv(gymnasium.Env):
+class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
     """The 2x2 hyperbolic plant with boundary control U = phi(1, t).
 
     Args:
@@ -115,17 +116,20 @@ class HyperbolicEnv(gymnasium.Env):
             config=config, observation=observation, sensor_noise=sensor_noise,
             render_mode=render_mode,
         )
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"invalid parameter dt = {dt}: must be finite and > 0")
-        if not (np.isfinite(T) and T >= dt):
-            raise ValueError(f"invalid parameter T = {T}: must be at least one time step dt = {dt}")
+        dt = _env.number("dt", dt, positive=True)
+        T = _env.number("T", T)
+        if T < dt:
+            raise ValueError(f"T must be at least one time step dt = {dt}, got {T}")
+        n = _env.integer("n", n, 2)
         if observation not in self.OBSERVATIONS:
             raise ValueError(f"unknown observation {observation!r}: use one of {', '.join(self.OBSERVATIONS)}")
-        if not (np.isfinite(sensor_noise) and sensor_noise >= 0):
-            raise ValueError(f"invalid parameter sensor_noise = {sensor_noise}: must be finite and >= 0")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"unknown render_mode {render_mode!r}: use 'rgb_array' or 'human'")
-        self.observation, self.sensor_noise, self.render_mode = observation, float(sensor_noise), render_mode
+        sensor_noise = _env.number("sensor_noise", sensor_noise, non_negative=True)
+        max_state_value = _env.number("max_state_value", max_state_value, positive=True)
+        max_control_value = _env.number("max_control_value", max_control_value, positive=True)
+        if not isinstance(normalize, (bool, np.bool_)):
+            raise TypeError(f"normalize must be True or False, got {normalize!r}")
+        self.observation, self.sensor_noise = observation, sensor_noise
+        self.render_mode = _env.render_mode(render_mode, self.metadata)
         self.plant = Plant(lam, mu, q, None if m is None else list(m), n, dt, scheme, config=config)
         self.params = dict(
             lam=lam, mu=mu, q=q, m=None if m is None else tuple(m), n=n, dt=dt, scheme=scheme, config=config
@@ -164,8 +168,8 @@ class HyperbolicEnv(gymnasium.Env):
         return obs
 
     def control(self, action: np.ndarray) -> float:
-        """U from an action (scaled when ``normalize``, clipped to the bound)."""
-        a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        """U from an action of shape (1,) (scaled when ``normalize``, clipped to the bound)."""
+        a = _env.action_value(action, self.action_space, "the boundary value U")
         if self.normalize:
             a *= self.max_control_value
         return float(np.clip(a, -self.max_control_value, self.max_control_value))
@@ -203,8 +207,7 @@ class HyperbolicEnv(gymnasium.Env):
         self, action: np.ndarray
     ) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
         """Hold U = action over [t, t + dt]; reward -(||psi||^2 + ||phi||^2) dt after it."""
-        if not self._started:
-            raise gymnasium.error.ResetNeeded("call reset() before step()")
+        _env.require_reset(self._started)
         u = self.control(action)
         self.plant.step(u)
         self.k += 1
@@ -229,7 +232,7 @@ class HyperbolicEnv(gymnasium.Env):
         if self.render_mode is None:
             gymnasium.logger.warn("render() without render_mode: pass render_mode='rgb_array' to the constructor")
             return None
-        frame = _frame(self.plant.psi, self.plant.phi, self.u, self.max_control_value)
+        frame = _env.frame(self.plant.psi, self.plant.phi, self.u, self.max_control_value)
         if self.render_mode == "rgb_array":
             return frame
         import matplotlib.pyplot as plt  # needs a display; only for "human"
@@ -251,44 +254,13 @@ class HyperbolicEnv(gymnasium.Env):
             plt.close(self._window[0])
             self._window = None
 
-    def __getstate__(self) -> Dict[str, Any]:
-        # The Rust plant does not pickle: keep the arguments and the state to rebuild it.
-        return {
-            "args": self._args,
-            "psi": self.plant.psi,
-            "phi": self.plant.phi,
-            "k": self.k,
-            "u": self.u,
-            "started": self._started,
-            "rng": self.np_random if self._np_random is not None else None,
-        }
+    def _snapshot(self) -> Any:
+        # The Rust plant does not pickle: its state, to put back into the rebuilt one.
+        return {"psi": self.plant.psi, "phi": self.plant.phi, "k": self.k, "u": self.u, "started": self._started}
 
-    def __setstate__(self, state: Dict[str, Any]) -> None:
-        self.__init__(**state["args"])
-        self.plant.reset(state["psi"], state["phi"])
-        self.k, self.u, self._started = state["k"], state["u"], state["started"]
-        if state["rng"] is not None:
-            self._np_random = state["rng"]
-
-
-def _frame(psi: np.ndarray, phi: np.ndarray, u: float, u_max: float, height: int = 240, width: int = 400) -> np.ndarray:
-    """psi and phi as lines on a white canvas (shared, symmetric vertical scale) and U as a bar."""
-    img = np.full((height, width, 3), 255, dtype=np.uint8)
-    plot_w = width - 40
-    scale = max(float(np.max(np.abs(np.concatenate([psi, phi])))), 1e-12)
-    mid = height // 2
-    img[mid, :plot_w] = (200, 200, 200)
-    cols = np.arange(plot_w)
-    x = np.linspace(0.0, 1.0, len(psi))
-    for f, colour in ((psi, (31, 119, 180)), (phi, (214, 39, 40))):
-        y = np.interp(cols / (plot_w - 1), x, np.nan_to_num(f))
-        rows = np.clip(mid - np.round(y / scale * (mid - 8)).astype(int), 0, height - 1)
-        for dr in (-1, 0, 1):
-            img[np.clip(rows + dr, 0, height - 1), cols] = colour
-    bar = int(np.clip(abs(u) / max(u_max, 1e-12), 0.0, 1.0) * (mid - 8))
-    lo, hi = (mid - bar, mid) if u >= 0 else (mid, mid + bar)
-    img[lo:hi + 1, plot_w + 10:plot_w + 30] = (44, 160, 44)
-    return img
+    def _restore(self, snapshot: Any) -> None:
+        self.plant.reset(snapshot["psi"], snapshot["phi"])
+        self.k, self.u, self._started = snapshot["k"], snapshot["u"], snapshot["started"]
 
 
 class BacksteppingPolicy:

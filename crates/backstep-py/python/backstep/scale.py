@@ -11,6 +11,11 @@ tasks (``pip install "backstep-pde[ray]"``; the rest of backstep works without R
 * :func:`rollouts` -- episodes of a Gymnasium environment on Ray actors, each episode seeded
   by its index, so a rollout set is the same on any number of workers.
 
+Every function checks its arguments in the caller, with the checks of the local path
+(``backstep.dataset``, ``backstep.simulate`` and the environment's constructor), before any task
+is sent; a failure inside a task raises the library's own exception (``ValueError``, ...), not
+Ray's wrapper of it.
+
 With no ``address`` a local Ray starts with the machine's cores (``workers`` to choose);
 ``address="auto"`` or ``"ray://host:10001"`` joins a cluster. On a cluster, config paths must
 exist on every worker (or pass the config as a dict).
@@ -82,6 +87,39 @@ def _config(config: Any) -> Any:
     return config
 
 
+def _get(ray, ref: Any) -> Any:
+    """``ray.get(ref)``, with an exception raised inside the task re-raised as itself."""
+    try:
+        return ray.get(ref)
+    except ray.exceptions.RayTaskError as e:
+        cause = getattr(e, "cause", None)
+        if isinstance(cause, Exception):
+            raise cause from None
+        raise
+
+
+def _get_all(ray, refs: Sequence[Any]) -> List[Any]:
+    """Every result of ``refs``, in order; each one is fetched (so that Ray reports no
+    unhandled error of another), then the first failure is raised as itself."""
+    results, first = [], None
+    for ref in refs:
+        try:
+            results.append(_get(ray, ref))
+        except Exception as e:  # noqa: BLE001 - re-raised below
+            first = first or e
+    if first is not None:
+        raise first
+    return results
+
+
+def _whole(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an integer >= {low}, got {value!r} ({type(value).__name__})")
+    if value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value}")
+    return value
+
+
 def _shard_bytes(samples: int, n: int, seed: int, m_bar: float, config: Any, i: int, shards: int) -> bytes:
     """Shard i of `shards`, generated on the worker, returned as the file's bytes."""
     _crash_once(f"shard-{i}")
@@ -119,19 +157,29 @@ def dataset(
     ``OUT.shards/`` as they arrive (kept with ``keep_shards``), then merged into ``out``.
     ``progress(done, shards)`` is called after each shard. Returns ``(out, sha256)``. A shard
     whose input is refused raises that error (``ValueError``), unretried."""
-    if shards is not None and shards < 1:
-        raise ValueError(f"shards = {shards} must be at least 1")
-    if samples < 1:
-        raise ValueError(f"samples = {samples} must be at least 1")
+    import backstep
+
+    samples = _whole("samples", samples, 1)
+    if shards is not None:
+        shards = min(_whole("shards", shards, 1), samples)
+    retries = _whole("retries", retries, 0)
+    config = _config(config)
+
+    def check(shards: int) -> None:
+        # The local path's checks (the memory one per shard included), before any task.
+        backstep.dataset(samples=samples, n=n, seed=seed, m_bar=m_bar, config=config, shard=f"0/{shards}", dry_run=True)
+
+    if shards is not None:
+        check(shards)
     ray = init(address, workers)
-    shards = shards or max(1, int(ray.cluster_resources().get("CPU", 1)))
-    shards = min(shards, samples)
+    if shards is None:
+        shards = min(max(1, int(ray.cluster_resources().get("CPU", 1))), samples)
+        check(shards)
     out = Path(out)
     folder = out.with_name(out.name + ".shards")
     folder.mkdir(parents=True, exist_ok=True)
     # Worker deaths are retried; errors of the input (the generator's ValueError) are not.
     task = ray.remote(max_retries=retries)(_shard_bytes)
-    config = _config(config)
     pending = {task.remote(samples, n, seed, m_bar, config, i, shards): i for i in range(shards)}
     files: List[Path] = []
     try:
@@ -140,7 +188,7 @@ def dataset(
             for ref in ready:
                 i = pending.pop(ref)
                 path = folder / f"shard-{i:05d}-of-{shards:05d}.safetensors"
-                _write_atomic(path, ray.get(ref))
+                _write_atomic(path, _get(ray, ref))
                 files.append(path)
                 if progress:
                     progress(len(files), shards)
@@ -150,8 +198,6 @@ def dataset(
         if not keep_shards:
             shutil.rmtree(folder, ignore_errors=True)
         raise
-    import backstep
-
     backstep.merge_datasets([str(f) for f in sorted(files)], out=str(out))
     if not keep_shards:
         shutil.rmtree(folder)
@@ -220,7 +266,18 @@ def sweep(
     ``diverged``, ``final_norm``, ``convergence_time`` (norm below 10⁻³ of its start for good),
     ``fallbacks`` (guarded neural runs), ``m_hat_1..4`` (m_hat(T) of adaptive runs) and
     ``run_seconds``; written to ``out`` as CSV when given."""
+    import backstep
+
     runs = [dict(r) for r in runs]
+    retries = _whole("retries", retries, 0)
+    for k, r in enumerate(runs):
+        # The local path's checks of each run, before any task.
+        run = dict(r)
+        controller = run.pop("controller", "adaptive")
+        try:
+            backstep.simulate(controller, _config(run.pop("config", None)), snapshots=0, dry_run=True, **run)
+        except (TypeError, ValueError, OSError) as e:
+            raise type(e)(f"run {k}: {e}") from None
     ray = init(address, workers)
     task = ray.remote(max_retries=retries)(_run)
     refs = [task.remote(r) for r in runs]
@@ -230,7 +287,7 @@ def sweep(
     while pending:
         ready, pending = ray.wait(pending, num_returns=min(len(pending), 16), timeout=1.0)
         for ref in ready:
-            rows[index[ref]] = ray.get(ref)
+            rows[index[ref]] = _get(ray, ref)
         if progress and ready:
             progress(sum(r is not None for r in rows), len(rows))
     result = [r for r in rows if r is not None]
@@ -290,13 +347,45 @@ def rollouts(
     CPUs), episode k reset with seed ``seed + k``: the same list on any number of workers.
     ``policy`` is the name of a method of the environment giving the action (a baseline such as
     ``"backstepping_action"``) or a function ``policy(env, obs)``. Returns ``seed``, ``return``
-    and ``steps`` per episode, in order."""
+    and ``steps`` per episode, in order.
+
+    The episodes differ only as far as the environment draws from its seed: pass ``env_kwargs``
+    that make it random (``{"random_amplitude": (0.05, 0.15)}`` for the traffic road, whose
+    default initial wave is the same every time)."""
+    episodes = _whole("episodes", episodes, 0)
+    seed = _whole("seed", seed, 0)
+    if workers is not None:
+        workers = _whole("workers", workers, 1)
+    env_kwargs = dict(env_kwargs or {})
+    _check_rollout(env_id, policy, env_kwargs)
     ray = init(address, workers)
     count = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
     actor = ray.remote(_Roller)
-    actors = [actor.remote(env_id, dict(env_kwargs or {})) for _ in range(min(count, max(episodes, 1)))]
+    actors = [actor.remote(env_id, env_kwargs) for _ in range(min(count, max(episodes, 1)))]
     refs = [actors[k % len(actors)].episode.remote(seed + k, policy) for k in range(episodes)]
-    return ray.get(refs)
+    return _get_all(ray, refs)
+
+
+def _check_rollout(env_id: str, policy: Any, env_kwargs: Mapping[str, Any]) -> None:
+    """The environment made here as each actor makes it, and the policy one of its methods
+    giving the action or a function ``policy(env, obs)``."""
+    import gymnasium
+
+    import backstep.gym  # noqa: F401 (registers the environments)
+
+    env = gymnasium.make(env_id, **env_kwargs)
+    try:
+        baselines = sorted(m for m in dir(env.unwrapped) if m.endswith("_action") and callable(getattr(env.unwrapped, m)))
+        if isinstance(policy, str):
+            if policy not in baselines:
+                raise ValueError(
+                    f"policy {policy!r} is not a baseline of {type(env.unwrapped).__name__}: use one of "
+                    f"{', '.join(baselines) or '(none)'}, or a function policy(env, obs)"
+                )
+        elif not callable(policy):
+            raise TypeError(f"policy must be the name of a baseline or a function policy(env, obs), got {policy!r}")
+    finally:
+        env.close()
 
 
 def _main(argv: Optional[Sequence[str]] = None) -> None:

@@ -130,6 +130,7 @@ pub struct KernelSolver {
     system: System,
     intervals: usize,
     design: Design,
+    fast_path: bool,
 }
 
 impl KernelSolver {
@@ -146,12 +147,21 @@ impl KernelSolver {
             system: system.clone(),
             intervals,
             design: Design::Classical,
+            fast_path: true,
         })
     }
 
     /// The same solver for the kernels of `design`.
     pub fn with_design(mut self, design: Design) -> Self {
         self.design = design;
+        self
+    }
+
+    /// The same solver with every grid point compiled on its own (no regular fast path):
+    /// the reference the fast path is tested against.
+    #[cfg(test)]
+    pub(crate) fn without_fast_path(mut self) -> Self {
+        self.fast_path = false;
         self
     }
 
@@ -182,7 +192,17 @@ impl KernelSolver {
         // The rows are independent systems: one task each.
         let rows: Vec<Vec<Vec<f64>>> = (0..m)
             .into_par_iter()
-            .map(|i| Row::new(&self.system, self.intervals, i, forcing, self.design).solve())
+            .map(|i| {
+                Row::new(
+                    &self.system,
+                    self.intervals,
+                    i,
+                    forcing,
+                    self.design,
+                    self.fast_path,
+                )
+                .solve()
+            })
             .collect::<Result<_>>()?;
         for mut w in rows {
             let lw = w.split_off(n);
@@ -206,21 +226,20 @@ impl KernelSolver {
         })
     }
 }
+/// A term of a linear form over a row's values: `coefficient · values[slot]`.
+type Term = (u32, f64);
 
-/// How an entry of the current group is found at a grid point.
+/// How an entry of the current group is found at a grid point. The known part of its equation
+/// is a linear form over the row's values, pushed to the plan's terms beside the rule.
 #[derive(Debug, Clone, Copy)]
-enum Update {
-    /// A known value (diagonal data, free value on x = 1).
-    Fixed(f64),
-    /// The condition on ξ = 0: w_e = Σ_ℓ c_ℓ K_iℓ + offset.
-    Origin(f64),
-    /// Along the characteristic: w_e(P) = w0 + (dx/a)(ω0 S0 + ω1 S(P)).
-    Char {
-        w0: f64,
-        s0: f64,
-        dx: f64,
-        omega0: f64,
-    },
+enum Rule {
+    /// A known value (diagonal data, free value on x = 1): w_e = form.
+    Fixed,
+    /// The condition on ξ = 0: w_e − Σ_ℓ c_ℓ K_iℓ = form.
+    Origin,
+    /// Along the characteristic, w_e(P) − c S_e(P) = form with c = dx (1 − ω0)/μ_i, the form
+    /// being w(F) + (dx ω0/μ_i) S(F) (trapezoidal rule from the foot F).
+    Char { c: f64 },
 }
 
 /// A line ξ = c0 + c1 x (x ≥ x0) across which entry `entry` has a kink (it is continuous):
@@ -236,37 +255,100 @@ struct KinkLine {
     growth: Vec<f64>,
 }
 
-/// The quadratic through (0, v0), (1, v1), (2, v2) at u.
+/// The weights of the quadratic through (0, v0), (1, v1), (2, v2) at u.
 #[inline]
-fn quadratic(v0: f64, v1: f64, v2: f64, u: f64) -> f64 {
-    0.5 * (u - 1.0) * (u - 2.0) * v0 - u * (u - 2.0) * v1 + 0.5 * u * (u - 1.0) * v2
+fn quadratic_weights(u: f64) -> [f64; 3] {
+    [
+        0.5 * (u - 1.0) * (u - 2.0),
+        -u * (u - 2.0),
+        0.5 * u * (u - 1.0),
+    ]
 }
 
-/// Interpolation (or extrapolation) at t (grid units) along ξ = 0 of a packed triangle, from
-/// the nodes (last − 2, 0), (last − 1, 0), (last, 0) (fewer where last < 2).
-fn along_origin(values: &[f64], last: usize, t: f64) -> f64 {
-    let at = |k: usize| values[tri(k, 0)];
+/// The nodes and weights of the interpolation (or extrapolation) at t (grid units) along
+/// ξ = 0 from the nodes (last − 2, 0), (last − 1, 0), (last, 0) (fewer where last < 2).
+fn along_origin(last: usize, t: f64) -> ([usize; 3], [f64; 3], usize) {
     match last {
-        0 => at(0),
-        1 => at(0) + t * (at(1) - at(0)),
-        _ => quadratic(at(last - 2), at(last - 1), at(last), t - (last - 2) as f64),
+        0 => ([0; 3], [1.0, 0.0, 0.0], 1),
+        1 => ([0, 1, 0], [1.0 - t, t, 0.0], 2),
+        _ => (
+            [last - 2, last - 1, last],
+            quadratic_weights(t - (last - 2) as f64),
+            3,
+        ),
     }
 }
 
 /// A line ξ = c0 + c1 x along which entry `owner` jumps (a characteristic of that entry).
+/// The jump (upper, diagonal side, minus lower limit) at grid row x_k is J0 · profile[k]; J0
+/// is a value of the row (fixed by the data, or recomputed from the solution).
 struct JumpLine {
     c0: f64,
     c1: f64,
     owner: usize,
-    /// Upper (diagonal side) minus lower limit at each grid row x_k.
-    jump: Vec<f64>,
-    /// ∫₀^{x_k} of the jump's growth rate (μ_i dJ/dx = rate · J).
-    integral: Vec<f64>,
-    /// Whether the jump comes from the solution (a minimum-time line, whose two sides meet
-    /// at ξ = 0 with values the march computes) rather than from the data.
-    from_solution: bool,
+    profile: Vec<f64>,
+    /// J0 from the data, or, for a minimum-time line (whose two sides meet at ξ = 0 with
+    /// values the march computes), the linear form of the values that gives it.
+    j0: f64,
+    from_solution: Option<Vec<Term>>,
 }
 
+/// One pass over the triangle compiled into the order it runs: runs of regular points (every
+/// entry of the group one grid row along its characteristic, away from boundaries and lines)
+/// and the other points with their rules as linear forms and the inverse of their system.
+#[derive(Default)]
+struct PassPlan {
+    forward: bool,
+    items: Vec<Item>,
+    /// The groups met (entries solved for together) and, for constant coefficients, the
+    /// inverse of the regular point system I − (dx/2μ_i) A_GG of each.
+    groups: Vec<Group>,
+    /// Per entry: the first node of the regular stencil relative to ξ_j, and its weights.
+    template: Vec<(isize, [f64; 3])>,
+    /// The other points.
+    nodes: Vec<PlanNode>,
+    terms: Vec<Term>,
+    /// End of each group entry's terms, per point (in the order of `nodes`).
+    row_ends: Vec<u32>,
+    inverses: Vec<f64>,
+}
+
+struct Group {
+    mask: u64,
+    entries: Vec<usize>,
+    in_group: Vec<bool>,
+    inverse: Vec<f64>,
+    /// For constant coefficients, row r: the coefficients A_ef of the entries f outside the
+    /// group in the right-hand side of entry e = entries[r] (zero inside).
+    outside: Vec<f64>,
+}
+
+#[derive(Clone, Copy)]
+enum Item {
+    /// Regular points (k, j) for j in j0..j1, all with group `group`.
+    Run {
+        k: u32,
+        j0: u32,
+        j1: u32,
+        group: u16,
+    },
+    /// `nodes[index]`.
+    Node(u32),
+}
+
+struct PlanNode {
+    k: u32,
+    j: u32,
+    group: u16,
+    /// Index of the first of its terms, of its row ends and of its inverse.
+    terms: u32,
+    row_ends: u32,
+    inverse: u32,
+}
+
+/// Half-width (grid cells) of the band around a line, a boundary or the diagonal within which
+/// points are compiled one by one rather than as regular points.
+const BAND: f64 = 4.0;
 /// One row i of (K, L): its p = n + m entries e (K_iℓ for e = ℓ < n, L_ij for e = n + j).
 struct Row<'a> {
     system: &'a System,
@@ -299,9 +381,20 @@ struct Row<'a> {
     d: Vec<f64>,
     /// The ξ = 0 condition's coefficients c_jℓ = λ_ℓ (Q0)_ℓj / μ_j (m×n).
     origin_c: Vec<f64>,
-    /// Values and right-hand sides S_e = (A w)_e + F_e on the triangle.
-    w: Vec<Vec<f64>>,
-    s: Vec<Vec<f64>>,
+    /// A = Â − d_i I when the coefficients are constant (p×p, row e: entry e's right-hand
+    /// side).
+    a_full: Vec<f64>,
+    /// The forcing F_e at every grid point (index t·p + e), when there is one.
+    forcing_table: Option<Vec<f64>>,
+    /// Whether regular points take the fast path (else every point is compiled on its own).
+    fast_path: bool,
+    /// Grid points of the triangle.
+    len: usize,
+    /// The values: w_e on the triangle at 2e·len, S_e = (A w)_e + F_e (its right-hand side)
+    /// at (2e + 1)·len; after them `one` holds 1 (the slot of constants) and `one + 1 + q`
+    /// the J0 of jump line q.
+    one: usize,
+    values: Vec<f64>,
 }
 
 impl<'a> Row<'a> {
@@ -311,6 +404,7 @@ impl<'a> Row<'a> {
         i: usize,
         forcing: Option<&'a dyn Forcing>,
         design: Design,
+        fast_path: bool,
     ) -> Self {
         let (n, m) = (system.n(), system.m());
         let p = n + m;
@@ -331,7 +425,6 @@ impl<'a> Row<'a> {
                 }
             })
             .collect();
-        let lines = Vec::new();
         let h = 1.0 / nn as f64;
         let a_constant = system.is_constant() && forcing.is_none();
         let columns = if a_constant { 1 } else { nn + 1 };
@@ -365,6 +458,17 @@ impl<'a> Row<'a> {
             }
         }
         let len = tri(nn, nn) + 1;
+        let forcing_table = forcing.map(|f| {
+            let mut table = vec![0.0; len * p];
+            for k in 0..=nn {
+                for j in 0..=k {
+                    for e in 0..p {
+                        table[tri(k, j) * p + e] = f.source(i, e, k as f64 * h, j as f64 * h);
+                    }
+                }
+            }
+            table
+        });
         let mut row = Row {
             system,
             forcing,
@@ -377,30 +481,61 @@ impl<'a> Row<'a> {
             slope,
             backward,
             minimum_time: design == Design::MinimumTime,
-            lines,
+            lines: Vec::new(),
             kinks: Vec::new(),
             own_line,
             a_hat,
             a_constant,
             d,
             origin_c,
-            w: vec![vec![0.0; len]; p],
-            s: vec![vec![0.0; len]; p],
+            a_full: Vec::new(),
+            forcing_table,
+            fast_path,
+            len,
+            one: 2 * p * len,
+            values: Vec::new(),
         };
         row.lines = (0..p)
             .filter_map(|e| Some((e, row.own_line[e]?)))
             .map(|(e, c)| row.jump_line(e, c))
             .collect();
         row.kinks = row.kink_lines();
+        if a_constant {
+            row.a_full = (0..p * p)
+                .map(|q| row.coefficient(0, 0, q / p, q % p))
+                .collect();
+        }
+        row.values = vec![0.0; row.one + 1 + row.lines.len()];
+        row.values[row.one] = 1.0;
+        for q in 0..row.lines.len() {
+            row.values[row.one + 1 + q] = row.lines[q].j0;
+        }
         row
     }
 
-    /// Where the jump line of an L_ij (j < i) meets ξ = 0, at x0 = 1 − μ_i/μ_j, each K_iℓ has a
-    /// kink across it, so the condition on ξ = 0 hands the entries it feeds a kink in x at x0,
-    /// which they carry along their own characteristics. Across the line ξ = 0 and along it,
-    /// with κ_ℓ = [∂ξ K_iℓ] = Â_{ℓ,B} J_B / (μ_i (s_ℓ − s_B)) and [∂x K_iℓ] = −s_B κ_ℓ, the
-    /// data of L_ij' jumps in slope by D = Σ_ℓ c_j'ℓ (−s_B κ_ℓ), so L_ij' has
-    /// [∂ξ L_ij'] = −D / s_j' at x0, growing as μ_i dκ/dx = (σ⁻⁻_j'j'(ξ) − σ⁻⁻_ii(x)) κ.
+    #[inline]
+    fn w_slot(&self, e: usize, t: usize) -> u32 {
+        (2 * e * self.len + t) as u32
+    }
+
+    #[inline]
+    fn s_slot(&self, e: usize, t: usize) -> u32 {
+        ((2 * e + 1) * self.len + t) as u32
+    }
+
+    #[inline]
+    fn jump_slot(&self, q: usize) -> u32 {
+        (self.one + 1 + q) as u32
+    }
+
+    /// Push a constant to a form.
+    #[inline]
+    fn push_const(&self, out: &mut Vec<Term>, v: f64) {
+        if v != 0.0 {
+            out.push((self.one as u32, v));
+        }
+    }
+
     fn kink_lines(&self) -> Vec<KinkLine> {
         let (n, h, nn) = (self.n, self.h, self.nn);
         let mm = self.system.sigma_mm();
@@ -461,77 +596,82 @@ impl<'a> Row<'a> {
     /// (σ⁻⁻_jj(ξ) − σ⁻⁻_ii(x)) J along it, from the mismatch of the data at the line's end:
     /// the diagonal's value against the ξ = 0 condition at the origin (j > i), against the free
     /// value at (1, 1) (j < i).
+    /// The jump line of entry e (an L_ij, j ≠ i) with its jump J = upper − lower limit at each
+    /// grid row. The other entries are continuous across the line, so μ_i dJ/dx =
+    /// (σ⁻⁻_jj(ξ) − σ⁻⁻_ii(x)) J along it, from the mismatch of the data at the line's end:
+    /// the diagonal's value against the ξ = 0 condition at the origin (j > i), against the free
+    /// value at (1, 1) (j < i). A minimum-time line (j < i) starts where it meets ξ = 0, at
+    /// x0 = 1 − μ_i/μ_j, from the diagonal side's value there (extrapolated along ξ = 0 from
+    /// below x0) against the ξ = 0 condition on K(x0, 0) (interpolated): a linear form of the
+    /// solution, recomputed after every pass from x = 1.
     fn jump_line(&self, e: usize, c: (f64, f64)) -> JumpLine {
-        let (n, i, nn) = (self.n, self.i, self.nn);
+        let (n, i, nn, h) = (self.n, self.i, self.nn, self.h);
         let j = e - n;
         let mm = self.system.sigma_mm();
         let rate = |x: f64| (mm.at(j, j, c.0 + c.1 * x) - mm.at(i, i, x)) / self.a;
         // ∫ rate over each row interval by Simpson's rule on four sub-intervals.
         let mut integral = vec![0.0; nn + 1];
         for k in 1..=nn {
-            let (x0, hh) = ((k - 1) as f64 * self.h, self.h / 4.0);
+            let (x0, hh) = ((k - 1) as f64 * h, h / 4.0);
             let f: Vec<f64> = (0..5).map(|q| rate(x0 + q as f64 * hh)).collect();
             let step = hh / 3.0 * (f[0] + 4.0 * f[1] + 2.0 * f[2] + 4.0 * f[3] + f[4]);
             integral[k] = integral[k - 1] + step;
         }
-        let from_solution = j < i && self.minimum_time;
-        let jump = if from_solution {
-            vec![0.0; nn + 1]
+        let (j0, profile, from_solution) = if j < i && self.minimum_time {
+            let x0 = -c.0 / c.1;
+            let mut form = Vec::new();
+            // Diagonal side: the nodes (k, 0) with x_k ≤ x0, the last three.
+            let last = ((x0 + ON_LINE) / h).floor() as usize;
+            let (nodes, weights, len) = along_origin(last.min(nn), x0 / h);
+            for q in 0..len {
+                form.push((self.w_slot(e, tri(nodes[q], 0)), weights[q]));
+            }
+            let offset = self.forcing.map_or(0.0, |f| f.origin(i, e, x0));
+            self.push_const(&mut form, -offset);
+            let k0 = ((x0 / h).round() as usize).clamp(1, nn - 1) - 1;
+            let (nodes, weights, len) = along_origin(k0 + 2, x0 / h);
+            for l in 0..n {
+                let c_l = self.origin_c[j * n + l];
+                for q in 0..len {
+                    form.push((self.w_slot(l, tri(nodes[q], 0)), -c_l * weights[q]));
+                }
+            }
+            let t = (x0 / h).clamp(0.0, nn as f64);
+            let k0 = (t.floor() as usize).min(nn - 1);
+            let i0 = integral[k0] + (t - k0 as f64) * (integral[k0 + 1] - integral[k0]);
+            let profile = integral.iter().map(|g| (g - i0).exp()).collect();
+            (0.0, profile, Some(form))
         } else if j > i {
             let mut origin = self.forcing.map_or(0.0, |f| f.origin(i, e, 0.0));
             for l in 0..n {
                 origin += self.origin_c[j * n + l] * self.diagonal(l, 0.0);
             }
             let j0 = self.diagonal(e, 0.0) - origin;
-            integral.iter().map(|g| j0 * g.exp()).collect()
+            (j0, integral.iter().map(|g| g.exp()).collect(), None)
         } else {
             let free = self.system.free().at(i, j, 1.0)
                 + self.forcing.map_or(0.0, |f| f.at_one(i, e, 1.0));
             let j1 = self.diagonal(e, 1.0) - free;
-            integral
-                .iter()
-                .map(|g| j1 * (g - integral[nn]).exp())
-                .collect()
+            let profile = integral.iter().map(|g| (g - integral[nn]).exp()).collect();
+            (j1, profile, None)
         };
         JumpLine {
             c0: c.0,
             c1: c.1,
             owner: e,
-            jump,
-            integral,
+            profile,
+            j0,
             from_solution,
         }
     }
 
-    /// The jumps of the minimum-time lines from the current values: where a line meets ξ = 0
-    /// at x0 = 1 − μ_i/μ_j, the diagonal side's value (extrapolated along ξ = 0 from below x0)
-    /// against the ξ = 0 condition on K(x0, 0) (interpolated), carried along the line.
+    /// The J0 of the minimum-time lines from the current values.
     fn refresh_jumps(&mut self) {
-        let (n, h, nn) = (self.n, self.h, self.nn);
         for q in 0..self.lines.len() {
-            if !self.lines[q].from_solution {
-                continue;
-            }
-            let (c0, c1, e) = (self.lines[q].c0, self.lines[q].c1, self.lines[q].owner);
-            let x0 = -c0 / c1;
-            // Diagonal side: the nodes (k, 0) with x_k ≤ x0, the last three.
-            let last = ((x0 + ON_LINE) / h).floor() as usize;
-            let upper = along_origin(&self.w[e], last.min(nn), x0 / h);
-            let mut lower = self.forcing.map_or(0.0, |f| f.origin(self.i, e, x0));
-            let jj = e - n;
-            for l in 0..n {
-                let k0 = ((x0 / h).round() as usize).clamp(1, nn - 1) - 1;
-                let value = along_origin(&self.w[l], k0 + 2, x0 / h);
-                lower += self.origin_c[jj * n + l] * value;
-            }
-            let j0 = upper - lower;
-            let line = &mut self.lines[q];
-            let t = (x0 / h).clamp(0.0, nn as f64);
-            let k0 = (t.floor() as usize).min(nn - 1);
-            let i0 =
-                line.integral[k0] + (t - k0 as f64) * (line.integral[k0 + 1] - line.integral[k0]);
-            for k in 0..=nn {
-                line.jump[k] = j0 * (line.integral[k] - i0).exp();
+            if let Some(form) = &self.lines[q].from_solution {
+                let j0 = evaluate(form, &self.values);
+                let slot = self.jump_slot(q) as usize;
+                self.values[slot] = j0;
             }
         }
     }
@@ -576,11 +716,12 @@ impl<'a> Row<'a> {
         (lo, hi)
     }
 
-    /// The value and right-hand side of entry e at (x_r, ξ) by interpolation on row r, from
-    /// nodes on ξ's side of the entry's own jump line. Across the other lines the entry is
-    /// continuous with a known kink and its right-hand side jumps by a known amount: both are
-    /// taken out of the nodes' values before the (quadratic) interpolation and put back at ξ.
-    fn at_foot(&self, e: usize, r: usize, xi: f64) -> (f64, f64) {
+    /// Push `sw` times the value and `ss` times the right-hand side of entry e at (x_r, ξ),
+    /// interpolated on row r from nodes on ξ's side of the entry's own jump line. Across the
+    /// other lines the entry is continuous with a known kink and its right-hand side jumps by
+    /// a known amount: both are taken out of the nodes' values before the (quadratic)
+    /// interpolation and put back at ξ (terms in the lines' J0).
+    fn foot(&self, e: usize, r: usize, xi: f64, sw: f64, ss: f64, out: &mut Vec<Term>) {
         let base = tri(r, 0);
         let t = xi / self.h;
         let (lo, hi) = match self.own_line[e] {
@@ -590,7 +731,6 @@ impl<'a> Row<'a> {
                 side => side,
             },
         };
-        let (w, s) = (&self.w[e][base..=base + r], &self.s[e][base..=base + r]);
         let stencil: &[usize] = &match hi - lo {
             0 => [lo as usize; 3],
             1 => [lo as usize, hi as usize, hi as usize],
@@ -600,39 +740,44 @@ impl<'a> Row<'a> {
             }
         };
         let len = ((hi - lo + 1) as usize).min(3);
-        let mut wv = [0.0; 3];
-        let mut sv = [0.0; 3];
+        let u = t - stencil[0] as f64;
+        let weights = match len {
+            1 => [1.0, 0.0, 0.0],
+            2 => [1.0 - u, u, 0.0],
+            _ => quadratic_weights(u),
+        };
         for q in 0..len {
-            wv[q] = w[stencil[q]];
-            sv[q] = s[stencil[q]];
+            out.push((self.w_slot(e, base + stencil[q]), sw * weights[q]));
+            out.push((self.s_slot(e, base + stencil[q]), ss * weights[q]));
         }
         let x = r as f64 * self.h;
         let (span_lo, span_hi) = (stencil[0] as f64 * self.h, stencil[len - 1] as f64 * self.h);
-        let (mut w_add, mut s_add) = (0.0, 0.0);
-        for line in &self.lines {
+        let (lo_c, hi_c) = (span_lo.min(xi), span_hi.max(xi));
+        for (q_line, line) in self.lines.iter().enumerate() {
             if line.owner == e {
                 continue;
             }
             let xc = line.c0 + line.c1 * x;
-            let (lo_c, hi_c) = (span_lo.min(xi), span_hi.max(xi));
             if xc < lo_c - self.h || xc > hi_c + self.h {
                 continue;
             }
             let a_fe = self.a_hat_at(e, line.owner, xc);
-            let jump = line.jump[r];
-            let s_jump = a_fe * jump;
+            // Per unit J0: the jump of the right-hand side and the kink of the value.
+            let s_jump = a_fe * line.profile[r];
             let kink = s_jump / (self.a * (self.slope[e] - self.slope[line.owner]));
             let c = (line.c0, line.c1);
+            let mut coefficient = 0.0;
             for q in 0..len {
                 let xq = stencil[q] as f64 * self.h;
                 if self.upper(c, x, xq) {
-                    wv[q] -= kink * (xq - xc);
-                    sv[q] -= s_jump;
+                    coefficient -= weights[q] * (sw * kink * (xq - xc) + ss * s_jump);
                 }
             }
             if self.upper(c, x, xi) {
-                w_add += kink * (xi - xc);
-                s_add += s_jump;
+                coefficient += sw * kink * (xi - xc) + ss * s_jump;
+            }
+            if coefficient != 0.0 {
+                out.push((self.jump_slot(q_line), coefficient));
             }
         }
         for kl in &self.kinks {
@@ -640,36 +785,33 @@ impl<'a> Row<'a> {
                 continue;
             }
             let xc = kl.c0 + kl.c1 * x;
-            let (lo_c, hi_c) = (span_lo.min(xi), span_hi.max(xi));
             if xc < lo_c - self.h || xc > hi_c + self.h {
                 continue;
             }
-            let kink = kl.per_jump * self.jump_at(kl.line, kl.x0) * kl.growth[r];
+            let kink = kl.per_jump * self.profile_at(kl.line, kl.x0) * kl.growth[r];
             let c = (kl.c0, kl.c1);
+            let mut coefficient = 0.0;
             for q in 0..len {
                 let xq = stencil[q] as f64 * self.h;
                 if self.upper(c, x, xq) {
-                    wv[q] -= kink * (xq - xc);
+                    coefficient -= weights[q] * sw * kink * (xq - xc);
                 }
             }
             if self.upper(c, x, xi) {
-                w_add += kink * (xi - xc);
+                coefficient += sw * kink * (xi - xc);
+            }
+            if coefficient != 0.0 {
+                out.push((self.jump_slot(kl.line), coefficient));
             }
         }
-        let value = |v: &[f64; 3]| match len {
-            1 => v[0],
-            2 => v[0] + (t - stencil[0] as f64) * (v[1] - v[0]),
-            _ => quadratic(v[0], v[1], v[2], t - stencil[0] as f64),
-        };
-        (value(&wv) + w_add, value(&sv) + s_add)
     }
 
-    /// The jump of line `q` at x, interpolated between grid rows.
-    fn jump_at(&self, q: usize, x: f64) -> f64 {
-        let jump = &self.lines[q].jump;
+    /// The jump profile of line `q` at x, interpolated between grid rows.
+    fn profile_at(&self, q: usize, x: f64) -> f64 {
+        let profile = &self.lines[q].profile;
         let t = (x / self.h).clamp(0.0, self.nn as f64);
         let k0 = (t as usize).min(self.nn - 1);
-        jump[k0] + (t - k0 as f64) * (jump[k0 + 1] - jump[k0])
+        profile[k0] + (t - k0 as f64) * (profile[k0 + 1] - profile[k0])
     }
 
     /// Â(ξ)_{fe}, the coefficient of entry e in entry f's right-hand side, at any ξ.
@@ -701,42 +843,48 @@ impl<'a> Row<'a> {
 
     /// A step of entry e to (x, ξ) from the diagonal, where its characteristic leaves it at
     /// x_s = (ξ − s x)/(1 − s); the right-hand side there interpolated along the diagonal.
-    fn step_from_diagonal(&self, e: usize, x: f64, xi: f64) -> Update {
+    fn step_from_diagonal(&self, e: usize, x: f64, xi: f64, out: &mut Vec<Term>) -> Rule {
         let s = self.slope[e];
         let xs = (xi - s * x) / (1.0 - s);
         let t = (xs / self.h).clamp(0.0, self.nn as f64);
         let k0 = (t.floor() as usize).min(self.nn - 1);
         let u = t - k0 as f64;
         let (d0, d1) = (tri(k0, k0), tri(k0 + 1, k0 + 1));
-        Update::Char {
-            w0: self.diagonal(e, xs),
-            s0: self.s[e][d0] + u * (self.s[e][d1] - self.s[e][d0]),
-            dx: x - xs,
-            omega0: self.foot_weight(xs, xs, x, xi),
+        let dx = x - xs;
+        let omega0 = self.foot_weight(xs, xs, x, xi);
+        let ss = dx * omega0 / self.a;
+        self.push_const(out, self.diagonal(e, xs));
+        out.push((self.s_slot(e, d0), ss * (1.0 - u)));
+        out.push((self.s_slot(e, d1), ss * u));
+        Rule::Char {
+            c: dx * (1.0 - omega0) / self.a,
         }
     }
 
     /// A step of entry e (an L_ij, j ≥ i) to (x, ξ) from ξ = 0, where its characteristic
     /// leaves it at x_s = x − ξ/s: the value from the condition there on K(x_s, 0), K and
     /// the right-hand side interpolated along ξ = 0 (rows up to k, whose ξ = 0 point is done).
-    fn step_from_origin(&self, e: usize, x: f64, xi: f64) -> Update {
+    fn step_from_origin(&self, e: usize, x: f64, xi: f64, out: &mut Vec<Term>) -> Rule {
         let (n, h) = (self.n, self.h);
         let xs = x - xi / self.slope[e];
         let t = (xs / h).max(0.0);
         let k0 = (t.floor() as usize).min(self.nn - 1);
         let u = t - k0 as f64;
         let (o0, o1) = (tri(k0, 0), tri(k0 + 1, 0));
-        let lerp = |v: &[f64]| v[o0] + u * (v[o1] - v[o0]);
+        let dx = x - xs;
+        let omega0 = self.foot_weight(xs, 0.0, x, xi);
+        let ss = dx * omega0 / self.a;
         let jj = e - n;
-        let mut w0 = self.forcing.map_or(0.0, |f| f.origin(self.i, e, xs));
+        self.push_const(out, self.forcing.map_or(0.0, |f| f.origin(self.i, e, xs)));
         for l in 0..n {
-            w0 += self.origin_c[jj * n + l] * lerp(&self.w[l]);
+            let c_l = self.origin_c[jj * n + l];
+            out.push((self.w_slot(l, o0), c_l * (1.0 - u)));
+            out.push((self.w_slot(l, o1), c_l * u));
         }
-        Update::Char {
-            w0,
-            s0: lerp(&self.s[e]),
-            dx: x - xs,
-            omega0: self.foot_weight(xs, 0.0, x, xi),
+        out.push((self.s_slot(e, o0), ss * (1.0 - u)));
+        out.push((self.s_slot(e, o1), ss * u));
+        Rule::Char {
+            c: dx * (1.0 - omega0) / self.a,
         }
     }
 
@@ -761,28 +909,30 @@ impl<'a> Row<'a> {
     }
 
     /// How entry e of the group marched towards x = 1 is found at (k, j).
-    fn forward_update(&self, e: usize, k: usize, j: usize) -> Update {
+    fn forward_update(&self, e: usize, k: usize, j: usize, out: &mut Vec<Term>) -> Rule {
         let (n, h) = (self.n, self.h);
         let (x, xi) = (k as f64 * h, j as f64 * h);
         let is_l = e >= n;
         let diagonal_entry = is_l && e - n == self.i;
         if is_l && j == 0 && (diagonal_entry || k > 0) {
             let offset = self.forcing.map_or(0.0, |f| f.origin(self.i, e, x));
-            return Update::Origin(offset);
+            self.push_const(out, offset);
+            return Rule::Origin;
         }
         if j == k && !diagonal_entry {
-            return Update::Fixed(self.diagonal(e, x));
+            self.push_const(out, self.diagonal(e, x));
+            return Rule::Fixed;
         }
         let s = self.slope[e];
         let xif = xi - s * h;
         let xr = x - h;
         if xif > xr + ON_LINE {
             // The characteristic leaves the diagonal between rows k − 1 and k.
-            return self.step_from_diagonal(e, x, xi);
+            return self.step_from_diagonal(e, x, xi, out);
         }
         if xif < -ON_LINE {
             // A minimum-time L_ij (j < i), steeper than the diagonal, left ξ = 0 in this row.
-            return self.step_from_origin(e, x, xi);
+            return self.step_from_origin(e, x, xi, out);
         }
         let xif = xif.max(0.0);
         if self.short_side(e, k - 1, xif) {
@@ -791,49 +941,50 @@ impl<'a> Row<'a> {
                 Some(c) => !self.upper(c, xr, xif),
             };
             return if from_origin {
-                self.step_from_origin(e, x, xi)
+                self.step_from_origin(e, x, xi, out)
             } else {
-                self.step_from_diagonal(e, x, xi)
+                self.step_from_diagonal(e, x, xi, out)
             };
         }
-        let (w0, s0) = self.at_foot(e, k - 1, xif);
-        Update::Char {
-            w0,
-            s0,
-            dx: h,
-            omega0: self.foot_weight(xr, xif, x, xi),
+        let omega0 = self.foot_weight(xr, xif, x, xi);
+        self.foot(e, k - 1, xif, 1.0, h * omega0 / self.a, out);
+        Rule::Char {
+            c: h * (1.0 - omega0) / self.a,
         }
     }
 
     /// How entry e of the group marched from x = 1 is found at (k, j).
-    fn backward_update(&self, e: usize, k: usize, j: usize) -> Update {
+    fn backward_update(&self, e: usize, k: usize, j: usize, out: &mut Vec<Term>) -> Rule {
         let (h, nn) = (self.h, self.nn);
         let (x, xi) = (k as f64 * h, j as f64 * h);
         if j == k {
-            return Update::Fixed(self.diagonal(e, x));
+            self.push_const(out, self.diagonal(e, x));
+            return Rule::Fixed;
         }
         if k == nn {
             let free = self.system.free().at(self.i, e - self.n, xi);
-            return Update::Fixed(free + self.forcing.map_or(0.0, |f| f.at_one(self.i, e, xi)));
+            self.push_const(
+                out,
+                free + self.forcing.map_or(0.0, |f| f.at_one(self.i, e, xi)),
+            );
+            return Rule::Fixed;
         }
         let s = self.slope[e];
         let xif = xi + s * h;
         let xr = x + h;
         if xif > xr + ON_LINE {
-            return self.step_from_diagonal(e, x, xi);
+            return self.step_from_diagonal(e, x, xi, out);
         }
         if self.short_side(e, k + 1, xif) {
             let c = self.own_line[e].expect("an entry marched from x = 1 has a jump line");
             if self.upper(c, xr, xif) {
-                return self.step_from_diagonal(e, x, xi);
+                return self.step_from_diagonal(e, x, xi, out);
             }
         }
-        let (w0, s0) = self.at_foot(e, k + 1, xif);
-        Update::Char {
-            w0,
-            s0,
-            dx: -h,
-            omega0: self.foot_weight(xr, xif, x, xi),
+        let omega0 = self.foot_weight(xr, xif, x, xi);
+        self.foot(e, k + 1, xif, 1.0, -h * omega0 / self.a, out);
+        Rule::Char {
+            c: -h * (1.0 - omega0) / self.a,
         }
     }
 
@@ -850,159 +1001,6 @@ impl<'a> Row<'a> {
         }
     }
 
-    /// Solve the group's entries at (k, j) from their updates (the other group held), then
-    /// refresh every entry's right-hand side there. Returns the largest change of the group.
-    fn node(
-        &mut self,
-        k: usize,
-        j: usize,
-        group: &[usize],
-        updates: &[Update],
-        work: &mut Work,
-    ) -> Result<f64> {
-        let (p, g, n) = (self.p, group.len(), self.n);
-        let idx = tri(k, j);
-        let (x, xi) = (k as f64 * self.h, j as f64 * self.h);
-        let forcing: Vec<f64> = match self.forcing {
-            Some(f) => (0..p).map(|e| f.source(self.i, e, x, xi)).collect(),
-            None => Vec::new(),
-        };
-        let h = self.h;
-        let regular = self.a_constant
-            && updates.iter().all(
-                |u| matches!(*u, Update::Char { dx, omega0, .. } if omega0 == 0.5 && dx.abs() == h),
-            );
-        if regular {
-            // Every entry one grid row along its characteristic with the trapezoidal rule:
-            // the point system's matrix I − (dx/2μ_i) A_GG is the same at every such point.
-            let forward = matches!(updates[0], Update::Char { dx, .. } if dx > 0.0);
-            let same_sign = updates
-                .iter()
-                .all(|u| matches!(*u, Update::Char { dx, .. } if (dx > 0.0) == forward));
-            if same_sign {
-                return self.regular_node(k, j, group, updates, work, forward);
-            }
-        }
-        let in_group = &work.in_group;
-        let (mat, rhs) = (&mut work.mat, &mut work.rhs);
-        mat[..g * g].fill(0.0);
-        for (r, (&e, update)) in group.iter().zip(updates).enumerate() {
-            mat[r * g + r] = 1.0;
-            match *update {
-                Update::Fixed(v) => rhs[r] = v,
-                Update::Origin(offset) => {
-                    let jj = e - n;
-                    for l in 0..n {
-                        let col = work.position[l];
-                        mat[r * g + col] -= self.origin_c[jj * n + l];
-                    }
-                    rhs[r] = offset;
-                }
-                Update::Char { w0, s0, dx, omega0 } => {
-                    let c = dx * (1.0 - omega0) / self.a;
-                    let mut known = forcing.get(e).copied().unwrap_or(0.0);
-                    for f in 0..p {
-                        let coef = self.coefficient(k, j, e, f);
-                        if in_group[f] {
-                            mat[r * g + work.position[f]] -= c * coef;
-                        } else {
-                            known += coef * self.w[f][idx];
-                        }
-                    }
-                    rhs[r] = w0 + dx * omega0 / self.a * s0 + c * known;
-                }
-            }
-        }
-        solve_dense(&mut mat[..g * g], &mut rhs[..g], g)?;
-        let mut change = 0.0f64;
-        for (r, &e) in group.iter().enumerate() {
-            change = change.max((rhs[r] - self.w[e][idx]).abs());
-            self.w[e][idx] = rhs[r];
-        }
-        for e in 0..p {
-            let mut v = forcing.get(e).copied().unwrap_or(0.0);
-            for f in 0..p {
-                v += self.coefficient(k, j, e, f) * self.w[f][idx];
-            }
-            self.s[e][idx] = v;
-        }
-        Ok(change)
-    }
-
-    /// [`Row::node`] where every update is a regular step of the same direction (constant
-    /// coefficients): the point system's inverse is computed once per group and reused.
-    fn regular_node(
-        &mut self,
-        k: usize,
-        j: usize,
-        group: &[usize],
-        updates: &[Update],
-        work: &mut Work,
-        forward: bool,
-    ) -> Result<f64> {
-        let (p, g) = (self.p, group.len());
-        let idx = tri(k, j);
-        let dx = if forward { self.h } else { -self.h };
-        let c = 0.5 * dx / self.a;
-        let mask = group.iter().fold(0u64, |m, &e| m | 1 << e);
-        let slot = match work
-            .inverses
-            .iter()
-            .position(|(m, f, _)| *m == mask && *f == forward)
-        {
-            Some(slot) => slot,
-            None => {
-                let mut inverse = vec![0.0; g * g];
-                for col in 0..g {
-                    let mut mat = vec![0.0; g * g];
-                    for (r, &e) in group.iter().enumerate() {
-                        for (q, &f) in group.iter().enumerate() {
-                            let delta = if r == q { 1.0 } else { 0.0 };
-                            mat[r * g + q] = delta - c * self.coefficient(k, j, e, f);
-                        }
-                    }
-                    let mut unit = vec![0.0; g];
-                    unit[col] = 1.0;
-                    solve_dense(&mut mat, &mut unit, g)?;
-                    for r in 0..g {
-                        inverse[r * g + col] = unit[r];
-                    }
-                }
-                work.inverses.push((mask, forward, inverse));
-                work.inverses.len() - 1
-            }
-        };
-        let rhs = &mut work.rhs;
-        for (r, (&e, update)) in group.iter().zip(updates).enumerate() {
-            let Update::Char { w0, s0, .. } = *update else {
-                unreachable!("a regular point has only characteristic steps")
-            };
-            let mut known = 0.0;
-            for f in 0..p {
-                if !work.in_group[f] {
-                    known += self.coefficient(k, j, e, f) * self.w[f][idx];
-                }
-            }
-            rhs[r] = w0 + c * (s0 + known);
-        }
-        let inverse = &work.inverses[slot].2;
-        let mut change = 0.0f64;
-        for (r, &e) in group.iter().enumerate() {
-            let row = &inverse[r * g..(r + 1) * g];
-            let v: f64 = row.iter().zip(&rhs[..g]).map(|(a, b)| a * b).sum();
-            change = change.max((v - self.w[e][idx]).abs());
-            self.w[e][idx] = v;
-        }
-        for e in 0..p {
-            let mut v = 0.0;
-            for f in 0..p {
-                v += self.coefficient(k, j, e, f) * self.w[f][idx];
-            }
-            self.s[e][idx] = v;
-        }
-        Ok(change)
-    }
-
     /// Whether entry e at (x_k, ξ_j) is marched towards x = 1: K, L_ij for j ≥ i, and for
     /// the minimum-time design L_ij (j < i) below its line.
     fn marched_forward(&self, e: usize, k: usize, j: usize) -> bool {
@@ -1013,71 +1011,461 @@ impl<'a> Row<'a> {
         self.minimum_time && !self.upper(c, k as f64 * self.h, j as f64 * self.h)
     }
 
-    /// One pass over the triangle, towards x = 1 (`forward`) for the entries marched so, or
-    /// back from x = 1 for the others; the largest change.
-    fn pass(&mut self, forward: bool, work: &mut Work) -> Result<f64> {
-        let mut change = 0.0f64;
-        // The classical design keeps each entry in one direction: one group for the pass.
-        // The minimum-time design moves entries between the directions at their lines.
-        let fixed = !self.minimum_time;
-        let mut group: Vec<usize> = (0..self.p)
-            .filter(|&e| self.backward[e] != forward)
-            .collect();
-        if fixed {
-            if group.is_empty() {
-                return Ok(0.0);
-            }
-            work.set(&group);
+    /// The entries that a pass may solve for somewhere.
+    fn pass_entries(&self, forward: bool) -> Vec<usize> {
+        (0..self.p)
+            .filter(|&e| {
+                if forward {
+                    !self.backward[e] || self.minimum_time
+                } else {
+                    self.backward[e]
+                }
+            })
+            .collect()
+    }
+
+    /// Mark in `regular[j]` the points ξ_j of grid row k at which every entry of `entries`
+    /// is one regular step: its foot (at ξ_j + shift on the next row of the pass) lies at least
+    /// [`BAND`] cells inside that row, and no jump or kink line passes within [`BAND`] cells
+    /// of the point, of the foot or between them. Then the step is the trapezoidal rule from
+    /// the quadratic through the template's three nodes, with ω = 1/2 and no correction.
+    fn regular_points(&self, k: usize, forward: bool, entries: &[usize], regular: &mut Vec<bool>) {
+        regular.clear();
+        regular.resize(k + 1, false);
+        if (forward && k == 0) || (!forward && k == self.nn) {
+            return;
         }
-        let mut updates = Vec::with_capacity(self.p);
+        let r = if forward { k - 1 } else { k + 1 } as f64;
+        let sign = if forward { -1.0 } else { 1.0 };
+        let (mut lo, mut hi) = (1.0f64, k as f64 - 1.0);
+        for &e in entries {
+            let shift = sign * self.slope[e];
+            lo = lo.max(BAND - shift);
+            hi = hi.min(r - BAND - shift);
+        }
+        if lo > hi {
+            return;
+        }
+        regular[lo.ceil() as usize..=hi.floor() as usize].fill(true);
+        let (x, xr) = (k as f64 * self.h, r * self.h);
+        let lines = self.lines.iter().map(|l| (l.c0, l.c1));
+        let kinks = self.kinks.iter().map(|l| (l.c0, l.c1));
+        for (c0, c1) in lines.chain(kinks) {
+            for &e in entries {
+                let shift = sign * self.slope[e];
+                let a = (c0 + c1 * x) / self.h;
+                let b = (c0 + c1 * xr) / self.h - shift;
+                let from = (a.min(b) - BAND).max(0.0).ceil();
+                let to = (a.max(b) + BAND).min(k as f64).floor();
+                if from <= to {
+                    regular[from as usize..=to as usize].fill(false);
+                }
+            }
+        }
+    }
+
+    /// Compile the pass towards x = 1 (`forward`) or back from it.
+    fn plan(&self, forward: bool) -> Result<PassPlan> {
+        let p = self.p;
+        let mut plan = PassPlan {
+            forward,
+            ..PassPlan::default()
+        };
+        let entries = self.pass_entries(forward);
+        if entries.is_empty() {
+            return Ok(plan);
+        }
+        // The regular stencil of each entry: nodes d, d + 1, d + 2 of the foot's row relative
+        // to ξ_j, chosen as the march chooses them (the nearest node in the middle). Where
+        // the foot sits half-way between two nodes that choice is left to rounding, and the
+        // pass compiles every point on its own.
+        let sign = if forward { -1.0 } else { 1.0 };
+        let mut fast = self.fast_path;
+        plan.template = (0..p)
+            .map(|e| {
+                let shift = sign * self.slope[e];
+                let nearest = (0.5 + shift).floor();
+                let frac = 0.5 + shift - nearest;
+                if (frac < 1e-9 || frac > 1.0 - 1e-9) && entries.contains(&e) {
+                    fast = false;
+                }
+                let d = nearest - 1.0;
+                (d as isize, quadratic_weights(shift - d))
+            })
+            .collect();
+        let fixed_group: Vec<usize> = (0..p).filter(|&e| self.backward[e] != forward).collect();
+        let mut regular = Vec::new();
+        let mut group = fixed_group.clone();
+        let mut scratch = Vec::new();
         let rows: Box<dyn Iterator<Item = usize>> = if forward {
             Box::new(0..=self.nn)
         } else {
             Box::new((0..=self.nn).rev())
         };
         for k in rows {
+            if fast {
+                self.regular_points(k, forward, &entries, &mut regular);
+            } else {
+                regular.clear();
+                regular.resize(k + 1, false);
+            }
             // The diagonal point first: the steps that leave the diagonal inside this row
             // read its right-hand side.
             for j in std::iter::once(k).chain(0..k) {
-                if !fixed {
+                if self.minimum_time {
                     group.clear();
-                    group.extend((0..self.p).filter(|&e| self.marched_forward(e, k, j) == forward));
-                    if group.is_empty() {
-                        continue;
+                    group.extend((0..p).filter(|&e| self.marched_forward(e, k, j) == forward));
+                }
+                if group.is_empty() {
+                    continue;
+                }
+                let gid = plan.group_id(&group, p);
+                if regular[j] {
+                    if self.a_constant && plan.groups[gid].inverse.is_empty() {
+                        let c = sign * -0.5 * self.h / self.a;
+                        let g = group.len();
+                        scratch.clear();
+                        scratch.resize(g * g, 0.0);
+                        for (r, &e) in group.iter().enumerate() {
+                            for (q, &f) in group.iter().enumerate() {
+                                let delta = if r == q { 1.0 } else { 0.0 };
+                                scratch[r * g + q] = delta - c * self.coefficient(k, j, e, f);
+                            }
+                        }
+                        let mut inverse = Vec::new();
+                        invert(&mut scratch, g, &mut inverse)?;
+                        let group = &mut plan.groups[gid];
+                        group.inverse = inverse;
+                        // Constant coefficients: the same at every point.
+                        group.outside = vec![0.0; g * p];
+                        for (r, &e) in group.entries.iter().enumerate() {
+                            for f in (0..p).filter(|&f| !group.in_group[f]) {
+                                group.outside[r * p + f] = self.coefficient(k, j, e, f);
+                            }
+                        }
                     }
-                    work.set(&group);
+                    let (k32, j32, g16) = (k as u32, j as u32, gid as u16);
+                    match plan.items.last_mut() {
+                        Some(Item::Run { k, j1, group, .. })
+                            if *k == k32 && *j1 == j32 && *group == g16 =>
+                        {
+                            *j1 += 1
+                        }
+                        _ => plan.items.push(Item::Run {
+                            k: k32,
+                            j0: j32,
+                            j1: j32 + 1,
+                            group: g16,
+                        }),
+                    }
+                } else {
+                    self.plan_node(k, j, gid, &mut plan, &mut scratch)?;
+                    plan.items.push(Item::Node(plan.nodes.len() as u32 - 1));
                 }
-                updates.clear();
-                for &e in &group {
-                    updates.push(if forward {
-                        self.forward_update(e, k, j)
-                    } else {
-                        self.backward_update(e, k, j)
-                    });
-                }
-                change = change.max(self.node(k, j, &group, &updates, work)?);
             }
+        }
+        Ok(plan)
+    }
+
+    /// Compile the point (k, j): each entry's rule as a row of the point system with its known
+    /// part as a linear form, and the system's inverse.
+    fn plan_node(
+        &self,
+        k: usize,
+        j: usize,
+        gid: usize,
+        plan: &mut PassPlan,
+        mat: &mut Vec<f64>,
+    ) -> Result<()> {
+        let (p, n) = (self.p, self.n);
+        let t = tri(k, j);
+        let PassPlan {
+            forward,
+            groups,
+            nodes,
+            terms,
+            row_ends,
+            inverses,
+            ..
+        } = plan;
+        let group = &groups[gid];
+        let g = group.entries.len();
+        let position = |e: usize| group.entries.iter().position(|&f| f == e).unwrap_or(0);
+        let node = PlanNode {
+            k: k as u32,
+            j: j as u32,
+            group: gid as u16,
+            terms: terms.len() as u32,
+            row_ends: row_ends.len() as u32,
+            inverse: inverses.len() as u32,
+        };
+        mat.clear();
+        mat.resize(g * g, 0.0);
+        for (r, &e) in group.entries.iter().enumerate() {
+            mat[r * g + r] = 1.0;
+            let rule = if *forward {
+                self.forward_update(e, k, j, terms)
+            } else {
+                self.backward_update(e, k, j, terms)
+            };
+            match rule {
+                Rule::Fixed => {}
+                Rule::Origin => {
+                    let jj = e - n;
+                    for l in 0..n {
+                        let c_l = self.origin_c[jj * n + l];
+                        if group.in_group[l] {
+                            mat[r * g + position(l)] -= c_l;
+                        } else {
+                            terms.push((self.w_slot(l, t), c_l));
+                        }
+                    }
+                }
+                Rule::Char { c } => {
+                    if let Some(table) = &self.forcing_table {
+                        self.push_const(terms, c * table[t * p + e]);
+                    }
+                    for f in 0..p {
+                        let coefficient = self.coefficient(k, j, e, f);
+                        if group.in_group[f] {
+                            mat[r * g + position(f)] -= c * coefficient;
+                        } else if coefficient != 0.0 {
+                            terms.push((self.w_slot(f, t), c * coefficient));
+                        }
+                    }
+                }
+            }
+            row_ends.push(terms.len() as u32);
+        }
+        invert(mat, g, inverses)?;
+        nodes.push(node);
+        Ok(())
+    }
+
+    /// S_e = (A w)_e + F_e at grid point (k, j) from its values, for the entries of a group
+    /// just solved there (the other group's right-hand sides are read only by its own pass,
+    /// which refreshes them as it solves).
+    #[inline]
+    fn refresh_rhs(&mut self, k: usize, j: usize, entries: &[usize]) {
+        let (p, t, len) = (self.p, tri(k, j), self.len);
+        for &e in entries {
+            let mut v = self.forcing_table.as_ref().map_or(0.0, |f| f[t * p + e]);
+            for f in 0..p {
+                v += self.coefficient(k, j, e, f) * self.values[2 * f * len + t];
+            }
+            self.values[(2 * e + 1) * len + t] = v;
+        }
+    }
+
+    /// Run a compiled pass; the largest change of a value.
+    fn run(&mut self, plan: &PassPlan, scratch: &mut Scratch) -> Result<f64> {
+        let mut change = 0.0f64;
+        for item in &plan.items {
+            let c = match *item {
+                Item::Node(q) => self.run_node(plan, &plan.nodes[q as usize], &mut scratch.rhs),
+                Item::Run { k, j0, j1, group } => {
+                    let (k, js) = (k as usize, j0 as usize..j1 as usize);
+                    let group = &plan.groups[group as usize];
+                    if self.a_constant {
+                        self.run_regular(plan, k, js, group, scratch)
+                    } else {
+                        self.run_regular_varying(plan, k, js, group, scratch)?
+                    }
+                }
+            };
+            change = change.max(c);
+        }
+        Ok(change)
+    }
+
+    /// One compiled point; the largest change of its group.
+    fn run_node(&mut self, plan: &PassPlan, node: &PlanNode, rhs: &mut [f64]) -> f64 {
+        let group = &plan.groups[node.group as usize];
+        let g = group.entries.len();
+        let ends = &plan.row_ends[node.row_ends as usize..node.row_ends as usize + g];
+        let mut start = node.terms as usize;
+        for (r, &end) in ends.iter().enumerate() {
+            rhs[r] = evaluate(&plan.terms[start..end as usize], &self.values);
+            start = end as usize;
+        }
+        let inverse = &plan.inverses[node.inverse as usize..node.inverse as usize + g * g];
+        let (k, j) = (node.k as usize, node.j as usize);
+        let t = tri(k, j);
+        let mut change = 0.0f64;
+        for (r, &e) in group.entries.iter().enumerate() {
+            let row = &inverse[r * g..(r + 1) * g];
+            let v: f64 = row.iter().zip(&rhs[..g]).map(|(a, b)| a * b).sum();
+            let slot = 2 * e * self.len + t;
+            change = change.max((v - self.values[slot]).abs());
+            self.values[slot] = v;
+        }
+        self.refresh_rhs(k, j, &group.entries);
+        change
+    }
+
+    /// Regular points (k, j), j in `js`, constant coefficients: each entry of the group one
+    /// grid row along its characteristic from the template's stencil, the trapezoidal rule
+    /// with ω = 1/2:
+    /// (I − c A_GG) w_G(P) = w(F) + c (S(F) + A_G,rest w_rest(P)), c = dx/(2μ_i).
+    /// Column by column over the run (the points of a run read only the row before).
+    fn run_regular(
+        &mut self,
+        plan: &PassPlan,
+        k: usize,
+        js: std::ops::Range<usize>,
+        group: &Group,
+        scratch: &mut Scratch,
+    ) -> f64 {
+        let (p, len, nn) = (self.p, self.len, self.nn);
+        let (foot_row, dx) = if plan.forward {
+            (k - 1, self.h)
+        } else {
+            (k + 1, -self.h)
+        };
+        let c = 0.5 * dx / self.a;
+        let g = group.entries.len();
+        let count = js.len();
+        let t0 = tri(k, js.start);
+        let values = &mut self.values;
+        for (r, &e) in group.entries.iter().enumerate() {
+            let (d, w) = plan.template[e];
+            let f0 = (tri(foot_row, 0) as isize + js.start as isize + d) as usize;
+            let wf = &values[2 * e * len + f0..][..count + 2];
+            let sf = &values[(2 * e + 1) * len + f0..][..count + 2];
+            let rhs = &mut scratch.rhs[r * (nn + 1)..][..count];
+            for (q, out) in rhs.iter_mut().enumerate() {
+                let w0 = w[0] * wf[q] + w[1] * wf[q + 1] + w[2] * wf[q + 2];
+                let s0 = w[0] * sf[q] + w[1] * sf[q + 1] + w[2] * sf[q + 2];
+                *out = w0 + c * s0;
+            }
+            for f in 0..p {
+                let a = c * group.outside[r * p + f];
+                if a != 0.0 {
+                    let wp = &values[2 * f * len + t0..][..count];
+                    for (out, w) in rhs.iter_mut().zip(wp) {
+                        *out += a * w;
+                    }
+                }
+            }
+        }
+        for r in 0..g {
+            let inverse = &group.inverse[r * g..(r + 1) * g];
+            let (rhs, solved) = (&scratch.rhs, &mut scratch.solved[r * (nn + 1)..][..count]);
+            solved.fill(0.0);
+            for (q, &m) in inverse.iter().enumerate() {
+                for (out, b) in solved.iter_mut().zip(&rhs[q * (nn + 1)..][..count]) {
+                    *out += m * b;
+                }
+            }
+        }
+        // The largest change, by comparisons that vectorise; their sum carries a NaN.
+        let (mut change, mut sum) = (0.0f64, 0.0f64);
+        for (r, &e) in group.entries.iter().enumerate() {
+            let target = &mut values[2 * e * len + t0..][..count];
+            let solved = &scratch.solved[r * (nn + 1)..][..count];
+            let (mut lanes, mut sums) = ([0.0f64; 4], [0.0f64; 4]);
+            let (head, tail) = solved.split_at(count - count % 4);
+            for (old, new) in target.chunks_exact(4).zip(head.chunks_exact(4)) {
+                for l in 0..4 {
+                    let d = (new[l] - old[l]).abs();
+                    lanes[l] = if d > lanes[l] { d } else { lanes[l] };
+                    sums[l] += d;
+                }
+            }
+            sum += sums.iter().sum::<f64>();
+            for (old, new) in target[head.len()..].iter().zip(tail) {
+                let d = (new - old).abs();
+                lanes[0] = if d > lanes[0] { d } else { lanes[0] };
+                sum += d;
+            }
+            change = lanes.iter().fold(change, |c, &l| if l > c { l } else { c });
+            target.copy_from_slice(solved);
+        }
+        if sum.is_nan() {
+            change = f64::NAN;
+        }
+        for &e in &group.entries {
+            let s = &mut scratch.rhs[..count];
+            s.fill(0.0);
+            for f in 0..p {
+                let a = self.a_full[e * p + f];
+                if a != 0.0 {
+                    let wp = &values[2 * f * len + t0..][..count];
+                    for (out, w) in s.iter_mut().zip(wp) {
+                        *out += a * w;
+                    }
+                }
+            }
+            values[(2 * e + 1) * len + t0..][..count].copy_from_slice(s);
+        }
+        change
+    }
+
+    /// [`Row::run_regular`] for coefficients that vary (or a forcing): the point system is
+    /// formed and solved at every point.
+    fn run_regular_varying(
+        &mut self,
+        plan: &PassPlan,
+        k: usize,
+        js: std::ops::Range<usize>,
+        group: &Group,
+        scratch: &mut Scratch,
+    ) -> Result<f64> {
+        let (p, len) = (self.p, self.len);
+        let (foot_row, dx) = if plan.forward {
+            (k - 1, self.h)
+        } else {
+            (k + 1, -self.h)
+        };
+        let c = 0.5 * dx / self.a;
+        let foot_base = tri(foot_row, 0) as isize;
+        let g = group.entries.len();
+        let (mat, rhs) = (&mut scratch.mat, &mut scratch.rhs);
+        let mut change = 0.0f64;
+        for j in js {
+            let t = tri(k, j);
+            for (r, &e) in group.entries.iter().enumerate() {
+                let (d, w) = plan.template[e];
+                let f0 = (foot_base + j as isize + d) as usize;
+                let v = &self.values;
+                let (wf, sf) = (2 * e * len + f0, (2 * e + 1) * len + f0);
+                let w0 = w[0] * v[wf] + w[1] * v[wf + 1] + w[2] * v[wf + 2];
+                let s0 = w[0] * v[sf] + w[1] * v[sf + 1] + w[2] * v[sf + 2];
+                let mut known = self.forcing_table.as_ref().map_or(0.0, |f| f[t * p + e]);
+                for f in (0..p).filter(|&f| !group.in_group[f]) {
+                    known += self.coefficient(k, j, e, f) * v[2 * f * len + t];
+                }
+                rhs[r] = w0 + c * (s0 + known);
+                for (q, &f) in group.entries.iter().enumerate() {
+                    let delta = if r == q { 1.0 } else { 0.0 };
+                    mat[r * g + q] = delta - c * self.coefficient(k, j, e, f);
+                }
+            }
+            solve_dense(&mut mat[..g * g], &mut rhs[..g], g)?;
+            for (r, &e) in group.entries.iter().enumerate() {
+                let slot = 2 * e * len + t;
+                change = change.max((rhs[r] - self.values[slot]).abs());
+                self.values[slot] = rhs[r];
+            }
+            self.refresh_rhs(k, j, &group.entries);
         }
         Ok(change)
     }
 
     /// March the row: one pass towards x = 1, then passes back and forth until they settle.
     fn solve(mut self) -> Result<Vec<Vec<f64>>> {
-        let mut work = Work::new(self.p);
-        self.pass(true, &mut work)?;
+        let mut scratch = Scratch::new(self.p, self.nn);
+        let forward = self.plan(true)?;
+        self.run(&forward, &mut scratch)?;
         if self.backward.iter().any(|&b| b) {
+            let backward = self.plan(false)?;
             let mut sweeps = 0;
             loop {
-                let change_b = self.pass(false, &mut work)?;
+                let change_b = self.run(&backward, &mut scratch)?;
                 self.refresh_jumps();
-                let change_f = self.pass(true, &mut work)?;
+                let change_f = self.run(&forward, &mut scratch)?;
                 sweeps += 1;
-                let scale = self
-                    .w
-                    .iter()
-                    .flatten()
-                    .fold(1e-300f64, |a, v| a.max(v.abs()));
-                let change = change_b.max(change_f) / scale;
+                let change = change_b.max(change_f) / self.scale();
                 if !change.is_finite() {
                     return Err(Error::NonFinite {
                         what: "kernel L".into(),
@@ -1092,40 +1480,109 @@ impl<'a> Row<'a> {
                 }
             }
         }
-        Ok(self.w)
+        let (p, len) = (self.p, self.len);
+        Ok((0..p)
+            .map(|e| self.values[2 * e * len..(2 * e + 1) * len].to_vec())
+            .collect())
+    }
+
+    /// The largest value of the row (at least 1e-300).
+    fn scale(&self) -> f64 {
+        (0..self.p)
+            .flat_map(|e| &self.values[2 * e * self.len..(2 * e + 1) * self.len])
+            .fold(1e-300f64, |a, v| a.max(v.abs()))
     }
 }
 
-/// Scratch space of the point solves of one group.
-struct Work {
-    /// Inverses of the regular point system by group (a bit mask of its entries) and
-    /// direction.
-    inverses: Vec<(u64, bool, Vec<f64>)>,
-    in_group: Vec<bool>,
-    position: Vec<usize>,
+/// Work space of the passes: the point system, and the regular runs' columns (g × (N + 1)).
+struct Scratch {
     mat: Vec<f64>,
     rhs: Vec<f64>,
+    solved: Vec<f64>,
 }
 
-impl Work {
-    fn new(p: usize) -> Self {
-        Work {
-            inverses: Vec::new(),
-            in_group: vec![false; p],
-            position: vec![usize::MAX; p],
+impl Scratch {
+    fn new(p: usize, nn: usize) -> Self {
+        Scratch {
             mat: vec![0.0; p * p],
-            rhs: vec![0.0; p],
+            rhs: vec![0.0; p * (nn + 1)],
+            solved: vec![0.0; p * (nn + 1)],
         }
     }
+}
 
-    /// Make `group` the entries solved for.
-    fn set(&mut self, group: &[usize]) {
-        self.in_group.fill(false);
-        for (r, &e) in group.iter().enumerate() {
-            self.in_group[e] = true;
-            self.position[e] = r;
+impl PassPlan {
+    /// The index of the group of `entries`, added if new.
+    fn group_id(&mut self, entries: &[usize], p: usize) -> usize {
+        let mask = entries.iter().fold(0u64, |m, &e| m | 1 << e);
+        if let Some(q) = self.groups.iter().position(|g| g.mask == mask) {
+            return q;
+        }
+        let mut in_group = vec![false; p];
+        for &e in entries {
+            in_group[e] = true;
+        }
+        self.groups.push(Group {
+            mask,
+            entries: entries.to_vec(),
+            in_group,
+            inverse: Vec::new(),
+            outside: Vec::new(),
+        });
+        self.groups.len() - 1
+    }
+}
+
+/// Σ coefficient · values[slot].
+#[inline]
+fn evaluate(form: &[Term], values: &[f64]) -> f64 {
+    form.iter()
+        .map(|&(slot, c)| c * values[slot as usize])
+        .sum()
+}
+
+/// Append the inverse of the g×g matrix `mat` to `out` (`mat` is overwritten).
+fn invert(mat: &mut [f64], g: usize, out: &mut Vec<f64>) -> Result<()> {
+    let start = out.len();
+    out.resize(start + g * g, 0.0);
+    let inverse = &mut out[start..];
+    for r in 0..g {
+        inverse[r * g + r] = 1.0;
+    }
+    // Gauss–Jordan elimination with partial pivoting on [mat | I].
+    for col in 0..g {
+        let pivot = (col..g)
+            .max_by(|&a, &b| mat[a * g + col].abs().total_cmp(&mat[b * g + col].abs()))
+            .unwrap_or(col);
+        let pivot_abs = mat[pivot * g + col].abs();
+        if pivot_abs.is_nan() || pivot_abs <= 1e-300 {
+            return Err(Error::NonFinite {
+                what: "the kernel's point system".into(),
+                detail: " (singular: refine the grid)".into(),
+            });
+        }
+        if pivot != col {
+            for c in 0..g {
+                mat.swap(col * g + c, pivot * g + c);
+                inverse.swap(col * g + c, pivot * g + c);
+            }
+        }
+        let inv = 1.0 / mat[col * g + col];
+        for c in 0..g {
+            mat[col * g + c] *= inv;
+            inverse[col * g + c] *= inv;
+        }
+        for r in (0..g).filter(|&r| r != col) {
+            let factor = mat[r * g + col];
+            if factor != 0.0 {
+                for c in 0..g {
+                    mat[r * g + c] -= factor * mat[col * g + c];
+                    inverse[r * g + c] -= factor * inverse[col * g + c];
+                }
+            }
         }
     }
+    Ok(())
 }
 
 /// ⌈y⌉ for y ≥ 0 and 0 for y < 0, by integer conversion (f64::ceil is a library call on

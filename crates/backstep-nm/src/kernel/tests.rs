@@ -269,3 +269,50 @@ fn minimum_time_kernels_meet_the_origin_condition_where_the_target_must_not_coup
     assert!(classical > 0.1, "{classical}");
     assert!(minimum_time < 1e-12, "{minimum_time}");
 }
+
+/// A 2 + 2 plant with constant couplings (the bundled one varies in x).
+const TWO_PLUS_TWO_CONSTANT: &str = "[system]
+lambda = [1.8, 1.125]
+mu = [2.0, 1.25]
+sigma_pp = [[0.05, -0.4], [0.46, 0.2]]
+sigma_pm = [[0.32, 0.5], [-0.28, 0.3]]
+sigma_mp = [[0.48, -0.39], [0.17, 0.45]]
+sigma_mm = [[0.43, -0.13], [-0.42, 0.3]]
+q0 = [[0.19, 0.49], [-0.07, 0.37]]
+";
+
+#[test]
+fn regular_points_give_the_numbers_of_points_compiled_one_by_one() {
+    // The fast path marches the points away from lines and boundaries as runs with one
+    // stencil; every other point carries its own compiled rule. Both must give the same
+    // kernels to the sweeps' tolerance, for constant and varying couplings, both designs,
+    // grids with and without the lines on nodes.
+    for text in [TWO_PLUS_TWO_CONSTANT, TWO_PLUS_TWO, ONE_PLUS_THREE] {
+        let s = system(text);
+        for design in [Design::Classical, Design::MinimumTime] {
+            for nn in [40, 97] {
+                let solver = KernelSolver::new(&s, nn).unwrap().with_design(design);
+                let fast = solver.solve().unwrap();
+                let one_by_one = solver.clone().without_fast_path().solve().unwrap();
+                let (mut diff, mut scale) = (0.0f64, 0.0f64);
+                for i in 0..s.m() {
+                    let entries = (0..s.n())
+                        .map(|l| (fast.k(i, l), one_by_one.k(i, l)))
+                        .chain((0..s.m()).map(|j| (fast.l(i, j), one_by_one.l(i, j))));
+                    for (a, b) in entries {
+                        for (a, b) in a.iter().zip(b) {
+                            diff = diff.max((a - b).abs());
+                            scale = scale.max(b.abs());
+                        }
+                    }
+                }
+                assert!(
+                    diff <= 1e-13 * scale,
+                    "n + m = {} + {}, {design:?}, N = {nn}: {diff:e} (scale {scale})",
+                    s.n(),
+                    s.m()
+                );
+            }
+        }
+    }
+}

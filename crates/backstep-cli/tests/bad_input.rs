@@ -614,6 +614,60 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
             1,
             "kernel grid-point updates",
         ),
+        // nonlinear plants: the loop's grid, the initial wave's resolution and regime
+        case(
+            &[
+                "simulate",
+                "--config",
+                "../../experiments/traffic-arz.toml",
+                "--plant",
+                "nonlinear",
+                "--controller",
+                "exact",
+                "--n",
+                "2",
+                "--out",
+                o,
+            ],
+            1,
+            "invalid grid size n = 2: a nonlinear plant is read on at least 4 intervals",
+        ),
+        case(
+            &[
+                "simulate",
+                "--config",
+                &write(
+                    &dir,
+                    "fine-wave.toml",
+                    b"[sim]\nn = 50\ndt = 0.25\nt_final = 5.0\n[model]\nkind = \"arz\"\nwavenumber = 1e9\n",
+                ),
+                "--plant",
+                "nonlinear",
+                "--controller",
+                "exact",
+                "--out",
+                o,
+            ],
+            1,
+            "wavenumber = 1000000000 must be finite with |k| ≤ cells/4 = 50",
+        ),
+        case(
+            &[
+                "simulate",
+                "--config",
+                "../../experiments/channel-saint-venant.toml",
+                "--plant",
+                "nonlinear",
+                "--controller",
+                "exact",
+                "--amplitude",
+                "0.9",
+                "--out",
+                o,
+            ],
+            1,
+            "is supercritical (Froude number 1.039 ≥ 1)",
+        ),
     ];
     assert!(cases.len() >= 25);
     let mut failures = Vec::new();

@@ -298,3 +298,107 @@ pub fn reals(name: &str, v: &Reals) -> PyResult<Vec<f64>> {
         PyTypeError::new_err(format!("{name} must be a list of numbers, got {given}"))
     })
 }
+
+/// A path: a `str` or an `os.PathLike`, or what was given instead.
+#[derive(Debug, Clone)]
+pub struct PathArg(Result<std::path::PathBuf, String>);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for PathArg {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let obj = obj.to_owned();
+        let path = obj
+            .py()
+            .import("os")?
+            .call_method1("fspath", (&obj,))
+            .and_then(|p| p.extract::<std::path::PathBuf>());
+        Ok(Self(path.map_err(|_| shown(&obj))))
+    }
+}
+
+/// The path `name`.
+pub fn path(name: &str, v: &PathArg) -> PyResult<std::path::PathBuf> {
+    v.0.clone().map_err(|given| {
+        PyTypeError::new_err(format!(
+            "{name} must be a path (a str or an os.PathLike), got {given}"
+        ))
+    })
+}
+
+/// An optional path.
+pub fn path_opt(name: &str, v: Option<&PathArg>) -> PyResult<Option<std::path::PathBuf>> {
+    v.map(|v| path(name, v)).transpose()
+}
+
+/// Paths: a list or tuple of `str` or `os.PathLike` (not one string), or what was given.
+#[derive(Debug, Clone)]
+pub struct PathsArg(Result<Vec<std::path::PathBuf>, String>);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for PathsArg {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let obj = obj.to_owned();
+        let refused = || Ok(Self(Err(shown(&obj))));
+        if obj.is_instance_of::<PyString>() {
+            return refused();
+        }
+        let Ok(items) = obj.try_iter() else {
+            return refused();
+        };
+        let mut v = Vec::new();
+        for item in items {
+            match item?.extract::<PathArg>()?.0 {
+                Ok(p) => v.push(p),
+                Err(_) => return refused(),
+            }
+        }
+        Ok(Self(Ok(v)))
+    }
+}
+
+/// The paths `name`.
+pub fn paths(name: &str, v: &PathsArg) -> PyResult<Vec<std::path::PathBuf>> {
+    v.0.clone().map_err(|given| {
+        PyTypeError::new_err(format!(
+            "{name} must be a list of paths (str or os.PathLike), got {given}"
+        ))
+    })
+}
+
+/// Values on a grid: a 1-D array-like of real numbers (a list, a numpy array of any real
+/// dtype), or what was given instead.
+#[derive(Debug, Clone)]
+pub struct Vector(Result<Vec<f64>, String>);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Vector {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let obj = obj.to_owned();
+        if obj.is_instance_of::<PyString>() {
+            return Ok(Self(Err(shown(&obj))));
+        }
+        let np = obj.py().import("numpy")?;
+        let Ok(a) = np.call_method1("asarray", (&obj, "float64")) else {
+            return Ok(Self(Err(shown(&obj))));
+        };
+        let shape: Vec<usize> = a.getattr("shape")?.extract()?;
+        if shape.len() != 1 {
+            return Ok(Self(Err(format!("an array of shape {shape:?}"))));
+        }
+        let a = np.call_method1("ascontiguousarray", (a,))?;
+        let a: numpy::PyReadonlyArray1<'_, f64> = a.extract()?;
+        Ok(Self(Ok(a.as_slice()?.to_vec())))
+    }
+}
+
+/// The values `name`.
+pub fn vector(name: &str, v: &Vector) -> PyResult<Vec<f64>> {
+    v.0.clone().map_err(|given| {
+        PyTypeError::new_err(format!(
+            "{name} must be a 1-D array of numbers, got {given}"
+        ))
+    })
+}

@@ -1,7 +1,7 @@
 //! Rust vectors as numpy arrays, numpy arrays as Rust vectors.
 
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -69,13 +69,6 @@ pub fn numpy_array<'py, T: IntoPyObject<'py>>(
 /// Four couplings (m1, m2, m3, m4) from any sequence of four numbers.
 pub fn four(name: &str, Floats(v): Floats) -> PyResult<Theta> {
     backstep_experiment::overrides::four(name, &v).py()
-}
-
-/// A 1-D float array as a contiguous slice copy.
-pub fn to_vec(name: &str, a: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
-    Ok(a.as_slice()
-        .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))?
-        .to_vec())
 }
 
 /// The couplings `m` from what numpy users pass: a list or tuple of numbers, a 1-D array of

@@ -1,8 +1,6 @@
 //! `backstep.dataset` and `backstep.merge_datasets`: the data sets of `backstep dataset`
 //! (whole or one shard) and `backstep dataset merge`, as numpy arrays and files.
 
-use std::path::PathBuf;
-
 use anyhow::Context;
 use backstep_experiment::dataset::{family_dataset, merge_files};
 use backstep_experiment::PlantOverrides;
@@ -13,7 +11,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::args::{
-    count, flag, real, seed as seed_of, shard as shard_of, Flag, Int, Real, ShardArg,
+    count, flag, path_opt, paths, real, seed as seed_of, shard as shard_of, Flag, Int, PathArg,
+    PathsArg, Real, ShardArg,
 };
 use crate::arrays::{rows, vec1};
 use crate::errors::IntoPy;
@@ -62,10 +61,11 @@ pub fn dataset<'py>(
     mu: Option<Real>,
     q: Option<Real>,
     shard: Option<ShardArg>,
-    out: Option<PathBuf>,
+    out: Option<PathArg>,
     config: Option<&Bound<'py, PyAny>>,
     dry_run: Flag,
 ) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let out = path_opt("out", out.as_ref())?;
     let (samples, n) = (count("samples", &samples)?, count("n", &n)?);
     let seed = seed_of("seed", &seed)?;
     let m_bar = real("m_bar", &m_bar)?;
@@ -107,9 +107,10 @@ pub fn dataset<'py>(
 #[pyo3(signature = (files, out=None))]
 pub fn merge_datasets<'py>(
     py: Python<'py>,
-    files: Vec<PathBuf>,
-    out: Option<PathBuf>,
+    files: PathsArg,
+    out: Option<PathArg>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let (files, out) = (paths("files", &files)?, path_opt("out", out.as_ref())?);
     let data = py
         .detach(|| -> anyhow::Result<KernelDataset> {
             let data = merge_files(&files)?;

@@ -20,7 +20,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::args::{count, flag, real, real_opt, text, Flag, Int, Real, Text};
+use crate::args::{count, flag, path_opt, real, real_opt, text, Flag, Int, PathArg, Real, Text};
 use crate::arrays::{four, rows, triangle, vec1, Floats, Pair1, Pair2, Rows4};
 use crate::config::plant;
 use crate::errors::{warn, IntoPy};
@@ -53,11 +53,12 @@ pub fn kernels<'py>(
     n: Int,
     full: Flag,
     source: Text,
-    model: Option<PathBuf>,
+    model: Option<PathArg>,
     config: Option<&Bound<'py, PyAny>>,
     allow_extrapolation: Flag,
 ) -> PyResult<Bound<'py, PyDict>> {
     let n = count("n", &n)?;
+    let model = path_opt("model", model.as_ref())?;
     let (lam, mu, q) = plant_numbers(&lam, &mu, &q)?;
     let (full, allow_extrapolation) = (
         flag("full", &full)?,
@@ -134,12 +135,13 @@ pub fn observer_gains<'py>(
     n: Int,
     config: Option<&Bound<'py, PyAny>>,
     source: Text,
-    model: Option<PathBuf>,
+    model: Option<PathArg>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sensor: Sensor = text("sensor", &sensor)?
         .parse()
         .map_err(PyValueError::new_err)?;
     let n = count("n", &n)?;
+    let model = path_opt("model", model.as_ref())?;
     let (lam, mu, q) = plant_numbers(&lam, &mu, &q)?;
     let plant = overridden_plant(py, config, lam, mu, q, m)?;
     let source = source_of(&text("source", &source)?, &model)?;

@@ -11,7 +11,7 @@ use backstep_neural::KernelOperator;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::args::{count, flag, real, Flag, Int, Real};
+use crate::args::{count, flag, path_opt, real, Flag, Int, PathArg, Real};
 use crate::arrays::{four, triangle, vec1, Floats, Pair1, Pair2, Rows4};
 use crate::errors::{warn, IntoPy};
 use crate::kernels::batch_rows;
@@ -54,7 +54,7 @@ impl NeuralOperator {
     #[pyo3(signature = (model=None, n=Int::of(50), lam=Real::of(1.0), mu=Real::of(1.0), q=Real::of(1.0), allow_extrapolation=Flag::of(false)))]
     fn new(
         py: Python<'_>,
-        model: Option<PathBuf>,
+        model: Option<PathArg>,
         n: Int,
         lam: Real,
         mu: Real,
@@ -62,6 +62,7 @@ impl NeuralOperator {
         allow_extrapolation: Flag,
     ) -> PyResult<Self> {
         let n = count("n", &n)?;
+        let model = path_opt("model", model.as_ref())?;
         let allow_extrapolation = flag("allow_extrapolation", &allow_extrapolation)?;
         let (lam, mu, q) = (real("lam", &lam)?, real("mu", &mu)?, real("q", &q)?);
         let plant = KnownPlant::new(lam, mu, q).py()?;

@@ -6,12 +6,12 @@ use backstep::sim::{PlantSim, PlantState};
 use backstep::transport::Scheme;
 use backstep::{Gains, VaryingPlant};
 use backstep_experiment::PlantOverrides;
-use numpy::{PyArray1, PyReadonlyArray1};
+use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::args::{count, real, text, Int, Real, Text};
-use crate::arrays::{coefficients, four, to_vec, vec1, Floats};
+use crate::args::{count, real, text, vector, Int, Real, Text, Vector};
+use crate::arrays::{coefficients, four, vec1, Floats};
 use crate::config::plant;
 use crate::errors::IntoPy;
 
@@ -92,12 +92,8 @@ impl Plant {
     }
 
     /// Set the state (ψ(x_j), φ(x_j)), j = 0..=N, and the time to 0.
-    fn reset(
-        &mut self,
-        psi: PyReadonlyArray1<'_, f64>,
-        phi: PyReadonlyArray1<'_, f64>,
-    ) -> PyResult<()> {
-        self.state = self.checked_state(to_vec("psi", &psi)?, to_vec("phi", &phi)?)?;
+    fn reset(&mut self, psi: Vector, phi: Vector) -> PyResult<()> {
+        self.state = self.checked_state(vector("psi", &psi)?, vector("phi", &phi)?)?;
         self.steps = 0;
         Ok(())
     }
@@ -189,23 +185,11 @@ impl Plant {
 /// U = ∫₀¹ α(1,ξ) ψ dξ + ∫₀¹ β(1,ξ) φ dξ on the grid (trapezoidal rule, φ(1) = U solved
 /// exactly; `phi[N]` is not read).
 #[pyfunction]
-pub fn backstepping_u(
-    alpha: PyReadonlyArray1<'_, f64>,
-    beta: PyReadonlyArray1<'_, f64>,
-    psi: PyReadonlyArray1<'_, f64>,
-    phi: PyReadonlyArray1<'_, f64>,
-) -> PyResult<f64> {
+pub fn backstepping_u(alpha: Vector, beta: Vector, psi: Vector, phi: Vector) -> PyResult<f64> {
     let g = Gains {
-        alpha: to_vec("alpha", &alpha)?,
-        beta: to_vec("beta", &beta)?,
+        alpha: vector("alpha", &alpha)?,
+        beta: vector("beta", &beta)?,
     };
-    backstep::backstepping_u(
-        &g,
-        psi.as_slice()
-            .map_err(|e| PyValueError::new_err(format!("psi: {e}")))?,
-        phi.as_slice()
-            .map_err(|e| PyValueError::new_err(format!("phi: {e}")))?,
-        0.0,
-    )
-    .py()
+    let (psi, phi) = (vector("psi", &psi)?, vector("phi", &phi)?);
+    backstep::backstepping_u(&g, &psi, &phi, 0.0).py()
 }

@@ -1,7 +1,5 @@
 //! `backstep.simulate`: the run of `backstep simulate`, returned as numpy arrays.
 
-use std::path::PathBuf;
-
 use backstep::transport::Scheme;
 use backstep_experiment::{
     run, ControllerKind, Overrides, PlantKind, PlantOverrides, RunResult, RunSpec, Spelling,
@@ -12,8 +10,8 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
 use crate::args::{
-    count, count_opt, flag, flag_opt, real_opt, seed as seed_of, text, text_opt, Flag, Int, Real,
-    Text,
+    count, count_opt, flag, flag_opt, path_opt, real_opt, seed as seed_of, text, text_opt, Flag,
+    Int, PathArg, Real, Text,
 };
 use crate::arrays::{coefficients, four, numpy_array, rows, vec1, Floats};
 use crate::config::experiment;
@@ -149,7 +147,7 @@ pub fn simulate<'py>(
     t_final: Option<Real>,
     scheme: Option<Text>,
     max_steps: Option<Int>,
-    model: Option<PathBuf>,
+    model: Option<PathArg>,
     snapshots: Int,
     guard: Option<Flag>,
     guard_every: Option<Int>,
@@ -201,6 +199,7 @@ pub fn simulate<'py>(
         count_opt("guard_n_coarse", guard_n_coarse.as_ref())?,
     );
     let snapshots = count("snapshots", &snapshots)?;
+    let model = path_opt("model", model.as_ref())?;
     if let Some(system) = crate::nm::system_of(py, config)? {
         let float = |v: Option<f64>| v.map(|v| format!("{v:?}"));
         let text = |v: Option<&str>| v.map(|v| format!("'{v}'"));

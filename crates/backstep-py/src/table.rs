@@ -1,12 +1,10 @@
 //! `table`: the rows of `backstep table`'s table.json.
 
-use std::path::PathBuf;
-
 use backstep_experiment::table::table as table_rows;
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 
-use crate::args::{reals, Reals};
+use crate::args::{path_opt, reals, PathArg, Reals};
 use crate::config::experiment;
 use crate::errors::IntoPy;
 
@@ -23,9 +21,10 @@ pub fn table<'py>(
     py: Python<'py>,
     dx: Reals,
     config: Option<&Bound<'py, PyAny>>,
-    model: Option<PathBuf>,
+    model: Option<PathArg>,
 ) -> PyResult<Bound<'py, PyList>> {
     let dx = reals("dx", &dx)?;
+    let model = path_opt("model", model.as_ref())?;
     let base = experiment(py, config)?;
     let rows = py
         .detach(move || table_rows(&base, &dx, model.as_deref(), &mut |_, _| {}))

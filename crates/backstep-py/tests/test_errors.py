@@ -142,6 +142,15 @@ INTERNAL = ("C long", "usize", "PyString", "PyBool", "PyArray", "cannot be conve
         (lambda: backstep.Plant(n=10).step("1"), TypeError, "u must be a number, got '1' (a str)"),
         (lambda: backstep.NonlinearEpisode(seed=-1), ValueError, "seed must be an integer with 0 ≤ seed < 2**64, got -1"),
         (lambda: backstep.NonlinearEpisode(amplitude="big"), TypeError, "amplitude must be a number, got 'big' (a str)"),
+        (lambda: backstep.kernels(source="neural", model=1), TypeError, "model must be a path (a str or an os.PathLike), got 1 (an int)"),
+        (lambda: backstep.simulate("adaptive-neural", model=2.0), TypeError, "model must be a path"),
+        (lambda: backstep.merge_datasets("a.safetensors"), TypeError, "files must be a list of paths (str or os.PathLike), got 'a.safetensors' (a str)"),
+        (lambda: backstep.merge_datasets([1]), TypeError, "files must be a list of paths"),
+        (lambda: backstep.dataset(samples=4, n=4, out=3), TypeError, "out must be a path"),
+        (lambda: backstep.Plant(n=4).reset("0", np.zeros(5)), TypeError, "psi must be a 1-D array of numbers, got '0' (a str)"),
+        (lambda: backstep.Plant(n=4).reset(np.zeros(5), np.zeros((5, 2))), TypeError, "phi must be a 1-D array of numbers, got an array of shape [5, 2]"),
+        (lambda: backstep.backstepping_u(["a"], np.zeros(3), np.zeros(3), np.zeros(3)), TypeError, "alpha must be a 1-D array of numbers"),
+        (lambda: backstep.simulate(config=3), ValueError, "config must be a path or a dict, not 3 (an int)"),
     ],
 )
 def test_every_argument_is_named_with_what_it_must_be_and_what_was_given(call, kind, needle):
@@ -150,9 +159,12 @@ def test_every_argument_is_named_with_what_it_must_be_and_what_was_given(call, k
     assert not any(word in text for word in INTERNAL), text
 
 
-def test_numpy_integers_and_floats_are_numbers():
+def test_numpy_integers_and_floats_are_numbers_and_lists_are_arrays():
     r = backstep.simulate("exact", n=np.int64(20), t_final=np.float32(0.5), snapshots=np.int32(0))
     assert r["n"] == 20 and r["t_final"] == 0.5
+    plant = backstep.Plant(n=4)
+    plant.reset([1, 2, 3, 4, 5], np.arange(5, dtype=np.float32))
+    np.testing.assert_array_equal(plant.phi, np.arange(5.0))
 
 
 def config_file(tmp_path, text):

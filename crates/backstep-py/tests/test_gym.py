@@ -184,3 +184,10 @@ def test_an_action_of_another_shape_or_not_finite_is_refused(action, message):
 def test_bad_settings_are_refused_by_name(kwargs, kind, message):
     with pytest.raises(kind, match=message):
         bgym.HyperbolicEnv(**kwargs)
+
+
+def test_an_action_beyond_the_bound_is_clipped_and_said():
+    env = bgym.HyperbolicEnv(n=20, T=1.0, max_control_value=2.0)
+    env.reset(seed=0)
+    assert env.step(np.array([5.0]))[4]["clipped"] and env.step(np.array([5.0]))[4]["u"] == 2.0
+    assert not env.step(np.array([1.5]))[4]["clipped"]

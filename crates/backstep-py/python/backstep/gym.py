@@ -7,7 +7,9 @@ One :meth:`HyperbolicEnv.step` holds the action U over one control step dt. The 
 is the state on the grid, ``obs[0] = psi(x_j)``, ``obs[1] = phi(x_j)``, j = 0..N, or with
 ``observation="anti-collocated"`` / ``"collocated"`` the one boundary measurement
 y0 = phi(0) / y1 = psi(1) (shape (1,)), plus seeded Gaussian noise of ``sensor_noise``; the reward
-is ``-(||psi||^2 + ||phi||^2) dt`` (L2 norms by the trapezoidal rule) after the step. As in
+is ``-(||psi||^2 + ||phi||^2) dt`` (L2 norms by the trapezoidal rule) after the step. The action
+must have shape (1,) and be finite; beyond ``max_control_value`` it is clipped
+(``info["clipped"]``). As in
 PDEControlGym's hyperbolic environments, an episode is truncated at ``T`` and terminated
 early when the state leaves ``[-max_state_value, max_state_value]``; ``normalize=True``
 scales the action from [-1, 1] to ``[-max_control_value, max_control_value]``;
@@ -169,10 +171,15 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
 
     def control(self, action: np.ndarray) -> float:
         """U from an action of shape (1,) (scaled when ``normalize``, clipped to the bound)."""
+        return self._control(action)[0]
+
+    def _control(self, action: np.ndarray) -> Tuple[float, bool]:
+        """U and whether the bound clipped it."""
         a = _env.action_value(action, self.action_space, "the boundary value U")
         if self.normalize:
             a *= self.max_control_value
-        return float(np.clip(a, -self.max_control_value, self.max_control_value))
+        u = float(np.clip(a, -self.max_control_value, self.max_control_value))
+        return u, u != a
 
     def reset(
         self, *, seed: Optional[int] = None, options: Optional[Dict[str, Any]] = None
@@ -208,7 +215,7 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
     ) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
         """Hold U = action over [t, t + dt]; reward -(||psi||^2 + ||phi||^2) dt after it."""
         _env.require_reset(self._started)
-        u = self.control(action)
+        u, clipped = self._control(action)
         self.plant.step(u)
         self.k += 1
         self.u = u
@@ -221,7 +228,7 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
             energy = self.max_state_value**2 if not np.isfinite(energy) else energy
         reward = -energy * self.dt
         truncated = self.k >= self.steps and not blown
-        info = {"t": self.k * self.dt, "u": u, "norm": self.plant.psi_norm + self.plant.phi_norm}
+        info = {"t": self.k * self.dt, "u": u, "clipped": clipped, "norm": self.plant.psi_norm + self.plant.phi_norm}
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), bool(blown), bool(truncated), info

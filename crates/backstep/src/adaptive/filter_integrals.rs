@@ -21,9 +21,11 @@
 //! The second holds when the delays lie on one lattice: dx/(λ dt) : dx/(μ dt) = μ : λ = s_b :
 //! s_a in small integers (s_a + s_b ≤ 32; λ = μ gives 1 : 1), h = dx/(s_a μ dt) samples. C and D
 //! are linear convolutions (of a reversed with θ̂, and of a on the lattice with q w κ̂), taken
-//! by zero-padded real FFTs ([`realfft`]); the reads of the delay line are N + 1 and
-//! N (s_a + s_b) + 1. The trapezoid's ends of the θ-sum are three O(N) corrections. Where the
-//! speeds have no such ratio the κ-sum stays the direct double sum.
+//! by zero-padded real FFTs ([`realfft`]). Every delay read, the θ-sum's, the κ-sum's, η's
+//! and the regressor's P(0, ·) and M(0, ·), lies on the lattice: the delay line is read
+//! N (s_a + s_b) + 1 times a step (2N + 1 when λ = μ), once for the update and the law. The
+//! trapezoid's ends of the θ-sum are three O(N) corrections. Where the speeds have no such
+//! ratio the κ-sum stays the direct double sum and each delay is read where it falls.
 //!
 //! The result is the direct double sum's in another order of summation: the reordering moves
 //! the last bits, and the FFT adds a rounding error of about ε log₂ L relative to Σ|a_i θ̂_j Y|
@@ -107,7 +109,8 @@ impl Convolver {
 }
 
 /// The lattice of the κ-sum's delays, m h samples, and its convolution when it is not the
-/// θ-sum's (s_a = s_b = 1).
+/// θ-sum's (s_a = s_b = 1). Every delay the law and the regressor read lies on it: the θ-sum's
+/// and P(0, ·)'s d dx/μ at m = s_a d, η's and M(0, ·)'s at m = s_b j and N s_a + s_b j.
 #[derive(Debug, Clone)]
 struct Lattice {
     s_a: usize,
@@ -115,6 +118,23 @@ struct Lattice {
     /// The step h in samples of dt.
     h: f64,
     own: Option<Own>,
+    /// Y(m h), m = 0..=N (s_a + s_b), read at `at` = (k, samples in the delay line).
+    z: Vec<f64>,
+    at: Option<(usize, usize)>,
+}
+
+impl Lattice {
+    /// Y(m h) at sample `k` of `y`, read once for each state of the delay line.
+    fn read(&mut self, y: &DelayLine, k: usize) {
+        if self.at == Some((k, y.len())) {
+            return;
+        }
+        let kf = k as f64;
+        for (m, z) in self.z.iter_mut().enumerate() {
+            *z = y.read(kf - m as f64 * self.h);
+        }
+        self.at = Some((k, y.len()));
+    }
 }
 
 /// A convolution of its own length with its buffers.
@@ -184,6 +204,8 @@ impl FilterIntegrals {
                 s_a,
                 s_b,
                 h: to_mu / s_a as f64,
+                z: vec![0.0; n * (s_a + s_b) + 1],
+                at: None,
                 own: own.then(|| {
                     let conv =
                         Convolver::new(&mut planner, (n * (s_a + s_b) + 1).next_power_of_two());
@@ -214,6 +236,28 @@ impl FilterIntegrals {
         }
     }
 
+    /// Y(x_j/μ) and Y(1/μ + x_j/λ), j = 0..=N, at sample `k` of `y` into `p` and `m`: the
+    /// delay lines of P(0, ·) and M(0, ·).
+    pub(crate) fn at_zero(&mut self, y: &DelayLine, k: usize, p: &mut [f64], m: &mut [f64]) {
+        let n = self.n;
+        match self.lattice.as_mut() {
+            Some(l) => {
+                l.read(y, k);
+                for j in 0..=n {
+                    p[j] = l.z[j * l.s_a];
+                    m[j] = l.z[n * l.s_a + j * l.s_b];
+                }
+            }
+            None => {
+                let back = n as f64 * self.to_mu;
+                for j in 0..=n {
+                    p[j] = y.at(k, j as f64 * self.to_mu);
+                    m[j] = y.at(k, back + j as f64 * self.to_lambda);
+                }
+            }
+        }
+    }
+
     /// A and ∫κ̂η at sample `k` of the delay line `y`, with the control kernel `g` and the
     /// estimates `theta`, `kappa` on the grid.
     pub(crate) fn evaluate(
@@ -229,7 +273,19 @@ impl FilterIntegrals {
         for i in 0..=n {
             self.a_rev[i] = self.w[n - i] * g[i];
             self.wk[i] = self.q * self.w[i] * kappa[i];
-            self.yp[i] = y.at(k, i as f64 * self.to_mu) / self.mu;
+        }
+        match self.lattice.as_mut() {
+            Some(l) => {
+                l.read(y, k);
+                for (d, v) in self.yp.iter_mut().enumerate() {
+                    *v = l.z[d * l.s_a] / self.mu;
+                }
+            }
+            None => {
+                for (d, v) in self.yp.iter_mut().enumerate() {
+                    *v = y.at(k, d as f64 * self.to_mu) / self.mu;
+                }
+            }
         }
         let (a_rev, yp) = (&self.a_rev, &self.yp);
         // The θ-sum: C_d = (a_rev ∗ θ̂)_{N+d}, then the trapezoid's ends, dx/2 at j = i and at
@@ -246,15 +302,20 @@ impl FilterIntegrals {
             * (body - 0.5 * (diagonal * yp[0] + theta[n] * last)
                 + 0.5 * a_rev[0] * theta[n] * yp[0]);
         let kappa_sum = self.kappa_sum(y, k);
+        let eta = match self.lattice.as_ref() {
+            Some(l) => (0..=n).map(|j| self.wk[j] * l.z[j * l.s_b]).sum(),
+            None => y.weighted_sum(k, 0.0, self.to_lambda, &self.wk),
+        };
         LawIntegrals {
             beta: theta_sum + kappa_sum,
-            eta: y.weighted_sum(k, 0.0, self.to_lambda, &self.wk),
+            eta,
         }
     }
 
     /// Σ_i a_i Σ_j q w_j κ̂_j Y((N − i) dx/μ + j dx/λ): on the lattice by one convolution, or
     /// directly.
     fn kappa_sum(&mut self, y: &DelayLine, k: usize) -> f64 {
+        // On the lattice Y(m h) was read by `evaluate`.
         let n = self.n;
         let Some(lattice) = self.lattice.as_mut() else {
             return (0..=n)
@@ -279,16 +340,7 @@ impl FilterIntegrals {
                 &own.seq[..]
             }
         };
-        let (kf, h) = (k as f64, lattice.h);
-        let mut sum = 0.0;
-        for (m, dm) in d[..=n * (lattice.s_a + lattice.s_b)].iter().enumerate() {
-            let p = kf - m as f64 * h;
-            if p < 0.0 {
-                break;
-            }
-            sum += dm * y.read(p);
-        }
-        sum
+        d.iter().zip(&lattice.z).map(|(d, z)| d * z).sum()
     }
 }
 
@@ -347,7 +399,9 @@ mod tests {
     /// Random (seeded) y, ĝ, θ̂, κ̂ on grids where the delays in samples are integers
     /// (dx/(μ dt) = 4), fractions (0.2), on lattices of unequal speeds (μ : λ = 1 : 4, 8 : 15)
     /// and off any lattice (μ/λ irrational); at steps inside the first t_F (delays before
-    /// t = 0) and long after. The fast and the direct sums agree to 1e-13 of their scale.
+    /// t = 0) and long after. The fast and the direct sums agree to 1e-13 of their scale, the
+    /// reads of the lattice with those at the delays themselves to 2e-12 (|y| ≤ 3, positions
+    /// within a few ulps of k).
     #[test]
     fn correlations_match_the_direct_double_sums_on_random_states() {
         let mut rng = ChaCha8Rng::seed_from_u64(42);
@@ -389,7 +443,21 @@ mod tests {
             );
             assert!(err < 1e-13, "{err:.1e}");
             assert!(slow.beta.abs() > 1e-5 * s, "a sum that cannot tell");
-            assert_eq!(fast.eta.to_bits(), slow.eta.to_bits());
+            let eta_scale: f64 = fi.wk.iter().map(|v| v.abs()).sum::<f64>() * 3.0;
+            assert!((fast.eta - slow.eta).abs() <= 1e-14 * eta_scale);
+            // The regressor's reads of the delay line at x_j/μ and 1/μ + x_j/λ.
+            let (mut p, mut m) = (vec![0.0; n + 1], vec![0.0; n + 1]);
+            fi.at_zero(&y, k, &mut p, &mut m);
+            for j in 0..=n {
+                let back = n as f64 * fi.to_mu + j as f64 * fi.to_lambda;
+                // Positions that agree to a few ulps of k, on samples up to 6 apart.
+                assert!((p[j] - y.at(k, j as f64 * fi.to_mu)).abs() <= 2e-12);
+                let d = (m[j] - y.at(k, back)).abs();
+                assert!(
+                    d <= 2e-12,
+                    "j = {j}: {d:e}, at {back} samples back, k = {k}"
+                );
+            }
         }
     }
 

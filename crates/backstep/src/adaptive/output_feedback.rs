@@ -193,8 +193,9 @@ pub struct AdaptiveOutputFeedback<S> {
     w: Vec<f64>,
     /// Regressor at the last update: ν(0), w_j P(0, x_j), w_j M(0, x_j).
     r: Vec<f64>,
-    /// The delays of P(0, x_j) and M(0, x_j) in samples, x_j/(μ dt) and (1/μ + x_j/λ)/dt.
-    delays: Vec<(f64, f64)>,
+    /// y(t − x_j/μ) and y(t − 1/μ − x_j/λ): μ P(0, x_j) and M(0, x_j)/q.
+    y_p: Vec<f64>,
+    y_m: Vec<f64>,
     /// The double integrals of the law as correlations with the delay line of y.
     integrals: FilterIntegrals,
 }
@@ -255,16 +256,6 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
             }
             Covariance::diagonal(&d)
         });
-        let dx = 1.0 / n as f64;
-        let delays = (0..=n)
-            .map(|j| {
-                let x = j as f64 * dx;
-                (
-                    (x / known.mu) / dt,
-                    (1.0 / known.mu + x / known.lambda) / dt,
-                )
-            })
-            .collect();
         Ok(Self {
             bounds,
             source,
@@ -278,7 +269,8 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
             gamma,
             w,
             r: vec![0.0; p],
-            delays,
+            y_p: vec![0.0; n + 1],
+            y_m: vec![0.0; n + 1],
             integrals,
             cfg,
             setup,
@@ -320,10 +312,11 @@ impl<S: ControlKernelSource> AdaptiveOutputFeedback<S> {
         let nu0 = self.u.at(k, self.steps(1.0 / mu));
         let mut n2 = 1.0 + nu0 * nu0;
         self.r[0] = nu0;
+        self.integrals
+            .at_zero(&self.y, k, &mut self.y_p, &mut self.y_m);
         for j in 0..=n {
-            let (to_p, to_m) = self.delays[j];
-            let p = self.y.at(k, to_p) / mu;
-            let m = q * self.y.at(k, to_m);
+            let p = self.y_p[j] / mu;
+            let m = q * self.y_m[j];
             n2 += self.w[j] * (p * p + m * m);
             self.r[1 + j] = self.w[j] * p;
             self.r[n + 2 + j] = self.w[j] * m;

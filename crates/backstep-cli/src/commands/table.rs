@@ -1,11 +1,13 @@
 //! `backstep table`: the paper's Table 1 on this machine — total kernel time over the adaptive
-//! run with numerical and with neural gains, side by side, and the mean kernel error.
+//! run with numerical and with neural gains, side by side, and the mean kernel error; with
+//! `--controller adaptive-output-feedback` the same for adaptive output feedback (the Volterra
+//! solve of ĝ against the guarded control-kernel operator, whole runs).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::Result;
-use backstep_experiment::table::table;
+use backstep_experiment::table::{output_feedback_table, table, OutputFeedbackRow};
 use backstep_experiment::Experiment;
 use clap::Args;
 
@@ -32,6 +34,11 @@ pub struct TableArgs {
     /// Output folder for table.json, table.csv and table.md.
     #[arg(long, default_value = "out/table")]
     pub out: PathBuf,
+    /// The adaptive controller of the table: `adaptive` (state feedback, the paper's Table 1)
+    /// or `adaptive-output-feedback` (the control kernel ĝ from the solve or the operator in
+    /// --model, default the bundled models/deeponet-control-kernel).
+    #[arg(long, default_value = "adaptive", value_parser = ["adaptive", "adaptive-output-feedback"])]
+    pub controller: String,
 }
 
 /// Run `backstep table`: the rows from [`backstep_experiment::table::table`], written as
@@ -43,6 +50,13 @@ pub fn run(args: &TableArgs) -> Result<()> {
         anyhow::bail!("--dx needs at least one grid spacing");
     }
     let bar = Bar::new(2 * args.dx.len() as u64, "{bar:30} {pos}/{len} runs  {msg}");
+    if args.controller == "adaptive-output-feedback" {
+        let rows = output_feedback_table(&base, &args.dx, args.model.as_deref(), &mut |d, w| {
+            bar.tick(d, || w.to_string())
+        })?;
+        bar.finish();
+        return write_output_feedback(args, out, &rows);
+    }
     let rows = table(&base, &args.dx, args.model.as_deref(), &mut |done, what| {
         bar.tick(done, || what.to_string())
     })?;
@@ -82,6 +96,65 @@ pub fn run(args: &TableArgs) -> Result<()> {
             r.speedup,
             r.kernel_error_mean,
             r.kernel_error_integral,
+            r.numerical_final_norm,
+            r.neural_final_norm,
+            opt(r.guard_checks),
+            opt(r.guard_fallbacks)
+        );
+    }
+    out.clear_previous()?;
+    write_json(&out.file("table.json"), &rows)?;
+    write_atomic(&out.file("table.csv"), csv.as_bytes())?;
+    write_atomic(&out.file("table.md"), md.as_bytes())?;
+    out.finish("backstep table")?;
+    print(&format!("{md}wrote {}\n", args.out.display()))
+}
+
+/// table.json, table.csv and table.md of the adaptive output-feedback table.
+fn write_output_feedback(
+    args: &TableArgs,
+    mut out: OutputDir,
+    rows: &[OutputFeedbackRow],
+) -> Result<()> {
+    let mut md = String::from(
+        "| dx | N | kernel time: solve | guarded operator | speed-up | whole run: solve | guarded operator | speed-up | mean kernel error | ‖·‖(T) solve | ‖·‖(T) operator | guard fallbacks |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut csv = String::from("dx,n,steps,numerical_kernel_seconds,neural_kernel_seconds,speedup,numerical_wall_seconds,neural_wall_seconds,wall_speedup,kernel_error_mean,kernel_scale,numerical_final_norm,neural_final_norm,guard_checks,guard_fallbacks\n");
+    for r in rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.4} s | {:.4} s | {:.1}× | {:.4} s | {:.4} s | {:.1}× | {:.2e} | {:.2e} | {:.2e} | {} |",
+            r.dx,
+            r.n,
+            r.numerical_kernel_seconds,
+            r.neural_kernel_seconds,
+            r.speedup,
+            r.numerical_wall_seconds,
+            r.neural_wall_seconds,
+            r.wall_speedup,
+            r.kernel_error_mean,
+            r.numerical_final_norm,
+            r.neural_final_norm,
+            match (r.guard_fallbacks, r.guard_checks) {
+                (Some(f), Some(c)) => format!("{f} of {c} checks"),
+                _ => "off".to_string(),
+            }
+        );
+        let opt = |v: Option<usize>| v.map_or(String::new(), |v| v.to_string());
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            r.dx,
+            r.n,
+            r.steps,
+            r.numerical_kernel_seconds,
+            r.neural_kernel_seconds,
+            r.speedup,
+            r.numerical_wall_seconds,
+            r.neural_wall_seconds,
+            r.wall_speedup,
+            r.kernel_error_mean,
+            r.kernel_scale,
             r.numerical_final_norm,
             r.neural_final_norm,
             opt(r.guard_checks),

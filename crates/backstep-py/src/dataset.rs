@@ -49,7 +49,7 @@ fn to_dict<'py>(py: Python<'py>, data: KernelDataset) -> PyResult<Bound<'py, PyD
 /// ``xi``, ``config``, ``shard`` and ``first``. ``dry_run=True`` makes every check of the
 /// arguments (the memory one included) and returns ``None`` without solving a kernel.
 #[pyfunction]
-#[pyo3(signature = (samples=Int::of(2000), n=Int::of(50), seed=Int::of(0), m_bar=Real::of(4.0), lam=None, mu=None, q=None, shard=None, out=None, config=None, *, dry_run=Flag::of(false)))]
+#[pyo3(signature = (samples=Int::of(2000), n=Int::of(50), seed=Int::of(0), m_bar=Real::of(4.0), lam=None, mu=None, q=None, shard=None, out=None, config=None, *, dry_run=Flag::of(false)), text_signature = "(samples=2000, n=50, seed=0, m_bar=4.0, lam=None, mu=None, q=None, shard=None, out=None, config=None, *, dry_run=False)")]
 #[allow(clippy::too_many_arguments)]
 pub fn dataset<'py>(
     py: Python<'py>,

@@ -42,7 +42,7 @@ use crate::errors::{warn, IntoPy};
 /// ``allow_extrapolation=True`` (the numerical solver then answers and ``fallback`` is
 /// ``"domain"``).
 #[pyfunction]
-#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=Int::of(50), full=Flag::of(false), source=Text::of("numerical"), model=None, config=None, allow_extrapolation=Flag::of(false)))]
+#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=Int::of(50), full=Flag::of(false), source=Text::of("numerical"), model=None, config=None, allow_extrapolation=Flag::of(false)), text_signature = "(lam=None, mu=None, q=None, m=None, n=50, full=False, source='numerical', model=None, config=None, allow_extrapolation=False)")]
 #[allow(clippy::too_many_arguments)]
 pub fn kernels<'py>(
     py: Python<'py>,
@@ -123,7 +123,7 @@ pub fn kernels<'py>(
 /// of the plant's dual (default models: ``deeponet-observer`` anti-collocated, ``deeponet``
 /// collocated; constant coefficients).
 #[pyfunction]
-#[pyo3(signature = (sensor=Text::of("anti-collocated"), lam=None, mu=None, q=None, m=None, n=Int::of(50), config=None, source=Text::of("numerical"), model=None))]
+#[pyo3(signature = (sensor=Text::of("anti-collocated"), lam=None, mu=None, q=None, m=None, n=Int::of(50), config=None, source=Text::of("numerical"), model=None), text_signature = "(sensor='anti-collocated', lam=None, mu=None, q=None, m=None, n=50, config=None, source='numerical', model=None)")]
 #[allow(clippy::too_many_arguments)]
 pub fn observer_gains<'py>(
     py: Python<'py>,
@@ -162,7 +162,7 @@ pub fn observer_gains<'py>(
 /// ``x``, ``theta``, ``kappa``, ``rho`` and the control kernel ``g`` of theta, with
 /// ``solve_seconds``; the plant as for :func:`kernels` (constant coefficients, q != 0).
 #[pyfunction]
-#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=Int::of(50), config=None))]
+#[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=Int::of(50), config=None), text_signature = "(lam=None, mu=None, q=None, m=None, n=50, config=None)")]
 pub fn canonical_form<'py>(
     py: Python<'py>,
     lam: Option<Real>,
@@ -242,7 +242,7 @@ impl KernelSolver {
 impl KernelSolver {
     /// Solver for λ, μ, q on N intervals.
     #[new]
-    #[pyo3(signature = (n=Int::of(50), lam=Real::of(1.0), mu=Real::of(1.0), q=Real::of(1.0)))]
+    #[pyo3(signature = (n=Int::of(50), lam=Real::of(1.0), mu=Real::of(1.0), q=Real::of(1.0)), text_signature = "(n=50, lam=1.0, mu=1.0, q=1.0)")]
     fn new(n: Int, lam: Real, mu: Real, q: Real) -> PyResult<Self> {
         let (lam, mu, q) = (real("lam", &lam)?, real("mu", &mu)?, real("q", &q)?);
         Ok(Self {

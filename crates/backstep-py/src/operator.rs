@@ -51,7 +51,7 @@ impl NeuralOperator {
     /// Couplings outside the training box are refused unless `allow_extrapolation=True`
     /// (then evaluated, with a warning).
     #[new]
-    #[pyo3(signature = (model=None, n=Int::of(50), lam=Real::of(1.0), mu=Real::of(1.0), q=Real::of(1.0), allow_extrapolation=Flag::of(false)))]
+    #[pyo3(signature = (model=None, n=Int::of(50), lam=Real::of(1.0), mu=Real::of(1.0), q=Real::of(1.0), allow_extrapolation=Flag::of(false)), text_signature = "(model=None, n=50, lam=1.0, mu=1.0, q=1.0, allow_extrapolation=False)")]
     fn new(
         py: Python<'_>,
         model: Option<PathArg>,

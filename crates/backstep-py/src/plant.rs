@@ -45,7 +45,7 @@ impl Plant {
     /// The plant with true couplings m (default: the paper's, or the config's); the state
     /// starts at ψ = φ = 0.
     #[new]
-    #[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=Int::of(50), dt=Real::of(0.005), scheme=Text::of("characteristic"), config=None))]
+    #[pyo3(signature = (lam=None, mu=None, q=None, m=None, n=Int::of(50), dt=Real::of(0.005), scheme=Text::of("characteristic"), config=None), text_signature = "(lam=None, mu=None, q=None, m=None, n=50, dt=0.005, scheme='characteristic', config=None)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,

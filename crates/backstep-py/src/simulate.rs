@@ -132,7 +132,7 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
 /// ``dry_run=True`` makes every check of the arguments and the config (the limits on memory
 /// and work included) and returns ``None`` without running.
 #[pyfunction]
-#[pyo3(signature = (controller=Text::of("adaptive"), config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=Int::of(200), guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=Flag::of(false), full_diagnostics=Flag::of(false), sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, dry_run=Flag::of(false)))]
+#[pyo3(signature = (controller=Text::of("adaptive"), config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=Int::of(200), guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=Flag::of(false), full_diagnostics=Flag::of(false), sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, dry_run=Flag::of(false)), text_signature = "(controller='adaptive', config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=False, full_diagnostics=False, sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, dry_run=False)")]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,

@@ -16,7 +16,7 @@ use crate::errors::IntoPy;
 /// released during the runs. Raises ``ValueError`` for bad input and ``FileNotFoundError``
 /// for a missing model.
 #[pyfunction]
-#[pyo3(signature = (dx=Reals::of(&[0.02, 0.01]), config=None, model=None))]
+#[pyo3(signature = (dx=Reals::of(&[0.02, 0.01]), config=None, model=None), text_signature = "(dx=(0.02, 0.01), config=None, model=None)")]
 pub fn table<'py>(
     py: Python<'py>,
     dx: Reals,

@@ -33,8 +33,9 @@ on (the same runs, checks, messages and numbers):
 * :mod:`backstep.scale` -- data sets, sweeps and environment rollouts as Ray tasks (needs
   ``ray``: ``pip install "backstep-pde[ray]"``).
 
-Bad input raises ``ValueError`` with the command line's one-line message; a missing model
-``FileNotFoundError``; a diverged run :class:`DivergedError`. Long calls release the GIL, so
+Bad input raises ``ValueError`` with the command line's one-line message, an argument of the
+wrong type ``TypeError`` (both naming the argument, what it must be and what was given); a
+missing model ``FileNotFoundError``; a diverged run :class:`DivergedError`. Long calls release the GIL, so
 threads run in parallel.
 """
 

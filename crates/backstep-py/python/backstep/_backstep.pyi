@@ -1,4 +1,9 @@
-"""Type stubs of the native module ``backstep._backstep`` (re-exported by ``backstep``)."""
+"""Type stubs of the native module ``backstep._backstep`` (re-exported by ``backstep``).
+
+Every function reads its arguments through one conversion: an argument of the wrong type raises
+``TypeError`` and one out of range ``ValueError``, each naming the argument, what it must be and
+what was given (``n must be an integer ≥ 0, got 50.0 (a float)``). A config dict reads as the
+TOML file of the same shape (NaN and inf included); its errors name the dotted key."""
 
 import os
 import sys
@@ -282,68 +287,7 @@ def simulate(
     plant: Optional[str] = None,
     amplitude: Optional[float] = None,
     dry_run: Literal[False] = False,
-) -> SimulateResult: ...
-@overload
-def simulate(
-    controller: str = "adaptive",
-    config: Union[None, PathLike, Mapping[str, Any]] = None,
-    *,
-    lam: Optional[float] = None,
-    mu: Optional[float] = None,
-    q: Optional[float] = None,
-    m: Optional[Sequence[float]] = None,
-    n: Optional[int] = None,
-    dt: Optional[float] = None,
-    t_final: Optional[float] = None,
-    scheme: Optional[str] = None,
-    max_steps: Optional[int] = None,
-    model: Optional[PathLike] = None,
-    snapshots: int = 200,
-    guard: Optional[bool] = None,
-    guard_every: Optional[int] = None,
-    guard_n_coarse: Optional[int] = None,
-    guard_tolerance: Optional[float] = None,
-    allow_extrapolation: bool = False,
-    full_diagnostics: bool = False,
-    sensor: Optional[str] = None,
-    sensor_noise: Optional[float] = None,
-    seed: Optional[int] = None,
-    save_every: Optional[int] = None,
-    estimator: Optional[str] = None,
-    plant: Optional[str] = None,
-    amplitude: Optional[float] = None,
-    dry_run: Literal[True],
-) -> None: ...
-def simulate(
-    controller: str = "adaptive",
-    config: Union[None, PathLike, Mapping[str, Any]] = None,
-    *,
-    lam: Optional[float] = None,
-    mu: Optional[float] = None,
-    q: Optional[float] = None,
-    m: Optional[Sequence[float]] = None,
-    n: Optional[int] = None,
-    dt: Optional[float] = None,
-    t_final: Optional[float] = None,
-    scheme: Optional[str] = None,
-    max_steps: Optional[int] = None,
-    model: Optional[PathLike] = None,
-    snapshots: int = 200,
-    guard: Optional[bool] = None,
-    guard_every: Optional[int] = None,
-    guard_n_coarse: Optional[int] = None,
-    guard_tolerance: Optional[float] = None,
-    allow_extrapolation: bool = False,
-    full_diagnostics: bool = False,
-    sensor: Optional[str] = None,
-    sensor_noise: Optional[float] = None,
-    seed: Optional[int] = None,
-    save_every: Optional[int] = None,
-    estimator: Optional[str] = None,
-    plant: Optional[str] = None,
-    amplitude: Optional[float] = None,
-    dry_run: bool = False,
-) -> Optional[SimulateResult]:
+) -> SimulateResult:
     """Run the closed loop as ``backstep simulate`` does, without writing files.
 
     ``plant="nonlinear"`` closes the loop on the PDE of the config's ``[model]``
@@ -404,6 +348,37 @@ def simulate(
     ``dry_run=True`` makes every check of the arguments and the config (the limits on memory
     and work included) and returns ``None`` without running.
     """
+@overload
+def simulate(
+    controller: str = "adaptive",
+    config: Union[None, PathLike, Mapping[str, Any]] = None,
+    *,
+    lam: Optional[float] = None,
+    mu: Optional[float] = None,
+    q: Optional[float] = None,
+    m: Optional[Sequence[float]] = None,
+    n: Optional[int] = None,
+    dt: Optional[float] = None,
+    t_final: Optional[float] = None,
+    scheme: Optional[str] = None,
+    max_steps: Optional[int] = None,
+    model: Optional[PathLike] = None,
+    snapshots: int = 200,
+    guard: Optional[bool] = None,
+    guard_every: Optional[int] = None,
+    guard_n_coarse: Optional[int] = None,
+    guard_tolerance: Optional[float] = None,
+    allow_extrapolation: bool = False,
+    full_diagnostics: bool = False,
+    sensor: Optional[str] = None,
+    sensor_noise: Optional[float] = None,
+    seed: Optional[int] = None,
+    save_every: Optional[int] = None,
+    estimator: Optional[str] = None,
+    plant: Optional[str] = None,
+    amplitude: Optional[float] = None,
+    dry_run: Literal[True],
+) -> None: ...
 
 class TableRow(TypedDict):
     """One row of :func:`table` (the keys of ``backstep table``'s ``table.json``). The
@@ -456,7 +431,19 @@ def dataset(
     config: Config = None,
     *,
     dry_run: Literal[False] = False,
-) -> DatasetResult: ...
+) -> DatasetResult:
+    """Kernels for seeded couplings m uniform in [-m_bar, m_bar]^4, as ``backstep dataset``
+    makes them (in parallel, GIL released): all ``samples``, or ``shard="I/N"`` (or the pair
+    ``(I, N)``) of them
+    (samples floor(I S/N) to floor((I+1) S/N) - 1, equal to those of the whole set). Written to
+    ``out`` (safetensors) when given. ``config`` (as for :func:`kernels`) gives a plant
+    family: its lambda(x), mu(x), q and shapes g are kept and m is replaced by the draws
+    theta (m_i(x) = theta_i g_i(x)), as ``backstep dataset --config``.
+
+    Returns ``m`` (S, 4), ``alpha``, ``beta`` (S, P) packed by rows (P = (N+1)(N+2)/2), the
+    coordinates ``x``, ``xi`` (P), ``config``, ``shard`` (``"I/N"`` or None) and ``first``
+    (the index of the first sample). ``dry_run=True`` makes every check of the arguments (the
+    memory one of the shard included) and returns ``None`` without solving a kernel."""
 @overload
 def dataset(
     samples: int = 2000,
@@ -472,39 +459,13 @@ def dataset(
     *,
     dry_run: Literal[True],
 ) -> None: ...
-def dataset(
-    samples: int = 2000,
-    n: int = 50,
-    seed: int = 0,
-    m_bar: float = 4.0,
-    lam: Optional[float] = None,
-    mu: Optional[float] = None,
-    q: Optional[float] = None,
-    shard: Union[None, str, Tuple[int, int]] = None,
-    out: Optional[PathLike] = None,
-    config: Config = None,
-    *,
-    dry_run: bool = False,
-) -> Optional[DatasetResult]:
-    """Kernels for seeded couplings m uniform in [-m_bar, m_bar]^4, as ``backstep dataset``
-    makes them (in parallel, GIL released): all ``samples``, or ``shard="I/N"`` (or the pair
-    ``(I, N)``) of them
-    (samples floor(I S/N) to floor((I+1) S/N) - 1, equal to those of the whole set). Written to
-    ``out`` (safetensors) when given. ``config`` (as for :func:`kernels`) gives a plant
-    family: its lambda(x), mu(x), q and shapes g are kept and m is replaced by the draws
-    theta (m_i(x) = theta_i g_i(x)), as ``backstep dataset --config``.
-
-    Returns ``m`` (S, 4), ``alpha``, ``beta`` (S, P) packed by rows (P = (N+1)(N+2)/2), the
-    coordinates ``x``, ``xi`` (P), ``config``, ``shard`` (``"I/N"`` or None) and ``first``
-    (the index of the first sample). ``dry_run=True`` makes every check of the arguments (the
-    memory one of the shard included) and returns ``None`` without solving a kernel."""
 
 def merge_datasets(files: Sequence[PathLike], out: Optional[PathLike] = None) -> DatasetResult:
     """Join data-set files (every shard of one data set once, any order) into the whole set,
     as ``backstep dataset merge`` does; written to ``out`` when given. Same keys as
     :func:`dataset`."""
 
-def backstepping_u(alpha: Array, beta: Array, psi: Array, phi: Array) -> float:
+def backstepping_u(alpha: npt.ArrayLike, beta: npt.ArrayLike, psi: npt.ArrayLike, phi: npt.ArrayLike) -> float:
     """The control law U = int alpha(1, xi) psi + int beta(1, xi) phi (trapezoidal rule,
     phi(1) = U solved exactly; ``phi[N]`` is not read). All arrays have length N+1."""
 
@@ -611,7 +572,7 @@ class Plant:
     ) -> None:
         """The paper's plant by default, or the ``[sim.plant]`` of ``config`` (coefficients
         that vary in x included), each keyword overriding it."""
-    def reset(self, psi: Array, phi: Array) -> None:
+    def reset(self, psi: npt.ArrayLike, phi: npt.ArrayLike) -> None:
         """Set the state on the grid (length N+1 each) and the time to 0."""
     def step(self, u: float) -> None:
         """Hold phi(1) = U over [t, t + dt] and advance. Releases the GIL."""

@@ -53,6 +53,29 @@ pub enum Error {
         /// The family the caller asked for.
         requested: String,
     },
+    /// A model folder's files disagree: its operator misses the accuracy its
+    /// `accuracy.json` records (an edited `config.json`, or files of two models).
+    #[error("the model in {path} does not reproduce the accuracy it records: at m = {theta:?} its gains are {error_percent:.3} % off the numerical solver's, where its accuracy.json allows at most {allowed_percent:.3} %; its config.json (m_bar, lambda, mu, q or the architecture) is not the one its weights were trained with: restore the folder or retrain the model")]
+    Unfaithful {
+        /// The model folder.
+        path: PathBuf,
+        /// The probe point θ.
+        theta: Theta,
+        /// The gains' relative error there, in percent.
+        error_percent: f64,
+        /// The largest error the folder's accuracy allows, in percent.
+        allowed_percent: f64,
+    },
+    /// A model folder of another kind than the one asked for.
+    #[error("{path} holds {holds}, and this needs {needs}: give a folder of that kind")]
+    WrongKind {
+        /// The folder's `config.json`.
+        path: PathBuf,
+        /// The kind it holds.
+        holds: &'static str,
+        /// The kind needed.
+        needs: &'static str,
+    },
     /// A configuration value is outside its valid range.
     #[error("invalid configuration {name} = {value}: {reason}")]
     InvalidConfig {

@@ -7,7 +7,7 @@
 
 use backstep::grid::Triangle;
 use backstep::plant::{KnownPlant, VaryingFamily};
-use backstep::{GainSource, Kernels, VaryingGains};
+use backstep::{GainSource, Gains, Kernels, VaryingGains};
 use serde::{Deserialize, Serialize};
 
 use std::path::Path;
@@ -89,6 +89,55 @@ impl Accuracy {
         }
         Ok(acc)
     }
+}
+
+/// The sign patterns s of the probes θ = m̄ ⊙ s / 2 of [`check_recorded_accuracy`].
+const PROBES: [Theta; 3] = [
+    [1.0, 1.0, 1.0, 1.0],
+    [1.0, -1.0, 1.0, -1.0],
+    [-1.0, 1.0, -1.0, -1.0],
+];
+
+/// Check that `neural` still answers as its folder `dir` records: at three fixed points
+/// θ = m̄ ⊙ s / 2 inside its training box, on the N of its `accuracy.json`,
+///
+/// ```text
+/// max(e_α, e_β) ≤ 3 · (recorded 95th percentile of the gains errors) + 0.01     (row x = 1)
+/// ```
+///
+/// against the numerical solver of `family`. A `config.json` edited after training (another
+/// box m̄ rescales the inputs; another λ, μ or q changes the plant) fails here with
+/// [`Error::Unfaithful`] instead of giving wrong gains; a folder without `accuracy.json`
+/// (nothing to check against) fails with [`Error::ModelNotFound`].
+pub fn check_recorded_accuracy(
+    neural: &NeuralGains,
+    family: &VaryingFamily,
+    dir: &Path,
+) -> Result<()> {
+    let acc = Accuracy::load(dir)?;
+    // The p95, not the max: one hard draw of the test set (the observer operator's 71 %) must
+    // not widen the check for every point; the probes lie well inside the box.
+    let allowed = 3.0 * acc.alpha_gains.p95.max(acc.beta_gains.p95) + 0.01;
+    let mut probe = neural.resized(acc.n)?;
+    let mut solver = VaryingGains::family(family, acc.n)?;
+    let (mut hat, mut exact) = (Gains::zeros(acc.n), Gains::zeros(acc.n));
+    let m_bar = neural.info().m_bar;
+    for s in PROBES {
+        let theta: Theta = std::array::from_fn(|i| 0.5 * m_bar[i] * s[i]);
+        probe.gains_into(&theta, &mut hat)?;
+        solver.gains(&theta, &mut exact)?;
+        let error = relative_l2(&hat.alpha, &exact.alpha).max(relative_l2(&hat.beta, &exact.beta));
+        // `!(≤)` also refuses a NaN error.
+        if !(error <= allowed) {
+            return Err(Error::Unfaithful {
+                path: dir.to_path_buf(),
+                theta,
+                error_percent: 100.0 * error,
+                allowed_percent: 100.0 * allowed,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// ‖approx − exact‖₂ / ‖exact‖₂ (the absolute error if `exact` is zero).

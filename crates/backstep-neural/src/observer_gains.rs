@@ -45,7 +45,9 @@ impl NeuralObserverGains {
     /// or q than the dual's.
     pub fn load(model_dir: &Path, plant: &KnownPlant, sensor: Sensor, n: usize) -> Result<Self> {
         let plant = plant.check()?;
-        let neural = NeuralGains::load(model_dir, &dual_known(&plant, sensor)?, n)?;
+        let dual = dual_known(&plant, sensor)?;
+        let neural = NeuralGains::load(model_dir, &dual, n)?;
+        crate::metrics::check_recorded_accuracy(&neural, &dual.into(), model_dir)?;
         Ok(Self {
             neural,
             sensor,

@@ -23,7 +23,9 @@ pub fn load_operator(
     family: &VaryingFamily,
     n: usize,
 ) -> Result<Box<dyn KernelOperator>> {
-    Ok(Box::new(NeuralGains::load_family(dir, family, n)?))
+    let neural = NeuralGains::load_family(dir, family, n)?;
+    crate::metrics::check_recorded_accuracy(&neural, family, dir)?;
+    Ok(Box::new(neural))
 }
 
 /// A trained operator on N intervals: the gains as a [`GainSource`], the whole triangle, and

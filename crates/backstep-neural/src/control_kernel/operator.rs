@@ -65,6 +65,7 @@ impl ControlKernelInfo {
         check_dir(dir)?;
         let path = dir.join(CONFIG_FILE);
         let bytes = io::read_model_file(&path)?;
+        crate::store::check_kind(&path, &bytes, CONTROL_KERNEL_FORMAT)?;
         let info: Self = serde_json::from_slice(&bytes).map_err(|e| {
             Error::corrupt(
                 &path,

@@ -27,7 +27,39 @@ impl ModelInfo {
         check_dir(dir)?;
         let path = dir.join(CONFIG_FILE);
         let bytes = io::read_model_file(&path)?;
+        check_kind(&path, &bytes, MODEL_FORMAT)?;
         ModelInfo::from_slice(&bytes).map_err(|reason| Error::corrupt(&path, reason))
+    }
+}
+
+/// What a model's `format` tag says it is, in words (`None` for a tag of no known kind).
+fn kind_of(format: &str) -> Option<&'static str> {
+    match format.split('/').next()? {
+        "backstep-deeponet" => Some("a kernel operator m ↦ (α, β), like models/deeponet"),
+        "backstep-control-kernel" => Some(
+            "a control-kernel operator θ ↦ g of adaptive output feedback, like models/deeponet-control-kernel",
+        ),
+        _ => None,
+    }
+}
+
+/// [`Error::WrongKind`] when the `config.json` bytes at `path` are of another known kind of
+/// model than the format tag `expected`; anything else is left to the full parse.
+pub(crate) fn check_kind(path: &Path, bytes: &[u8], expected: &str) -> Result<()> {
+    #[derive(serde::Deserialize)]
+    struct Tag {
+        format: String,
+    }
+    let Ok(tag) = serde_json::from_slice::<Tag>(bytes) else {
+        return Ok(());
+    };
+    match (kind_of(&tag.format), kind_of(expected)) {
+        (Some(holds), Some(needs)) if holds != needs => Err(Error::WrongKind {
+            path: path.to_path_buf(),
+            holds,
+            needs,
+        }),
+        _ => Ok(()),
     }
 }
 

@@ -66,3 +66,33 @@ impl Bar {
         self.pb.finish_and_clear();
     }
 }
+
+/// A spinner with the elapsed time for one long call that reports no progress of its own
+/// (a kernel solve at large N), on stderr when it is a terminal; cleared when dropped.
+pub struct Working(ProgressBar);
+
+impl Working {
+    /// Spin with `msg` while the value lives, if `long` (else stay silent).
+    pub fn new(long: bool, msg: String) -> Self {
+        let target = if long {
+            ProgressDrawTarget::stderr()
+        } else {
+            ProgressDrawTarget::hidden()
+        };
+        let pb = ProgressBar::with_draw_target(None, target);
+        if let Ok(style) = ProgressStyle::with_template("{spinner} {msg} [{elapsed}]") {
+            pb.set_style(style);
+        }
+        pb.set_message(msg);
+        if long {
+            pb.enable_steady_tick(Duration::from_millis(200));
+        }
+        Self(pb)
+    }
+}
+
+impl Drop for Working {
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
+    }
+}

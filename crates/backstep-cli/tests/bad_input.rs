@@ -66,7 +66,12 @@ fn broken_model(dir: &Path, name: &str, file: &str, bytes: Option<&[u8]>) -> Str
     let bundled = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/deeponet");
     let m = dir.join(name);
     std::fs::create_dir_all(&m).unwrap();
-    for f in ["config.json", "model.safetensors", "head.safetensors"] {
+    for f in [
+        "config.json",
+        "model.safetensors",
+        "head.safetensors",
+        "accuracy.json",
+    ] {
         std::fs::copy(bundled.join(f), m.join(f)).unwrap();
     }
     match bytes {
@@ -84,6 +89,30 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
     let out = dir.join("out").display().to_string();
     let o = out.as_str();
     let typo = write(&dir, "typo.toml", b"[sim]\nn = 50\nt_finl = 3.0\n");
+    let huge_lambda = write(
+        &dir,
+        "huge-lambda.toml",
+        b"[sim.plant]\nlambda = \"1e300*(1+x)\"\nmu = 1\nq = 1\nm = [0.4, 0.6, 1, 0.8]\n",
+    );
+    let bundled_config = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/deeponet/config.json"),
+    )
+    .unwrap();
+    let mut boxed: serde_json::Value = serde_json::from_str(&bundled_config).unwrap();
+    boxed["m_bar"] = serde_json::json!([40.0, 40.0, 40.0, 40.0]);
+    let edited_box = broken_model(
+        &dir,
+        "edited-box",
+        "config.json",
+        Some(boxed.to_string().as_bytes()),
+    );
+    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+    let control_kernel = models.join("deeponet-control-kernel").display().to_string();
+    let channel = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../experiments/channel-saint-venant.toml")
+        .display()
+        .to_string();
+    let shard = write(&dir, "shard.safetensors", b"not read");
     let wide_box = write(
         &dir,
         "wide.toml",
@@ -595,7 +624,49 @@ fn every_bad_input_gets_one_error_line_and_a_non_zero_status() {
             1,
             "--allow-extrapolation",
         ),
+        // messages in the software's own words, with remedies that work
+        case(
+            &["kernel", "--canonical", "--m", "1e3,0,1e3,0"],
+            1,
+            "invalid parameter m = 1000: the canonical form overflows",
+        ),
+        case(
+            &["kernel", "--lambda", "1e-300"],
+            1,
+            "invalid coefficient lambda = 1e-300: its value",
+        ),
+        case(
+            &["kernel", "--config", &huge_lambda],
+            1,
+            "invalid coefficient lambda = \"1e300*(1+x)\": its value at x = 1 is 2e300",
+        ),
+        case(
+            &["kernel", "--source", "neural", "--model", &edited_box],
+            1,
+            "does not reproduce the accuracy it records",
+        ),
+        case(
+            &["kernel", "--source", "neural", "--model", &control_kernel],
+            1,
+            "holds a control-kernel operator",
+        ),
+        case(
+            &["simulate", "--controller", "adaptive-output-feedback-neural", "--mu", "2", "--out", o],
+            1,
+            "trained for mu = 1, asked for 2",
+        ),
+        case(
+            &["simulate", "--controller", "adaptive-output-feedback", "--config", &channel, "--out", o],
+            1,
+            "the linearisation of this [model] varies in x: use output-feedback",
+        ),
+        case(
+            &["dataset", "merge", &shard, "--out", &shard],
+            1,
+            "is the input",
+        ),
         // table
+        case(&["table", "--dx", "0.3"], 1, "need 0 < dx ≤ 0.25 (at least 4 intervals)"),
         case(&["table", "--dx", "0"], 1, "dx = 0"),
         case(&["table", "--dx", "-0.01"], 1, "dx = -0.01"),
         case(

@@ -309,6 +309,27 @@ fn a_perturbed_model_is_caught_by_the_guard() {
         safetensors::serialize(views, None).unwrap(),
     )
     .unwrap();
+    // Kept with the bundled accuracy.json the folder is refused at load (its operator misses
+    // the recorded accuracy); an honest file records the damaged operator's 20 % errors.
+    let err = backstep(&[
+        "kernel",
+        "--source",
+        "neural",
+        "--model",
+        model.to_str().unwrap(),
+    ]);
+    assert!(!err.status.success());
+    let text = String::from_utf8_lossy(&err.stderr);
+    assert!(
+        text.contains("does not reproduce the accuracy it records"),
+        "{text}"
+    );
+    let mut acc = read_json(model.join("accuracy.json"));
+    for key in ["alpha_gains", "beta_gains"] {
+        acc[key]["p95"] = serde_json::json!(0.2);
+        acc[key]["max"] = serde_json::json!(0.2);
+    }
+    std::fs::write(model.join("accuracy.json"), acc.to_string()).unwrap();
     let run = |extra: &[&str], out: &str| {
         let out_dir = dir.join(out);
         let mut args = vec![
@@ -981,13 +1002,35 @@ fn adaptive_output_feedback_with_the_operator_is_guarded() {
     let o = backstep(&args);
     assert_ok(&o);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("projection bound"), "{err}");
+    // The default bound θ̄ of the m̄ box lies beyond the operator by design: no warning.
+    assert!(!err.contains("warning"), "{err}");
     let v = read_json(dir.join("summary.json"));
     assert_eq!(v["gain_source"], "neural");
     assert_eq!(v["guard"]["checks"], v["steps"].as_u64().unwrap() + 1);
     assert_eq!(v["guard"]["fallbacks"], 0);
     assert!(v["rho_hat"].as_array().is_some());
     assert!(dir.join("theta_kappa.png").is_file());
+    assert!(dir.join("guard.png").is_file(), "the guard's figure");
+    // A bound set beyond the operator's training set is warned of.
+    let wide = dir.join("wide.toml");
+    std::fs::write(&wide, "[adaptive_output]\ntheta_bound = 100.0\n").unwrap();
+    let o = backstep(&[
+        "simulate",
+        "--controller",
+        "adaptive-output-feedback-neural",
+        "--config",
+        wide.to_str().unwrap(),
+        "--t-final",
+        "0.1",
+        "--out",
+        dir.join("wide").to_str().unwrap(),
+    ]);
+    assert_ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("warning: the projection bound θ̄ = 100 "),
+        "{err}"
+    );
     let with = |extra: &[&str], needle: &str| {
         let mut a: Vec<&str> = args.to_vec();
         a.extend_from_slice(extra);

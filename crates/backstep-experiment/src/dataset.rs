@@ -1,6 +1,6 @@
 //! The data set of a plant family: what `backstep dataset` and `backstep.dataset` draw.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use backstep::grid::{human_bytes, Triangle};
@@ -53,6 +53,25 @@ pub fn merge_files(files: &[PathBuf]) -> Result<KernelDataset> {
             .join(", ")
     };
     KernelDataset::merge(parts).with_context(|| format!("cannot merge {}", names()))
+}
+
+/// Refuse an output file that is one of the inputs `files` (the merged set would replace a
+/// shard that may still be needed); a file that does not exist yet is none of them.
+pub fn check_out_is_new(files: &[PathBuf], out: &Path) -> Result<()> {
+    let Ok(target) = out.canonicalize() else {
+        return Ok(());
+    };
+    if let Some(f) = files
+        .iter()
+        .find(|f| f.canonicalize().is_ok_and(|c| c == target))
+    {
+        bail!(
+            "the output {} is the input {}: write the merged set to another file",
+            out.display(),
+            f.display()
+        );
+    }
+    Ok(())
 }
 
 /// Bytes a data set (or one shard of it) holds in memory until it is written: per sample the

@@ -339,7 +339,7 @@ pub struct CanonicalReport {
 /// intervals.
 pub fn canonical_form(plant: &VaryingPlant, n: usize) -> Result<CanonicalReport> {
     let Some(p) = plant.as_constant() else {
-        bail!("the canonical form is computed for constant coefficients: write λ, μ and m as numbers and leave the shapes g at 1");
+        bail!("the canonical form is computed for constant coefficients, and this plant's λ, μ or m vary in x (or its shapes g are not 1)");
     };
     let t0 = Instant::now();
     let c = Canonical::of(&p, n)?;

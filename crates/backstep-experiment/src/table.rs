@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::limits::check_kernel_work;
 use crate::source::{ControlKernelOperator, NeuralSource};
 use crate::Experiment;
+use backstep::transport::MIN_INTERVALS;
 
 /// The grid spacings of `backstep table` when none are given.
 pub const DEFAULT_DX: [f64; 4] = [0.02, 0.01, 0.005, 0.001];
@@ -83,14 +84,19 @@ impl TableRow {
     ];
 }
 
-/// The intervals N = 1/dx of a grid spacing, refused unless 0 < dx ≤ 0.5 and 1/dx is whole.
+/// The intervals N = 1/dx of a grid spacing, refused unless 1/dx is a whole number of at
+/// least [`MIN_INTERVALS`] (the simulator's fewest); the suggestions are grids it runs on.
 pub fn grid_of(dx: f64) -> Result<usize> {
-    if !(dx.is_finite() && dx > 0.0 && dx <= 0.5) {
-        bail!("invalid grid spacing dx = {dx}: need 0 < dx ≤ 0.5");
+    let min = MIN_INTERVALS as f64;
+    if !(dx.is_finite() && dx > 0.0 && dx <= 1.0 / min) {
+        bail!(
+            "invalid grid spacing dx = {dx}: need 0 < dx ≤ {} (at least {MIN_INTERVALS} intervals)",
+            1.0 / min
+        );
     }
     let n = (1.0 / dx).round();
     if (n * dx - 1.0).abs() > 1e-6 {
-        let below = (1.0 / dx).floor().max(2.0);
+        let below = (1.0 / dx).floor().max(min);
         bail!(
             "invalid grid spacing dx = {dx}: 1/dx = {:.4} is not a whole number of intervals; use dx = 1/N, e.g. {} (N = {below}) or {} (N = {})",
             1.0 / dx,
@@ -418,18 +424,32 @@ mod tests {
     #[test]
     fn grid_spacings_must_be_whole_fractions_of_the_interval() {
         assert_eq!(grid_of(0.02).unwrap(), 50);
-        assert_eq!(grid_of(0.5).unwrap(), 2);
-        for bad in [0.0, -0.01, 0.6, f64::NAN] {
-            assert!(grid_of(bad)
-                .unwrap_err()
-                .to_string()
-                .contains("need 0 < dx ≤ 0.5"));
+        assert_eq!(grid_of(0.25).unwrap(), MIN_INTERVALS);
+        for bad in [0.0, -0.01, 0.3, 0.5, f64::NAN] {
+            let e = grid_of(bad).unwrap_err().to_string();
+            assert!(
+                e.contains("need 0 < dx ≤ 0.25 (at least 4 intervals)"),
+                "{e}"
+            );
         }
         let e = grid_of(0.021).unwrap_err().to_string();
         assert!(
             e.contains("1/dx = 47.6190 is not a whole number of intervals"),
             "{e}"
         );
+    }
+
+    /// Every spacing the message suggests is one the table takes.
+    #[test]
+    fn the_suggested_spacings_are_accepted() {
+        for dx in [0.021, 0.24, 0.0013, 0.17] {
+            let e = grid_of(dx).unwrap_err().to_string();
+            let tail = e.split("e.g. ").nth(1).expect("a suggestion");
+            for part in tail.split(" or ") {
+                let s: f64 = part.split(' ').next().unwrap().parse().unwrap();
+                assert!(grid_of(s).is_ok(), "{e}: {s}");
+            }
+        }
     }
 
     #[test]

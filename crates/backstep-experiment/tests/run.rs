@@ -39,14 +39,15 @@ fn a_run_compiles_its_plant_once() {
             );
         }
     }
-    // The guarded operator adds its own: loading checks the model's family, the guard builds
-    // its three solvers from one compilation, the kernel-error evaluation one more.
+    // The guarded operator adds its own: loading checks the model's family and probes it
+    // against its recorded accuracy (one each), the guard builds its three solvers from one
+    // compilation, the kernel-error evaluation one more.
     let neural = Overrides {
         model: Some(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/deeponet-varying").into()),
         ..short.clone()
     };
     let count = compilations_of(ControllerKind::AdaptiveNeural, varying(), &neural);
-    assert_eq!(count, 4, "guarded neural: {count} compilations");
+    assert_eq!(count, 5, "guarded neural: {count} compilations");
 }
 
 #[test]

@@ -119,16 +119,27 @@ pub fn check_recorded_accuracy(
     // not widen the check for every point; the probes lie well inside the box.
     let allowed = 3.0 * acc.alpha_gains.p95.max(acc.beta_gains.p95) + 0.01;
     let mut probe = neural.resized(acc.n)?;
-    let mut solver = VaryingGains::family(family, acc.n)?;
+    // The constant solver where the family is constant (nothing to compile).
+    enum Reference {
+        Constant(KnownPlant),
+        Varying(Box<VaryingGains>),
+    }
+    let mut reference = match family.as_constant() {
+        Some(p) => Reference::Constant(p),
+        None => Reference::Varying(Box::new(VaryingGains::family(family, acc.n)?)),
+    };
     let (mut hat, mut exact) = (Gains::zeros(acc.n), Gains::zeros(acc.n));
     let m_bar = neural.info().m_bar;
     for s in PROBES {
         let theta: Theta = std::array::from_fn(|i| 0.5 * m_bar[i] * s[i]);
         probe.gains_into(&theta, &mut hat)?;
-        solver.gains(&theta, &mut exact)?;
+        match &mut reference {
+            Reference::Constant(p) => exact = backstep::solve_gains(&p.with_m(theta)?, acc.n)?,
+            Reference::Varying(v) => v.gains(&theta, &mut exact)?,
+        }
         let error = relative_l2(&hat.alpha, &exact.alpha).max(relative_l2(&hat.beta, &exact.beta));
-        // `!(≤)` also refuses a NaN error.
-        if !(error <= allowed) {
+        // A NaN error is refused too.
+        if error.is_nan() || error > allowed {
             return Err(Error::Unfaithful {
                 path: dir.to_path_buf(),
                 theta,

@@ -16,7 +16,9 @@ fn trained_family(dir: &Path) -> VaryingFamily {
     let info = ModelInfo::from_slice(&std::fs::read(dir.join(CONFIG_FILE)).unwrap()).unwrap();
     match &info.dataset.family {
         Some(f) => f.clone(),
-        None => KnownPlant::new(info.lambda, info.mu, info.q).unwrap().into(),
+        None => KnownPlant::new(info.lambda, info.mu, info.q)
+            .unwrap()
+            .into(),
     }
 }
 
@@ -52,8 +54,7 @@ fn every_bundled_operator_reproduces_its_recorded_accuracy() {
         "deeponet-observer",
     ] {
         let dir = bundled_model_dir(name);
-        load_operator(&dir, &trained_family(&dir), 50)
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        load_operator(&dir, &trained_family(&dir), 50).unwrap_or_else(|e| panic!("{name}: {e}"));
     }
 }
 

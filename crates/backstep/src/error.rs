@@ -2,12 +2,22 @@
 
 use std::sync::Arc;
 
+/// A number as a message shows it: `1e-300`, not its 302 digits (plain decimals in
+/// 1e-4 ≤ |v| < 1e15, and for 0).
+pub fn shown(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e15).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
 /// Everything that can go wrong in the core numerics, with the offending value.
 #[derive(Debug, thiserror::Error, Clone)]
 #[non_exhaustive]
 pub enum Error {
     /// A scalar parameter is outside its valid range.
-    #[error("invalid parameter {name} = {value}: {reason}")]
+    #[error("invalid parameter {name} = {}: {reason}", shown(*value))]
     InvalidParameter {
         /// Field name, e.g. `mu` or `m[2]`.
         name: String,

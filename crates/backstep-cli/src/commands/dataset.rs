@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use backstep_experiment::dataset::{family_dataset, merge_files};
+use backstep_experiment::dataset::{check_out_is_new, family_dataset, merge_files};
 use backstep_neural::{KernelDataset, Shard};
 
 use crate::args::PlantArgs;
@@ -66,6 +66,7 @@ pub struct MergeArgs {
 
 fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     let start = Instant::now();
+    check_out_is_new(&args.files, &args.out)?;
     let data = merge_files(&args.files)?;
     data.save(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;

@@ -13,6 +13,10 @@ use backstep_experiment::Spelling;
 use clap::{Args, ValueEnum};
 
 use crate::args::PlantArgs;
+use crate::progress::Working;
+
+/// From this N on a solve shows a spinner on a terminal.
+const LONG_N: usize = 10_000;
 
 /// Output format of `backstep kernel`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -78,6 +82,11 @@ pub fn run(args: &KernelArgs) -> Result<()> {
     if args.allow_extrapolation && args.source != Source::Neural {
         bail!("--allow-extrapolation is only read with --source neural");
     }
+    // O(N²) solves: about a second from N = 10 000 on, a minute at the largest N.
+    let _spinner = Working::new(
+        args.n >= LONG_N,
+        format!("solving the kernels on N = {} intervals", args.n),
+    );
     if args.canonical {
         if args.source != Source::Numerical {
             bail!("--canonical is computed by the numerical solver (no --source neural)");

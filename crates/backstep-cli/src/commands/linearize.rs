@@ -47,8 +47,17 @@ pub fn run(args: &LinearizeArgs) -> Result<()> {
     let Some(model) = exp.model.clone() else {
         bail!("the experiment has no [model] table to linearise: see experiments/traffic-arz.toml");
     };
-    let plant = &exp.sim.plant;
-    let t_f = plant.finite_time()?;
+    let t_f = exp.sim.plant.finite_time()?;
+    let mut exp = exp;
+    if args.config.is_none() {
+        // The preset's run on the model's own time scale (the paper's dt = 0.005 and T = 10
+        // are a hundred-thousandth of a channel's t_F): dt the 1-2-5 step below t_F/600, and
+        // T ≥ 3 t_F a whole hundred of steps.
+        let dt = step_125(t_f / 600.0);
+        let steps = (3.0 * t_f / dt / 100.0).ceil() * 100.0;
+        exp.sim.dt = dt;
+        exp.sim.t_final = format!("{:.9}", steps * dt).parse()?;
+    }
     let mut text = String::new();
     let _ = writeln!(
         text,
@@ -65,4 +74,16 @@ pub fn run(args: &LinearizeArgs) -> Result<()> {
         }
         None => print(&text),
     }
+}
+
+/// The largest 1, 2 or 5 × 10^k not above `v` (> 0).
+fn step_125(v: f64) -> f64 {
+    let decade = 10f64.powf(v.log10().floor());
+    let mantissa = [5.0, 2.0, 1.0]
+        .into_iter()
+        .find(|m| m * decade <= v)
+        .unwrap_or(1.0);
+    format!("{:e}", mantissa * decade)
+        .parse()
+        .unwrap_or(mantissa * decade)
 }

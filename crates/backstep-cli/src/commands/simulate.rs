@@ -323,6 +323,11 @@ fn figures_of(
     let guarded = r.guard_steps().is_some();
     let count = figure_count(adaptive, r.kernel_error.is_some(), guarded)
         + if r.canonical.is_some() { 3 } else { 0 }
+        + if r.neural.is_none() && r.guard_log().is_some() {
+            1
+        } else {
+            0
+        }
         + if r.nonlinear.is_some() { 3 } else { 0 };
     let bar = Bar::new(count, "{bar:40} {pos}/{len} figures  {msg}");
     let mut done = |name: &str| {
@@ -348,7 +353,15 @@ fn figures_of(
                 let mut c = AdaptiveController::new(sim.setup(), exp.adaptive, bare)?;
                 let (tr_bare, _) = sim.run_partial(&mut c, |_, _, _| {});
                 if let Some(g) = nn.guard() {
-                    write_guard_plots(&args.out, g, tr, &tr_bare, &mut done)?;
+                    let report = g.report();
+                    write_guard_plots(
+                        &args.out,
+                        g.steps(),
+                        &report,
+                        tr,
+                        Some(&tr_bare),
+                        &mut done,
+                    )?;
                 }
             }
         }
@@ -367,6 +380,10 @@ fn figures_of(
             )?;
             if let Some(c) = r.canonical.as_ref() {
                 write_canonical_plots(&args.out, tr, c, &mut done)?;
+            }
+            // The guarded control-kernel operator: its checks (no run without the guard).
+            if let (Some(steps), Some(report)) = (r.guard_log(), r.guard_report()) {
+                write_guard_plots(&args.out, steps, &report, tr, None, &mut done)?;
             }
         }
     }

@@ -133,6 +133,7 @@ where
         .colours
         .unwrap_or_else(|| ColourMap::for_values(h.values.iter().flatten().copied(), h.scale));
     let root = root
+        .margin(TITLE_HEADROOM, 0, 0, 0)
         .titled(&h.title, ("sans-serif", TITLE_FONT))
         .map_err(err)?;
     let (w, _) = root.dim_in_pixel();

@@ -246,6 +246,7 @@ where
 {
     root.fill(&WHITE).map_err(err)?;
     let root = root
+        .margin(TITLE_HEADROOM, 0, 0, 0)
         .titled(&p.title, ("sans-serif", TITLE_FONT))
         .map_err(err)?;
     let (w, _) = root.dim_in_pixel();

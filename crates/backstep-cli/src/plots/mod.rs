@@ -46,6 +46,8 @@ const PALETTE: [RGBColor; 6] = [
 /// Figure size in pixels (PNG) and SVG units.
 const SIZE: (u32, u32) = (900, 560);
 const TITLE_FONT: u32 = 22;
+/// Space above a title, for the marks over its capitals (the hat of β̂).
+const TITLE_HEADROOM: u32 = 6;
 const LABEL_FONT: u32 = 15;
 /// Outer margin of every chart.
 const MARGIN: u32 = 15;
@@ -126,4 +128,61 @@ pub fn heat_map(dir: &Path, stem: &str, h: &HeatMap) -> Result<Vec<PathBuf>> {
 /// Write a 3-D surface as `dir/stem.{png,svg}`.
 pub fn surface(dir: &Path, stem: &str, s: &Surface) -> Result<Vec<PathBuf>> {
     render(dir, stem, |r| draw_surface(r, s), |r| draw_surface(r, s))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rows and columns with ink of `text` drawn at 40 px in the bundled font: (top row,
+    /// left column, right column), and the columns with ink above row `above`.
+    fn ink(text: &str, above: u32) -> ((u32, u32, u32), Option<(u32, u32)>) {
+        register_font();
+        let (w, h) = (120u32, 100u32);
+        let mut buf = vec![255u8; (w * h * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+            let style = ("sans-serif", 40).into_font().color(&BLACK);
+            root.draw(&Text::new(text, (30, 30), style)).unwrap();
+            root.present().unwrap();
+        }
+        let dark = |x: u32, y: u32| buf[((y * w + x) * 3) as usize] < 128;
+        let (mut top, mut left, mut right) = (h, w, 0);
+        let (mut hat_left, mut hat_right) = (w, 0);
+        for y in 0..h {
+            for x in 0..w {
+                if dark(x, y) {
+                    top = top.min(y);
+                    left = left.min(x);
+                    right = right.max(x);
+                    if y < above {
+                        hat_left = hat_left.min(x);
+                        hat_right = hat_right.max(x);
+                    }
+                }
+            }
+        }
+        let hat = (hat_right >= hat_left).then_some((hat_left, hat_right));
+        ((top, left, right), hat)
+    }
+
+    /// A combining circumflex is drawn above its letter, over it, in the PNG path: the ink of
+    /// β̂ and α̂ reaches higher than that of β and α, and what lies above the bare letter's
+    /// top sits within the letter's columns.
+    #[test]
+    fn combining_hats_sit_over_their_letters() {
+        for letter in ["β", "α", "ψ", "m"] {
+            let ((top, left, right), _) = ink(letter, 0);
+            let ((hat_top, _, _), above) = ink(&format!("{letter}\u{302}"), top);
+            assert!(
+                hat_top + 4 < top,
+                "{letter}: hat top {hat_top}, letter top {top}"
+            );
+            let (l, r) = above.expect("ink above the letter");
+            assert!(
+                l >= left && r <= right + 2,
+                "{letter}: hat {l}..{r}, letter {left}..{right}"
+            );
+        }
+    }
 }

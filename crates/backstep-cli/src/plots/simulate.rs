@@ -19,8 +19,9 @@ use backstep::kernel::Canonical;
 use backstep::plant::VaryingFamily;
 use backstep::sim::Trajectory;
 use backstep::{GainSource, Gains, Kernels, VaryingGains};
+use backstep_neural::guard::GuardStep;
 use backstep_neural::metrics::KernelErrors;
-use backstep_neural::{GuardedGains, KernelOperator};
+use backstep_neural::{GuardReport, KernelOperator};
 
 use super::{
     heat_map, line_plot, surface, tick_label, ColourMap, Dash, HeatMap, LinePlot, Scale, Series,
@@ -450,17 +451,18 @@ pub fn write_canonical_plots(
     Ok(())
 }
 
-/// `guard`: the guard's discrepancy at each check against its tolerance, with the fallback
-/// steps marked; `guard_norm`: ‖ψ‖ + ‖φ‖ of the run beside the same run with the operator
-/// alone (`bare`, which may have stopped early).
+/// `guard`: the guard's discrepancy at each check (`steps`, one per control step) against its
+/// tolerance, with the fallback steps marked; with `bare`, `guard_norm`: ‖ψ‖ + ‖φ‖ of the run
+/// beside the same run with the operator alone (which may have stopped early).
 pub fn write_guard_plots(
     dir: &Path,
-    guard: &GuardedGains,
+    steps: &[GuardStep],
+    report: &GuardReport,
     tr: &Trajectory,
-    bare: &Trajectory,
+    bare: Option<&Trajectory>,
     done: &mut dyn FnMut(&str),
 ) -> Result<()> {
-    let steps = guard.steps();
+    let tolerance = report.tolerance;
     let at = |k: usize| tr.t.get(k).copied();
     let checks: Vec<(f64, f64)> = steps
         .iter()
@@ -471,15 +473,14 @@ pub fn write_guard_plots(
         .iter()
         .enumerate()
         .filter(|(_, s)| s.fallback.is_some())
-        .filter_map(|(k, s)| Some((at(k)?, s.discrepancy.unwrap_or(guard.tolerance()))))
+        .filter_map(|(k, s)| Some((at(k)?, s.discrepancy.unwrap_or(tolerance))))
         .collect();
     let span = [tr.t.first(), tr.t.last()].map(|t| t.copied().unwrap_or(0.0));
-    let report = guard.report();
     let mut lines = vec![
         Series::solid("discrepancy", checks, 0),
         Series::solid(
             "tolerance",
-            span.iter().map(|&t| (t, guard.tolerance())).collect(),
+            span.iter().map(|&t| (t, tolerance)).collect(),
             1,
         )
         .stroked(Dash::Dashed, 2),
@@ -503,6 +504,9 @@ pub fn write_guard_plots(
         },
     )?;
     done("guard");
+    let Some(bare) = bare else {
+        return Ok(());
+    };
     line_plot(
         dir,
         "guard_norm",

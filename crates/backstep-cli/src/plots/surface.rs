@@ -39,6 +39,7 @@ where
     }
     let map = ColourMap::for_values(s.values.iter().flatten().copied(), s.scale);
     let root = root
+        .margin(TITLE_HEADROOM, 0, 0, 0)
         .titled(&s.title, ("sans-serif", TITLE_FONT))
         .map_err(err)?;
     let (w, _) = root.dim_in_pixel();

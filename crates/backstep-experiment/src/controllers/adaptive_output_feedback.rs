@@ -63,6 +63,9 @@ pub(crate) fn check(cx: &Checking<'_>) -> Result<CanonicalBounds> {
     let exp = cx.experiment;
     check_kernel_work(exp.sim.steps(), exp.sim.n)?;
     if exp.sim.plant.as_constant().is_none() {
+        if exp.model.is_some() {
+            bail!("adaptive output feedback is built for constant coefficients, and the linearisation of this [model] varies in x: use output-feedback (known coefficients) or a state-feedback controller with it");
+        }
         bail!("adaptive output feedback is built for constant coefficients: write λ, μ and m as numbers and leave the shapes g at 1");
     }
     if exp.observer.sensor != Sensor::AntiCollocated {

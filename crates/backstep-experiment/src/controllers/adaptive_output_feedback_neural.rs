@@ -2,7 +2,7 @@
 //! the trained operator θ̂ ↦ ĝ.
 
 use anyhow::Result;
-use backstep_neural::control_kernel::ControlKernelInfo;
+use backstep::error::shown;
 
 use super::{adaptive_output_feedback as aof, Built, Checking, ControllerDef, Held};
 use crate::overrides::Setting;
@@ -46,20 +46,24 @@ impl ControllerDef for AdaptiveOutputFeedbackNeural {
         &["adaptive_output", "observer", "guard"]
     }
 
+    /// Fatal errors first: the operator is loaded here (its files, μ, the guard's tolerance),
+    /// so that no warning precedes a refusal. A projection bound θ̄ beyond the operator's
+    /// training set is warned of only when set explicitly: the default θ̄ of the m̄ box is
+    /// far wider by design, and the guard answers θ̂ beyond the operator with the solver.
     fn check(&self, cx: &Checking<'_>, warnings: &mut Vec<String>) -> Result<()> {
         let bounds = aof::check(cx)?;
-        if !cx.experiment.guard.allow_extrapolation {
-            let dir = control_kernel_model_dir(cx.overrides.model.as_deref());
-            if let Ok(info) = ControlKernelInfo::load(&dir) {
-                if bounds.theta > info.theta_max {
-                    warnings.push(format!(
-                        "the projection bound θ̄ = {:.3} of [adaptive_output] exceeds the largest |θ| = {:.3} the operator in {} was trained on: steps with max |θ̂| beyond it use the numerical solve (set [adaptive_output] theta_bound, or pass --allow-extrapolation to silence this)",
-                        bounds.theta,
-                        info.theta_max,
-                        dir.display()
-                    ));
-                }
-            }
+        let exp = cx.experiment;
+        let setup = cx.sim.setup();
+        let model = cx.overrides.model.as_deref();
+        let op = ControlKernelOperator::load(model, setup.plant.mu, setup.n, &exp.guard)?;
+        let explicit = exp.adaptive_output.theta_bound.is_some();
+        if explicit && !exp.guard.allow_extrapolation && bounds.theta > op.theta_max() {
+            warnings.push(format!(
+                "the projection bound θ̄ = {} of [adaptive_output] exceeds the largest |θ| = {:.3} the operator in {} was trained on: steps with max |θ̂| beyond it use the numerical solve (lower [adaptive_output] theta_bound, or pass --allow-extrapolation to silence this)",
+                shown(bounds.theta),
+                op.theta_max(),
+                control_kernel_model_dir(model).display()
+            ));
         }
         Ok(())
     }

@@ -26,14 +26,7 @@ pub const MAX_CONV_SIZE: usize = 1 << 10;
 /// Largest number of trainable scalars of a network.
 pub const MAX_PARAMETERS: usize = 1 << 28;
 
-/// A number as an error shows it: `-1e308`, not its 309 digits.
-pub(crate) fn shown(v: f64) -> String {
-    if v != 0.0 && !(1e-4..1e15).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        v.to_string()
-    }
-}
+pub(crate) use backstep::error::shown;
 
 fn invalid(name: &'static str, value: impl ToString, reason: &'static str) -> Error {
     Error::InvalidConfig {

@@ -110,12 +110,16 @@ impl Canonical {
         }
         // edge[j] = h(b_j): θ on j ≤ N, κ on j ≥ N.
         let theta = edge[..=n].to_vec();
-        let kappa = edge[n..].iter().map(|h| h / (q * lambda)).collect();
-        Ok(Self {
-            rho: (m[3] / mu).exp(),
-            theta,
-            kappa,
-        })
+        let kappa: Vec<f64> = edge[n..].iter().map(|h| h / (q * lambda)).collect();
+        let rho = (m[3] / mu).exp();
+        if !(rho.is_finite() && theta.iter().chain(&kappa).all(|v| v.is_finite())) {
+            return Err(Error::InvalidParameter {
+                name: "m".into(),
+                value: m.iter().fold(0.0, |a, v| a.max(v.abs())),
+                reason: "the canonical form overflows for couplings this strong (θ, κ and ρ grow like e^{|m| t_F}): use smaller |m|",
+            });
+        }
+        Ok(Self { rho, theta, kappa })
     }
 }
 
@@ -301,5 +305,19 @@ mod tests {
         let p = PlantParams::new(1.0, 1.0, 0.0, [0.4, 0.6, 1.0, 0.8]).unwrap();
         let e = Canonical::of(&p, 20).unwrap_err().to_string();
         assert!(e.contains("q ≠ 0"), "{e}");
+    }
+
+    /// Couplings whose form overflows f64 are refused by name, not passed on as NaN.
+    #[test]
+    fn an_overflowing_form_is_refused() {
+        let p = PlantParams::new(1.0, 1.0, 1.0, [1e3, 0.0, 1e3, 0.0]).unwrap();
+        let e = Canonical::of(&p, 50).unwrap_err().to_string();
+        assert!(
+            e.contains("invalid parameter m = 1000: the canonical form overflows"),
+            "{e}"
+        );
+        // The paper's plant at 20× its couplings still has a finite form.
+        let m = PlantParams::paper().m.map(|v| 20.0 * v);
+        assert!(Canonical::of(&PlantParams::new(1.0, 1.0, 1.0, m).unwrap(), 50).is_ok());
     }
 }

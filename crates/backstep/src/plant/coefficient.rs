@@ -195,7 +195,7 @@ impl Coefficient {
 impl std::fmt::Display for Coefficient {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Coefficient::Constant(v) => write!(f, "{v}"),
+            Coefficient::Constant(v) => f.write_str(&crate::error::shown(*v)),
             Coefficient::Expression(s) => write!(f, "\"{s}\""),
         }
     }

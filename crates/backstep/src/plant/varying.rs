@@ -339,37 +339,39 @@ fn check_between_points(name: &str, text: &Coefficient, f: &CoefficientFn) -> Re
 pub const MAX_SPEED_RATIO: f64 = 1e8;
 
 /// λ and μ within [`MAX_SPEED_RATIO`] of each other everywhere (checked on the check points).
+/// The message blames the extreme that lies further from 1 in ratio: the speed a typo made
+/// huge or tiny, not the sound one beside it.
 fn check_speed_ratio(plant: &VaryingPlant, f: &VaryingFns) -> Result<()> {
-    let (mut lo, mut hi) = ((f64::INFINITY, 0.0), (0.0_f64, 0.0));
+    // (value, x, 0 for λ / 1 for μ) of the slowest and the fastest speed.
+    let (mut lo, mut hi) = ((f64::INFINITY, 0.0, 0), (0.0_f64, 0.0, 0));
     for k in 0..=CHECK_POINTS {
         let x = k as f64 / CHECK_POINTS as f64;
-        for v in [f.lambda.eval(x), f.mu.eval(x)] {
+        for (which, v) in [f.lambda.eval(x), f.mu.eval(x)].into_iter().enumerate() {
             if v < lo.0 {
-                lo = (v, x);
+                lo = (v, x, which);
             }
             if v > hi.0 {
-                hi = (v, x);
+                hi = (v, x, which);
             }
         }
     }
-    if hi.0 / lo.0 <= MAX_SPEED_RATIO {
+    let ratio = hi.0 / lo.0;
+    if ratio <= MAX_SPEED_RATIO {
         return Ok(());
     }
-    let (name, text) = if f.lambda.eval(lo.1) == lo.0 {
-        ("lambda", &plant.lambda)
+    let fast_is_odd = hi.0.ln().abs() > lo.0.ln().abs();
+    let (odd, other, relation) = if fast_is_odd {
+        (hi, lo, "above the slowest")
     } else {
-        ("mu", &plant.mu)
+        (lo, hi, "below the fastest")
     };
+    let (name, text) = [("lambda", &plant.lambda), ("mu", &plant.mu)][odd.2];
     Err(Error::InvalidCoefficient {
         name: name.into(),
         text: text.shown(),
         reason: format!(
-            "its value at x = {} is {:e}, {:.1e} times below the fastest speed ({:e} at x = {}); the speeds must be within a factor {MAX_SPEED_RATIO:e} of each other",
-            lo.1,
-            lo.0,
-            hi.0 / lo.0,
-            hi.0,
-            hi.1
+            "its value at x = {} is {:e}, {ratio:.1e} times {relation} speed ({:e} at x = {}); the speeds must be within a factor {MAX_SPEED_RATIO:e} of each other",
+            odd.1, odd.0, other.0, other.1
         ),
     })
 }

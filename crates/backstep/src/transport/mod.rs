@@ -69,6 +69,9 @@ pub const MAX_CFL: f64 = 2.5;
 /// [`MAX_SUBSTEP_CFL`]: that of the bundled run's control step (c dt = 0.005).
 pub const MAX_TRAVEL: f64 = 0.005;
 
+/// Fewest intervals a transport scheme runs on.
+pub const MIN_INTERVALS: usize = 4;
+
 /// Internal steps per control step dt for the constant speeds `speeds` on N intervals.
 ///
 /// At an integer CFL number the characteristic step is an exact shift and, with couplings that
@@ -145,7 +148,7 @@ impl Advection {
             });
         }
         positive("dt", dt)?;
-        if n < 4 {
+        if n < MIN_INTERVALS {
             return Err(Error::InvalidGrid {
                 name: "n",
                 value: n,

@@ -1413,3 +1413,67 @@ fn nonlinear_runs_refuse_what_does_not_fit() {
         "cannot read config",
     );
 }
+
+/// `actuation = "equilibrium"` is the open loop: refused with a closed-loop controller, with
+/// the advice to run the open loop, and that advice works.
+#[test]
+fn the_equilibrium_actuation_runs_as_the_open_loop() {
+    let dir = scratch("equilibrium");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("equilibrium.toml");
+    std::fs::write(
+        &config,
+        "[sim]\nn = 50\ndt = 0.25\nt_final = 5.0\n[model]\nkind = \"arz\"\nactuation = \"equilibrium\"\n",
+    )
+    .unwrap();
+    let args = |controller: &'static str, out: &str| {
+        [
+            "simulate",
+            "--config",
+            config.to_str().unwrap(),
+            "--plant",
+            "nonlinear",
+            "--controller",
+            controller,
+            "--out",
+            out,
+        ]
+        .map(str::to_string)
+    };
+    let out = dir.join("out").display().to_string();
+    let refused = backstep(&args("exact", &out));
+    assert!(!refused.status.success());
+    let text = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        text.contains("run --controller open-loop instead"),
+        "{text}"
+    );
+    assert_ok(&backstep(&args("open-loop", &out)));
+}
+
+/// A plant whose canonical form lies outside the bounds of the adaptive output-feedback
+/// estimates is warned of (the state-feedback adaptive law says the same of m).
+#[test]
+fn adaptive_output_feedback_warns_of_a_plant_outside_its_bounds() {
+    let dir = scratch("aof-outside");
+    let out = dir.display().to_string();
+    let base = [
+        "simulate",
+        "--controller",
+        "adaptive-output-feedback",
+        "--t-final",
+        "0.1",
+        "--out",
+        &out,
+    ];
+    let run = |m: &str| {
+        let mut args = base.to_vec();
+        args.extend(["--m", m]);
+        let o = backstep(&args);
+        assert_ok(&o);
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    // m4 = 6 gives ρ = e⁶ beyond e^{m̄4/μ} = e⁴.
+    assert!(run("0,0,0,6").contains("the estimates cannot reach them"));
+    assert!(!run("0.4,0.6,1,0.8").contains("warning"));
+}

@@ -133,9 +133,6 @@ impl ModelConfig {
         if !(self.width.is_finite() && self.width > 0.0) {
             bail!("[model] width = {} must be positive", self.width);
         }
-        if self.actuation == Actuation::Equilibrium {
-            bail!("[model] actuation = \"equilibrium\" is the open loop: run --controller open-loop instead");
-        }
         match self.kind {
             ModelKind::Arz => {
                 let road = self.arz.check()?;
@@ -275,6 +272,9 @@ impl ModelConfig {
         field_every: usize,
     ) -> Result<Physical> {
         self.check()?;
+        if self.actuation == Actuation::Equilibrium && !open_loop {
+            bail!("[model] actuation = \"equilibrium\" is the open loop: run --controller open-loop instead");
+        }
         let actuation = if open_loop {
             Actuation::Equilibrium
         } else {

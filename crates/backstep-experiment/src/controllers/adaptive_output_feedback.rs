@@ -39,8 +39,8 @@ impl ControllerDef for AdaptiveOutputFeedback {
         &["adaptive_output", "observer"]
     }
 
-    fn check(&self, cx: &Checking<'_>, _warnings: &mut Vec<String>) -> Result<()> {
-        check(cx).map(|_| ())
+    fn check(&self, cx: &Checking<'_>, warnings: &mut Vec<String>) -> Result<()> {
+        check(cx, warnings).map(|_| ())
     }
 
     fn build<'a>(&self, spec: &'a RunSpec, _held: &'a mut Held) -> Result<Built<'a>> {
@@ -58,20 +58,35 @@ impl ControllerDef for AdaptiveOutputFeedback {
 }
 
 /// The kernel work is bounded, the plant constant, the sensor anti-collocated; the bounds of
-/// the estimates (which checks q ≠ 0 and the initial estimates against them).
-pub(crate) fn check(cx: &Checking<'_>) -> Result<CanonicalBounds> {
+/// the estimates (which checks q ≠ 0 and the initial estimates against them), with a warning
+/// when the true plant's ρ, θ or κ lies outside them (the estimates cannot reach it).
+pub(crate) fn check(cx: &Checking<'_>, warnings: &mut Vec<String>) -> Result<CanonicalBounds> {
     let exp = cx.experiment;
     check_kernel_work(exp.sim.steps(), exp.sim.n)?;
-    if exp.sim.plant.as_constant().is_none() {
+    let Some(plant) = exp.sim.plant.as_constant() else {
         if exp.model.is_some() {
             bail!("adaptive output feedback is built for constant coefficients, and the linearisation of this [model] varies in x: use output-feedback (known coefficients) or a state-feedback controller with it");
         }
         bail!("adaptive output feedback is built for constant coefficients: write λ, μ and m as numbers and leave the shapes g at 1");
-    }
+    };
     if exp.observer.sensor != Sensor::AntiCollocated {
         bail!("adaptive output feedback measures y = φ(0): set [observer] sensor = \"anti-collocated\" (or leave it out)");
     }
-    Ok(exp.adaptive_output.bounds(cx.sim.setup())?)
+    let bounds = exp.adaptive_output.bounds(cx.sim.setup())?;
+    // On at most 200 intervals: the bounds have a margin of 25 %, the grid's error is far less.
+    let truth = Canonical::of(&plant, exp.sim.n.min(200))?;
+    let max_abs = |v: &[f64]| v.iter().fold(0.0_f64, |a, x| a.max(x.abs()));
+    let (theta, kappa) = (max_abs(&truth.theta), max_abs(&truth.kappa));
+    let inside = (bounds.rho[0]..=bounds.rho[1]).contains(&truth.rho)
+        && theta <= bounds.theta
+        && kappa <= bounds.kappa;
+    if !inside {
+        warnings.push(format!(
+            "the true plant's ρ = {:.4}, max |θ| = {theta:.4}, max |κ| = {kappa:.4} lie outside the bounds of the estimates (ρ in [{:.4}, {:.4}], θ̄ = {:.4}, κ̄ = {:.4}, from m̄ = {:?} unless set in [adaptive_output]); the estimates cannot reach them",
+            truth.rho, bounds.rho[0], bounds.rho[1], bounds.theta, bounds.kappa, exp.adaptive_output.m_bar
+        ));
+    }
+    Ok(bounds)
 }
 
 /// The controller on the control-kernel `source`, timed, behind the noisy sensor of φ(0).

@@ -51,7 +51,7 @@ impl ControllerDef for AdaptiveOutputFeedbackNeural {
     /// training set is warned of only when set explicitly: the default θ̄ of the m̄ box is
     /// far wider by design, and the guard answers θ̂ beyond the operator with the solver.
     fn check(&self, cx: &Checking<'_>, warnings: &mut Vec<String>) -> Result<()> {
-        let bounds = aof::check(cx)?;
+        let bounds = aof::check(cx, warnings)?;
         let exp = cx.experiment;
         let setup = cx.sim.setup();
         let model = cx.overrides.model.as_deref();

@@ -143,6 +143,18 @@ impl KernelSolver {
                 reason: format!("the kernel grid needs 2 ≤ n ≤ {MAX_N} intervals"),
             });
         }
+        // A row's values are addressed by 32-bit slots: 2 (n + m) values per grid point.
+        let points = (intervals + 1) * (intervals + 2) / 2;
+        let p = system.n() + system.m();
+        if p > 64 || 2 * p * points + p + 1 > u32::MAX as usize {
+            return Err(Error::InvalidParameter {
+                name: "n".into(),
+                value: intervals as f64,
+                reason: format!(
+                    "the kernels of n + m = {p} states on {intervals} intervals are too large for the solver"
+                ),
+            });
+        }
         Ok(KernelSolver {
             system: system.clone(),
             intervals,
@@ -210,7 +222,14 @@ impl KernelSolver {
             l.extend(lw);
         }
         for (name, values) in [("K", &k), ("L", &l)] {
-            if values.iter().flatten().any(|v| !v.is_finite()) {
+            // v·0 is NaN exactly when v is not finite; four lanes so that the sums vectorise.
+            let mut lanes = [0.0f64; 4];
+            for chunk in values.iter().flat_map(|v| v.chunks(4)) {
+                for (l, v) in lanes.iter_mut().zip(chunk) {
+                    *l += v * 0.0;
+                }
+            }
+            if lanes.iter().any(|l| l.is_nan()) {
                 return Err(Error::NonFinite {
                     what: format!("kernel {name}"),
                     detail: String::new(),
@@ -311,6 +330,8 @@ struct PassPlan {
     /// End of each group entry's terms, per point (in the order of `nodes`).
     row_ends: Vec<u32>,
     inverses: Vec<f64>,
+    /// The last point systems compiled, with where their inverses start.
+    recent_systems: Vec<(Vec<f64>, u32)>,
 }
 
 struct Group {
@@ -346,9 +367,17 @@ struct PlanNode {
     inverse: u32,
 }
 
-/// Half-width (grid cells) of the band around a line, a boundary or the diagonal within which
-/// points are compiled one by one rather than as regular points.
-const BAND: f64 = 4.0;
+/// Half-width (grid cells) of the band around a line within which points are compiled one by
+/// one rather than as regular points. A foot's stencil spans 1.5 cells on either side of it
+/// and the march corrects for lines within a further cell, so 2.5 would do.
+const BAND: f64 = 3.0;
+
+/// How far (grid cells) a regular foot stays from the ends of its row: the stencil's first
+/// node is at least 0.5 cells below the foot, its last 1.5 cells above it.
+const END_BAND: (f64, f64) = (1.0, 2.0);
+
+/// How many of the last distinct point systems a pass's compilation keeps to share inverses.
+const RECENT_SYSTEMS: usize = 8;
 /// One row i of (K, L): its p = n + m entries e (K_iℓ for e = ℓ < n, L_ij for e = n + j).
 struct Row<'a> {
     system: &'a System,
@@ -1025,9 +1054,9 @@ impl<'a> Row<'a> {
     }
 
     /// Mark in `regular[j]` the points ξ_j of grid row k at which every entry of `entries`
-    /// is one regular step: its foot (at ξ_j + shift on the next row of the pass) lies at least
-    /// [`BAND`] cells inside that row, and no jump or kink line passes within [`BAND`] cells
-    /// of the point, of the foot or between them. Then the step is the trapezoidal rule from
+    /// is one regular step: its foot (at ξ_j + shift on the next row of the pass) lies
+    /// [`END_BAND`] cells inside that row, and no jump or kink line passes within [`BAND`]
+    /// cells of the point, of the foot or between them. Then the step is the trapezoidal rule from
     /// the quadratic through the template's three nodes, with ω = 1/2 and no correction.
     fn regular_points(&self, k: usize, forward: bool, entries: &[usize], regular: &mut Vec<bool>) {
         regular.clear();
@@ -1040,8 +1069,8 @@ impl<'a> Row<'a> {
         let (mut lo, mut hi) = (1.0f64, k as f64 - 1.0);
         for &e in entries {
             let shift = sign * self.slope[e];
-            lo = lo.max(BAND - shift);
-            hi = hi.min(r - BAND - shift);
+            lo = lo.max(END_BAND.0 - shift);
+            hi = hi.min(r - END_BAND.1 - shift);
         }
         if lo > hi {
             return;
@@ -1071,6 +1100,13 @@ impl<'a> Row<'a> {
             forward,
             ..PassPlan::default()
         };
+        // About a dozen points per grid row and line are compiled one by one, with a few
+        // terms per entry; reserving for them keeps the vectors from being copied as they grow.
+        let per_row = 8 + 12 * (self.lines.len() + self.kinks.len());
+        plan.nodes.reserve(per_row * (self.nn + 1));
+        plan.items.reserve(2 * per_row * (self.nn + 1));
+        plan.row_ends.reserve(per_row * (self.nn + 1) * p);
+        plan.terms.reserve(per_row * (self.nn + 1) * p * 8);
         let entries = self.pass_entries(forward);
         if entries.is_empty() {
             return Ok(plan);
@@ -1086,7 +1122,7 @@ impl<'a> Row<'a> {
                 let shift = sign * self.slope[e];
                 let nearest = (0.5 + shift).floor();
                 let frac = 0.5 + shift - nearest;
-                if (frac < 1e-9 || frac > 1.0 - 1e-9) && entries.contains(&e) {
+                if !(1e-9..=1.0 - 1e-9).contains(&frac) && entries.contains(&e) {
                     fast = false;
                 }
                 let d = nearest - 1.0;
@@ -1186,6 +1222,7 @@ impl<'a> Row<'a> {
             terms,
             row_ends,
             inverses,
+            recent_systems,
             ..
         } = plan;
         let group = &groups[gid];
@@ -1197,7 +1234,7 @@ impl<'a> Row<'a> {
             group: gid as u16,
             terms: terms.len() as u32,
             row_ends: row_ends.len() as u32,
-            inverse: inverses.len() as u32,
+            inverse: 0,
         };
         mat.clear();
         mat.resize(g * g, 0.0);
@@ -1237,8 +1274,28 @@ impl<'a> Row<'a> {
             }
             row_ends.push(terms.len() as u32);
         }
-        invert(mat, g, inverses)?;
-        nodes.push(node);
+        // Points with the same system (most of them: the same rules, ω = 1/2) share its inverse;
+        // the last few systems met are kept.
+        let same = |(m, _): &&(Vec<f64>, u32)| {
+            m.len() == mat.len()
+                && m.iter()
+                    .zip(mat.iter())
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        let inverse = match recent_systems.iter().find(same) {
+            Some(&(_, start)) => start,
+            None => {
+                let start = inverses.len() as u32;
+                let system = mat.clone();
+                invert(mat, g, inverses)?;
+                if recent_systems.len() == RECENT_SYSTEMS {
+                    recent_systems.remove(0);
+                }
+                recent_systems.push((system, start));
+                start
+            }
+        };
+        nodes.push(PlanNode { inverse, ..node });
         Ok(())
     }
 
@@ -1249,10 +1306,19 @@ impl<'a> Row<'a> {
     fn refresh_rhs(&mut self, k: usize, j: usize, entries: &[usize]) {
         let (p, t, len) = (self.p, tri(k, j), self.len);
         for &e in entries {
-            let mut v = self.forcing_table.as_ref().map_or(0.0, |f| f[t * p + e]);
-            for f in 0..p {
-                v += self.coefficient(k, j, e, f) * self.values[2 * f * len + t];
-            }
+            let v = if self.a_constant {
+                let a = &self.a_full[e * p..(e + 1) * p];
+                a.iter()
+                    .enumerate()
+                    .map(|(f, a)| a * self.values[2 * f * len + t])
+                    .sum()
+            } else {
+                let mut v = self.forcing_table.as_ref().map_or(0.0, |f| f[t * p + e]);
+                for f in 0..p {
+                    v += self.coefficient(k, j, e, f) * self.values[2 * f * len + t];
+                }
+                v
+            };
             self.values[(2 * e + 1) * len + t] = v;
         }
     }
@@ -1273,7 +1339,10 @@ impl<'a> Row<'a> {
                     }
                 }
             };
-            change = change.max(c);
+            // A NaN change is kept (f64::max would drop it).
+            if c.is_nan() || c > change {
+                change = c;
+            }
         }
         Ok(change)
     }
@@ -1351,10 +1420,16 @@ impl<'a> Row<'a> {
         for r in 0..g {
             let inverse = &group.inverse[r * g..(r + 1) * g];
             let (rhs, solved) = (&scratch.rhs, &mut scratch.solved[r * (nn + 1)..][..count]);
-            solved.fill(0.0);
             for (q, &m) in inverse.iter().enumerate() {
-                for (out, b) in solved.iter_mut().zip(&rhs[q * (nn + 1)..][..count]) {
-                    *out += m * b;
+                let b = &rhs[q * (nn + 1)..][..count];
+                if q == 0 {
+                    for (out, b) in solved.iter_mut().zip(b) {
+                        *out = m * b;
+                    }
+                } else {
+                    for (out, b) in solved.iter_mut().zip(b) {
+                        *out += m * b;
+                    }
                 }
             }
         }
@@ -1364,39 +1439,59 @@ impl<'a> Row<'a> {
             let target = &mut values[2 * e * len + t0..][..count];
             let solved = &scratch.solved[r * (nn + 1)..][..count];
             let (mut lanes, mut sums) = ([0.0f64; 4], [0.0f64; 4]);
-            let (head, tail) = solved.split_at(count - count % 4);
-            for (old, new) in target.chunks_exact(4).zip(head.chunks_exact(4)) {
+            let whole = count - count % 4;
+            let (head, tail) = target.split_at_mut(whole);
+            for (old, new) in head.chunks_exact_mut(4).zip(solved.chunks_exact(4)) {
                 for l in 0..4 {
                     let d = (new[l] - old[l]).abs();
                     lanes[l] = if d > lanes[l] { d } else { lanes[l] };
                     sums[l] += d;
+                    old[l] = new[l];
                 }
             }
-            sum += sums.iter().sum::<f64>();
-            for (old, new) in target[head.len()..].iter().zip(tail) {
-                let d = (new - old).abs();
+            for (old, &new) in tail.iter_mut().zip(&solved[whole..]) {
+                let d = (new - *old).abs();
                 lanes[0] = if d > lanes[0] { d } else { lanes[0] };
-                sum += d;
+                sums[0] += d;
+                *old = new;
             }
+            sum += sums.iter().sum::<f64>();
             change = lanes.iter().fold(change, |c, &l| if l > c { l } else { c });
-            target.copy_from_slice(solved);
         }
         if sum.is_nan() {
             change = f64::NAN;
         }
+        // S_e = Σ_f A_ef w_f over the run, written in place: w_f for f ≤ e lies before S_e,
+        // for f > e after it.
         for &e in &group.entries {
-            let s = &mut scratch.rhs[..count];
-            s.fill(0.0);
+            let (before, after) = values.split_at_mut((2 * e + 1) * len);
+            let (s_e, after) = after.split_at_mut(len);
+            let s = &mut s_e[t0..][..count];
+            let mut first = true;
             for f in 0..p {
                 let a = self.a_full[e * p + f];
-                if a != 0.0 {
-                    let wp = &values[2 * f * len + t0..][..count];
+                if a == 0.0 {
+                    continue;
+                }
+                let wp = if f <= e {
+                    &before[2 * f * len + t0..][..count]
+                } else {
+                    &after[(2 * (f - e) - 2) * len + t0..][..count]
+                };
+                if first {
+                    for (out, w) in s.iter_mut().zip(wp) {
+                        *out = a * w;
+                    }
+                    first = false;
+                } else {
                     for (out, w) in s.iter_mut().zip(wp) {
                         *out += a * w;
                     }
                 }
             }
-            values[(2 * e + 1) * len + t0..][..count].copy_from_slice(s);
+            if first {
+                s.fill(0.0);
+            }
         }
         change
     }
@@ -1455,10 +1550,16 @@ impl<'a> Row<'a> {
     /// March the row: one pass towards x = 1, then passes back and forth until they settle.
     fn solve(mut self) -> Result<Vec<Vec<f64>>> {
         let mut scratch = Scratch::new(self.p, self.nn);
-        let forward = self.plan(true)?;
+        let sweeping = self.backward.iter().any(|&b| b);
+        // The two passes compile independently (the other core may be free).
+        let (forward, backward) = if sweeping {
+            let (f, b) = rayon::join(|| self.plan(true), || self.plan(false));
+            (f?, Some(b?))
+        } else {
+            (self.plan(true)?, None)
+        };
         self.run(&forward, &mut scratch)?;
-        if self.backward.iter().any(|&b| b) {
-            let backward = self.plan(false)?;
+        if let Some(backward) = backward {
             let mut sweeps = 0;
             loop {
                 let change_b = self.run(&backward, &mut scratch)?;
@@ -1488,9 +1589,16 @@ impl<'a> Row<'a> {
 
     /// The largest value of the row (at least 1e-300).
     fn scale(&self) -> f64 {
-        (0..self.p)
-            .flat_map(|e| &self.values[2 * e * self.len..(2 * e + 1) * self.len])
-            .fold(1e-300f64, |a, v| a.max(v.abs()))
+        let mut lanes = [1e-300f64; 4];
+        for e in 0..self.p {
+            let w = &self.values[2 * e * self.len..(2 * e + 1) * self.len];
+            for chunk in w.chunks(4) {
+                for (l, v) in lanes.iter_mut().zip(chunk) {
+                    *l = l.max(v.abs());
+                }
+            }
+        }
+        lanes.iter().fold(1e-300f64, |a, &l| a.max(l))
     }
 }
 
@@ -1536,9 +1644,19 @@ impl PassPlan {
 /// Σ coefficient · values[slot].
 #[inline]
 fn evaluate(form: &[Term], values: &[f64]) -> f64 {
-    form.iter()
-        .map(|&(slot, c)| c * values[slot as usize])
-        .sum()
+    // Four partial sums, so that the additions do not wait on each other.
+    let mut sums = [0.0f64; 4];
+    let chunks = form.chunks_exact(4);
+    let rest = chunks.remainder();
+    for chunk in chunks {
+        for (s, &(slot, c)) in sums.iter_mut().zip(chunk) {
+            *s += c * values[slot as usize];
+        }
+    }
+    for (s, &(slot, c)) in sums.iter_mut().zip(rest) {
+        *s += c * values[slot as usize];
+    }
+    (sums[0] + sums[1]) + (sums[2] + sums[3])
 }
 
 /// Append the inverse of the g×g matrix `mat` to `out` (`mat` is overwritten).

@@ -276,7 +276,12 @@ pub fn simulate<'py>(
             .transpose()?,
         amplitude,
     };
-    let spec = RunSpec::new(kind, experiment(py, config)?, &overrides, Spelling::Keyword).py()?;
+    // The checks of a varying plant take milliseconds: without the GIL, so that dry runs on
+    // several threads (backstep.scale.sweep) check in parallel.
+    let exp = experiment(py, config)?;
+    let spec = py
+        .detach(|| RunSpec::new(kind, exp, &overrides, Spelling::Keyword))
+        .py()?;
     if dry_run {
         return Ok(None);
     }

@@ -33,6 +33,7 @@ import os
 import shutil
 import signal
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -270,14 +271,22 @@ def sweep(
 
     runs = [dict(r) for r in runs]
     retries = _whole("retries", retries, 0)
-    for k, r in enumerate(runs):
-        # The local path's checks of each run, before any task.
-        run = dict(r)
+
+    def check(run: Dict[str, Any]) -> Optional[BaseException]:
+        # The local path's checks of one run (simulate's dry run, GIL released).
+        run = dict(run)
         controller = run.pop("controller", "adaptive")
         try:
             backstep.simulate(controller, _config(run.pop("config", None)), snapshots=0, dry_run=True, **run)
         except (TypeError, ValueError, OSError) as e:
-            raise type(e)(f"run {k}: {e}") from None
+            return e
+        return None
+
+    # Every run checked before any task, on the caller's threads; the first bad run is named.
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        for k, e in enumerate(pool.map(check, runs)):
+            if e is not None:
+                raise type(e)(f"run {k}: {e}") from None
     ray = init(address, workers)
     task = ray.remote(max_retries=retries)(_run)
     refs = [task.remote(r) for r in runs]

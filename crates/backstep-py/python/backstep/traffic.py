@@ -43,13 +43,15 @@ import numpy as np
 from gymnasium import spaces
 
 from backstep import _env
-from backstep._backstep import DivergedError, NonlinearEpisode
+from backstep._backstep import DivergedError, NonlinearEpisode, simulate
 
 RHO_STAR = 0.12
 V_STAR = 10.0
 Q_STAR = RHO_STAR * V_STAR
 #: The initial wave's largest relative amplitude: rho*(1 + a) stays below the jam density.
 MAX_AMPLITUDE = 1 / 3
+#: The most finite volumes.
+MAX_CELLS = 100_000
 
 
 class TrafficARZEnv(_env.Rebuilt, gymnasium.Env):
@@ -59,7 +61,8 @@ class TrafficARZEnv(_env.Rebuilt, gymnasium.Env):
         T: episode length (s), at least one step dt.
         dt: control step (s), > 0.
         nodes: observation points (an integer >= 5).
-        cells: finite volumes (an integer in 4..=100000).
+        cells: finite volumes (an integer in 4..=100000; cells² T at most about 10^10 cell
+            updates in all, as for a run).
         amplitude: relative amplitude a of the initial wave, |a| < 1/3.
         random_amplitude: a pair (low, high) in (-1/3, 1/3) to draw a from at each reset.
         sensor_noise: the loop detector's noise (units of v*), >= 0.
@@ -92,6 +95,8 @@ class TrafficARZEnv(_env.Rebuilt, gymnasium.Env):
             raise ValueError(f"T must be at least one step dt = {self.dt}, got {self.T}")
         self.nodes = _env.integer("nodes", nodes, 5)
         cells = _env.integer("cells", cells, 4)
+        if cells > MAX_CELLS:
+            raise ValueError(f"cells must be an integer <= {MAX_CELLS}, got {cells}")
         self.amplitude = _amplitude("amplitude", amplitude)
         if random_amplitude is not None:
             lo, hi = _env.pair("random_amplitude", random_amplitude)
@@ -108,7 +113,9 @@ class TrafficARZEnv(_env.Rebuilt, gymnasium.Env):
         }
         self.action_space = spaces.Box(0.8 * Q_STAR, 1.2 * Q_STAR, shape=(1,), dtype=np.float64)
         self.observation_space = spaces.Box(0.0, np.inf, shape=(2 * self.nodes,), dtype=np.float64)
-        # Built here so that a bad setting fails at construction; reset() starts the episode.
+        # Built here so that a bad setting fails at construction (the work of an episode
+        # checked as for a run of the same road); reset() starts the episode.
+        simulate("open-loop", config=self._config, plant="nonlinear", snapshots=0, dry_run=True)
         self._episode = self._new_episode(self.amplitude, 0)
         self._reset_args: Tuple[float, int] = (self.amplitude, 0)
         self._actions: List[float] = []

@@ -233,3 +233,59 @@ fn observer_gains_of_an_n_plus_m_system() {
         "{err}"
     );
 }
+
+/// `--design minimum-time` prints the kernels of the minimum-time target (those its
+/// controller applies), which differ from the classical ones in the entries L_ij, j < i.
+#[test]
+fn kernels_of_the_minimum_time_design() {
+    use backstep_nm::{Design, KernelSolver, System};
+    let file = repo("experiments/nm-1plus3.toml");
+    let run = |design: &str| {
+        let (ok, out, err) =
+            backstep(&["kernel", "--config", &file, "--n", "40", "--design", design]);
+        assert!(ok, "{err}");
+        json(&out)
+    };
+    let (classical, minimum) = (run("classical"), run("minimum-time"));
+    assert_eq!(minimum["design"], "minimum-time");
+    assert_eq!(classical["design"], "classical");
+    let system = System::from_toml(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    let want = KernelSolver::new(&system, 40)
+        .unwrap()
+        .with_design(Design::MinimumTime)
+        .solve()
+        .unwrap();
+    let m = system.m();
+    for i in 0..m {
+        for j in 0..m {
+            let got = numbers(&minimum["l_row"][i][j]);
+            let d = got
+                .iter()
+                .zip(want.l_row(i, j))
+                .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+                .fold(0.0, f64::max);
+            assert!(d < 1e-14, "L_{i}{j}: {d}");
+        }
+    }
+    // The entry L_21 (marched from x = 1) changes with the design.
+    let (c, t) = (
+        numbers(&classical["l_row"][1][0]),
+        numbers(&minimum["l_row"][1][0]),
+    );
+    let change = c
+        .iter()
+        .zip(&t)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(change > 1e-3, "L_21 moved by {change}");
+    let (ok, _, err) = backstep(&[
+        "kernel",
+        "--config",
+        &file,
+        "--observer",
+        "anti-collocated",
+        "--design",
+        "minimum-time",
+    ]);
+    assert!(!ok && err.contains("no --design with --observer"), "{err}");
+}

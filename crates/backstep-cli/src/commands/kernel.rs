@@ -28,6 +28,17 @@ pub enum Format {
     Csv,
 }
 
+/// Which target system the kernels of an n + m system are solved for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ValueEnum)]
+pub enum KernelDesign {
+    /// L_ij(1, ξ) = the system's free values: zero at t_F = max 1/λ + Σ 1/μ.
+    #[default]
+    Classical,
+    /// L_ij (j < i) on the ξ = 0 condition below the line through (1, 1): zero at
+    /// t_min = max 1/λ + 1/μ_m.
+    MinimumTime,
+}
+
 /// Arguments of `backstep kernel`.
 #[derive(Debug, Args)]
 pub struct KernelArgs {
@@ -67,6 +78,10 @@ pub struct KernelArgs {
     /// --source neural from the operator of the plant's dual (constant coefficients).
     #[arg(long)]
     pub observer: Option<Sensor>,
+    /// Target system of an n + m [system] file's kernels (a 2×2 plant has one: the two
+    /// coincide for m = 1).
+    #[arg(long, value_enum, default_value_t = KernelDesign::Classical)]
+    pub design: KernelDesign,
     /// Print the plant's observer canonical form instead: θ(x), κ(x), ρ and the control
     /// kernel g of θ (what adaptive-output-feedback estimates; constant coefficients, q ≠ 0).
     #[arg(long, conflicts_with_all = ["observer", "full", "model", "allow_extrapolation"])]

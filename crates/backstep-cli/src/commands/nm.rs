@@ -8,10 +8,10 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use backstep::kernel::Sensor;
 use backstep_nm::sim::{self, RunSummary, SimConfig};
-use backstep_nm::{KernelSolver, ObserverGains, System, SystemConfig};
+use backstep_nm::{Design, KernelSolver, ObserverGains, System, SystemConfig};
 use serde::Serialize;
 
-use super::kernel::{Format, KernelArgs};
+use super::kernel::{Format, KernelArgs, KernelDesign};
 use super::simulate::SimulateArgs;
 use crate::output::{write_atomic, write_json, OutputDir};
 use crate::plots;
@@ -45,6 +45,8 @@ pub fn system_of(config: Option<&Path>) -> Result<Option<System>> {
 /// The gains (and with `--full` the kernels) of an n + m system.
 #[derive(Serialize)]
 struct NmKernelReport {
+    /// `classical` or `minimum-time`.
+    design: &'static str,
     /// Intervals of the grid.
     n: usize,
     /// Right-going states.
@@ -155,10 +157,17 @@ fn observer(system: &System, args: &KernelArgs) -> Result<()> {
 pub fn kernel(system: &System, args: &KernelArgs) -> Result<()> {
     refuse_2x2_flags(args)?;
     if args.observer.is_some() {
+        if args.design != KernelDesign::Classical {
+            bail!("--design is read for the control kernels; the observer has one design (no --design with --observer)");
+        }
         return observer(system, args);
     }
     let (n, m, nn) = (system.n(), system.m(), args.n);
-    let solver = KernelSolver::new(system, nn)?;
+    let design = match args.design {
+        KernelDesign::Classical => Design::Classical,
+        KernelDesign::MinimumTime => Design::MinimumTime,
+    };
+    let solver = KernelSolver::new(system, nn)?.with_design(design);
     let start = Instant::now();
     let kernels = solver.solve()?;
     let solve_seconds = start.elapsed().as_secs_f64();
@@ -193,6 +202,10 @@ pub fn kernel(system: &System, args: &KernelArgs) -> Result<()> {
                 (None, None)
             };
             let report = NmKernelReport {
+                design: match args.design {
+                    KernelDesign::Classical => "classical",
+                    KernelDesign::MinimumTime => "minimum-time",
+                },
                 n: nn,
                 states_right: n,
                 states_left: m,

@@ -348,7 +348,7 @@ impl<S: ControlKernelSource> ControlKernelSource for Recorded<S> {
         self.inner.n()
     }
     fn control_kernel(&mut self, theta: &[f64], g: &mut [f64]) -> backstep::Result<()> {
-        if self.calls % self.stride == 0 {
+        if self.calls.is_multiple_of(self.stride) {
             self.thetas.push(theta.to_vec());
         }
         self.calls += 1;

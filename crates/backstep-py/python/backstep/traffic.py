@@ -63,8 +63,9 @@ class TrafficARZEnv(_env.Rebuilt, gymnasium.Env):
         nodes: observation points (an integer >= 5).
         cells: finite volumes (an integer in 4..=100000; cells² T at most about 10^10 cell
             updates in all, as for a run).
-        amplitude: relative amplitude a of the initial wave, |a| < 1/3 (from |a| = 0.31 on the
-            wave itself compresses above the jam density within seconds and the episode ends).
+        amplitude: relative amplitude a of the initial wave, |a| < 1/3 (from a = 0.31 on the
+            wave itself compresses above the jam density within seconds, at the inlet, and the
+            episode ends; a = -0.33 settles).
         random_amplitude: a pair (low, high) in (-1/3, 1/3) to draw a from at each reset.
         sensor_noise: the loop detector's noise (units of v*), >= 0.
         tau: relaxation time (s), > 0.

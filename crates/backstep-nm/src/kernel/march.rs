@@ -322,8 +322,9 @@ struct PassPlan {
     /// The groups met (entries solved for together) and, for constant coefficients, the
     /// inverse of the regular point system I − (dx/2μ_i) A_GG of each.
     groups: Vec<Group>,
-    /// Per entry: the first node of the regular stencil relative to ξ_j, and its weights.
-    template: Vec<(isize, [f64; 3])>,
+    /// Per entry: the first node of the regular stencil relative to ξ_j, and its weights;
+    /// then the same one node lower (taken by half-way feet that round down).
+    template: Vec<[(isize, [f64; 3]); 2]>,
     /// The other points.
     nodes: Vec<PlanNode>,
     terms: Vec<Term>,
@@ -346,12 +347,14 @@ struct Group {
 
 #[derive(Clone, Copy)]
 enum Item {
-    /// Regular points (k, j) for j in j0..j1, all with group `group`.
+    /// Regular points (k, j) for j in j0..j1, all with group `group`; the entries whose bit
+    /// is set in `variant` take their second stencil.
     Run {
         k: u32,
         j0: u32,
         j1: u32,
         group: u16,
+        variant: u64,
     },
     /// `nodes[index]`.
     Node(u32),
@@ -1112,21 +1115,28 @@ impl<'a> Row<'a> {
             return Ok(plan);
         }
         // The regular stencil of each entry: nodes d, d + 1, d + 2 of the foot's row relative
-        // to ξ_j, chosen as the march chooses them (the nearest node in the middle). Where
-        // the foot sits half-way between two nodes that choice is left to rounding, and the
-        // pass compiles every point on its own.
+        // to ξ_j, chosen as the march chooses them (the nearest node in the middle). Where the
+        // foot sits half-way between two nodes (a half-integer shift) the choice is left to
+        // the rounding of each point's foot, so such an entry has a second stencil, d − 1, and
+        // each point takes the one the march would take.
         let sign = if forward { -1.0 } else { 1.0 };
-        let mut fast = self.fast_path;
+        let fast = self.fast_path;
+        let mut ambiguous = vec![false; p];
         plan.template = (0..p)
             .map(|e| {
                 let shift = sign * self.slope[e];
-                let nearest = (0.5 + shift).floor();
-                let frac = 0.5 + shift - nearest;
-                if !(1e-9..=1.0 - 1e-9).contains(&frac) && entries.contains(&e) {
-                    fast = false;
-                }
+                let frac = 0.5 + shift - (0.5 + shift).floor();
+                let nearest = if (1e-9..=1.0 - 1e-9).contains(&frac) {
+                    (0.5 + shift).floor()
+                } else {
+                    ambiguous[e] = true;
+                    (0.5 + shift).round()
+                };
                 let d = nearest - 1.0;
-                (d as isize, quadratic_weights(shift - d))
+                [
+                    (d as isize, quadratic_weights(shift - d)),
+                    (d as isize - 1, quadratic_weights(shift - d + 1.0)),
+                ]
             })
             .collect();
         let fixed_group: Vec<usize> = (0..p).filter(|&e| self.backward[e] != forward).collect();
@@ -1156,6 +1166,24 @@ impl<'a> Row<'a> {
                     continue;
                 }
                 let gid = plan.group_id(&group, p);
+                // The stencil each half-way entry takes at this point, as its foot rounds.
+                let mut variant = 0u64;
+                if regular[j] {
+                    for &e in group.iter().filter(|&&e| ambiguous[e]) {
+                        let (xi, s) = (j as f64 * self.h, self.slope[e]);
+                        let xif = if forward {
+                            (xi - s * self.h).max(0.0)
+                        } else {
+                            xi + s * self.h
+                        };
+                        let d = ((xif / self.h + 0.5) as isize - 1) - j as isize;
+                        if d == plan.template[e][1].0 {
+                            variant |= 1 << e;
+                        } else if d != plan.template[e][0].0 {
+                            regular[j] = false;
+                        }
+                    }
+                }
                 if regular[j] {
                     if self.a_constant && plan.groups[gid].inverse.is_empty() {
                         let c = sign * -0.5 * self.h / self.a;
@@ -1182,16 +1210,19 @@ impl<'a> Row<'a> {
                     }
                     let (k32, j32, g16) = (k as u32, j as u32, gid as u16);
                     match plan.items.last_mut() {
-                        Some(Item::Run { k, j1, group, .. })
-                            if *k == k32 && *j1 == j32 && *group == g16 =>
-                        {
-                            *j1 += 1
-                        }
+                        Some(Item::Run {
+                            k,
+                            j1,
+                            group,
+                            variant: v,
+                            ..
+                        }) if *k == k32 && *j1 == j32 && *group == g16 && *v == variant => *j1 += 1,
                         _ => plan.items.push(Item::Run {
                             k: k32,
                             j0: j32,
                             j1: j32 + 1,
                             group: g16,
+                            variant,
                         }),
                     }
                 } else {
@@ -1329,13 +1360,19 @@ impl<'a> Row<'a> {
         for item in &plan.items {
             let c = match *item {
                 Item::Node(q) => self.run_node(plan, &plan.nodes[q as usize], &mut scratch.rhs),
-                Item::Run { k, j0, j1, group } => {
+                Item::Run {
+                    k,
+                    j0,
+                    j1,
+                    group,
+                    variant,
+                } => {
                     let (k, js) = (k as usize, j0 as usize..j1 as usize);
                     let group = &plan.groups[group as usize];
                     if self.a_constant {
-                        self.run_regular(plan, k, js, group, scratch)
+                        self.run_regular(plan, k, js, group, variant, scratch)
                     } else {
-                        self.run_regular_varying(plan, k, js, group, scratch)?
+                        self.run_regular_varying(plan, k, js, group, variant, scratch)?
                     }
                 }
             };
@@ -1383,6 +1420,7 @@ impl<'a> Row<'a> {
         k: usize,
         js: std::ops::Range<usize>,
         group: &Group,
+        variant: u64,
         scratch: &mut Scratch,
     ) -> f64 {
         let (p, len, nn) = (self.p, self.len, self.nn);
@@ -1397,7 +1435,7 @@ impl<'a> Row<'a> {
         let t0 = tri(k, js.start);
         let values = &mut self.values;
         for (r, &e) in group.entries.iter().enumerate() {
-            let (d, w) = plan.template[e];
+            let (d, w) = plan.template[e][(variant >> e & 1) as usize];
             let f0 = (tri(foot_row, 0) as isize + js.start as isize + d) as usize;
             let wf = &values[2 * e * len + f0..][..count + 2];
             let sf = &values[(2 * e + 1) * len + f0..][..count + 2];
@@ -1504,6 +1542,7 @@ impl<'a> Row<'a> {
         k: usize,
         js: std::ops::Range<usize>,
         group: &Group,
+        variant: u64,
         scratch: &mut Scratch,
     ) -> Result<f64> {
         let (p, len) = (self.p, self.len);
@@ -1520,7 +1559,7 @@ impl<'a> Row<'a> {
         for j in js {
             let t = tri(k, j);
             for (r, &e) in group.entries.iter().enumerate() {
-                let (d, w) = plan.template[e];
+                let (d, w) = plan.template[e][(variant >> e & 1) as usize];
                 let f0 = (foot_base + j as isize + d) as usize;
                 let v = &self.values;
                 let (wf, sf) = (2 * e * len + f0, (2 * e + 1) * len + f0);

@@ -281,13 +281,30 @@ sigma_mm = [[0.43, -0.13], [-0.42, 0.3]]
 q0 = [[0.19, 0.49], [-0.07, 0.37]]
 ";
 
+/// A 1 + 3 plant whose speed ratios 1.5 and 0.5 put feet half-way between nodes, where the
+/// stencil the march takes is left to rounding.
+const HALF_WAY: &str = "[system]
+lambda = [1.8]
+mu = [2.0, 1.5, 1.0]
+sigma_pp = [[0.05]]
+sigma_pm = [[0.32, 0.5, -0.2]]
+sigma_mp = [[0.48], [0.17], [-0.3]]
+sigma_mm = [[0.43, -0.13, 0.2], [-0.42, 0.3, 0.1], [0.25, -0.35, 0.15]]
+q0 = [[0.19, 0.49, -0.3]]
+";
+
 #[test]
 fn regular_points_give_the_numbers_of_points_compiled_one_by_one() {
     // The fast path marches the points away from lines and boundaries as runs with one
     // stencil; every other point carries its own compiled rule. Both must give the same
-    // kernels to the sweeps' tolerance, for constant and varying couplings, both designs,
-    // grids with and without the lines on nodes.
-    for text in [TWO_PLUS_TWO_CONSTANT, TWO_PLUS_TWO, ONE_PLUS_THREE] {
+    // kernels to the sweeps' tolerance, for constant and varying couplings, feet half-way
+    // between nodes, both designs, grids with and without the lines on nodes.
+    for text in [
+        TWO_PLUS_TWO_CONSTANT,
+        TWO_PLUS_TWO,
+        ONE_PLUS_THREE,
+        HALF_WAY,
+    ] {
         let s = system(text);
         for design in [Design::Classical, Design::MinimumTime] {
             for nn in [40, 97] {

@@ -22,6 +22,10 @@
 //! with the input path ∫ĝ(1−x) ν(x) dx = μ ∫₀^{1/μ} ĝ(μτ) U(t − τ) dτ taken on the time grid
 //! (every past sample of U; sampling it on the x-grid aliases the compensator). U(t) enters
 //! that integral with the trapezoidal weight μ dt ĝ(0)/2 and is solved for.
+//!
+//! The double integrals of β̂ against ĝ are correlations with the delay line of y, taken by
+//! FFT in O(N log N) a step (`filter_integrals`); the least-squares covariance is
+//! `least_squares`.
 
 use serde::{Deserialize, Serialize};
 

@@ -2,7 +2,7 @@
 //! (whole or one shard) and `backstep dataset merge`, as numpy arrays and files.
 
 use anyhow::Context;
-use backstep_experiment::dataset::{family_dataset, merge_files};
+use backstep_experiment::dataset::{check_out_is_new, family_dataset, merge_files};
 use backstep_experiment::PlantOverrides;
 use backstep_neural::dataset::triangle_coordinates;
 use backstep_neural::{KernelDataset, Shard};
@@ -113,6 +113,9 @@ pub fn merge_datasets<'py>(
     let (files, out) = (paths("files", &files)?, path_opt("out", out.as_ref())?);
     let data = py
         .detach(|| -> anyhow::Result<KernelDataset> {
+            if let Some(out) = &out {
+                check_out_is_new(&files, out)?;
+            }
             let data = merge_files(&files)?;
             if let Some(out) = &out {
                 data.save(out)

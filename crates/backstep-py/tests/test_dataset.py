@@ -20,6 +20,12 @@ def test_shards_merge_into_the_whole_data_set_and_the_command_lines_file(tmp_pat
     merged = backstep.merge_datasets([tmp_path / f"p{i}.safetensors" for i in (2, 0, 1)],
                                      out=tmp_path / "merged.safetensors")
     np.testing.assert_array_equal(merged["m"], whole["m"])
+    # The merged set never replaces one of its shards.
+    shard_bytes = (tmp_path / "p1.safetensors").read_bytes()
+    with pytest.raises(Exception, match="is the input"):
+        backstep.merge_datasets([tmp_path / f"p{i}.safetensors" for i in range(3)],
+                                out=tmp_path / "p1.safetensors")
+    assert (tmp_path / "p1.safetensors").read_bytes() == shard_bytes
     whole_bytes = (tmp_path / "whole.safetensors").read_bytes()
     assert (tmp_path / "merged.safetensors").read_bytes() == whole_bytes
     status, err = cli("dataset", "--samples", "23", "--n", "6", "--seed", "11", "--m-bar", "2.5",

@@ -1,12 +1,19 @@
 //! The march of one kernel row along its characteristics (see the module above for the
 //! geometry).
+//!
+//! No rule of the march depends on the values, so each row compiles its two passes once per
+//! solve ([`PassPlan`]): runs of regular points, each entry one grid row along its
+//! characteristic from one stencil with the point system's inverse shared, and the other
+//! points (near ξ = 0, the diagonal and the jump and kink lines) with their rules as linear
+//! forms over the row's values. The sweeps between the two directions only evaluate them.
 
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::system::System;
 
-/// Largest grid the solver accepts (memory is (n + m)·m·(N+1)(N+2)/2 values, twice).
+/// Largest grid the solver accepts (memory is (n + m)·m·(N+1)(N+2)/2 values, twice, and the
+/// compiled passes, O(N) points of them).
 pub const MAX_N: usize = 8192;
 
 /// Relative change below which the sweeps between the two directions of a row stop.

@@ -48,6 +48,7 @@ pub mod error;
 pub mod grid;
 pub mod io;
 pub mod kernel;
+pub mod margin;
 pub mod nonlinear;
 pub mod plant;
 pub mod sim;
@@ -55,7 +56,7 @@ mod simd;
 pub mod transport;
 
 pub use control::{
-    backstepping_u, At, GainSource, KernelClock, NumericalGains, PlantGainSource, PlantGains,
+    backstepping_u, backstepping_u_reflected, At, GainSource, KernelClock, NumericalGains, PlantGainSource, PlantGains,
     Timed, VaryingGains,
 };
 pub use error::{Error, Result};

@@ -181,3 +181,21 @@ pub fn backstepping_u(g: &Gains, psi: &[f64], phi: &[f64], phi_end: f64) -> Resu
     }
     Ok(h * acc / den)
 }
+
+/// U = −(ρ − ρ̃) ψ(1) + ∫₀¹ α(1,ξ) ψ(ξ) dξ + ∫₀¹ β(1,ξ) φ(ξ) dξ for the plant φ(1) = ρ ψ(1) + U:
+/// the target system keeps z(1) = ρ̃ ψ(1) (docs/actuation.md). The trapezoid's end term
+/// β(1,1) φ(1) holds U, solved exactly as in [`backstepping_u`]:
+/// `U = [−(ρ − ρ̃) ψ_N + h (Σ_j w_j α_j ψ_j + Σ_{j<N} w_j β_j φ_j + w_N β_N ρ ψ_N)] / (1 − w_N β_N)`.
+pub fn backstepping_u_reflected(
+    g: &Gains,
+    psi: &[f64],
+    phi: &[f64],
+    rho: f64,
+    rho_tilde: f64,
+) -> Result<f64> {
+    let n = g.n()?;
+    check_grid_len(n, &[("psi", psi), ("phi", phi)])?;
+    let integral = backstepping_u(g, psi, phi, rho * psi[n])?;
+    let den = 1.0 - 0.5 / n as f64 * g.beta[n];
+    Ok(integral - (rho - rho_tilde) * psi[n] / den)
+}

@@ -38,6 +38,14 @@ pub struct VaryingPlant {
     /// written out).
     #[serde(default = "unit_shapes", skip_serializing_if = "is_unit_shapes")]
     pub g: [Coefficient; 4],
+    /// Proximal reflection ρ at the actuated end: φ(1, t) = ρ ψ(1, t) + U(t), finite. Default
+    /// 0 (φ(1) = U, and then not written out). The kernels do not depend on it.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub reflection: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 fn unit_shapes() -> [Coefficient; 4] {
@@ -63,6 +71,7 @@ impl From<PlantParams> for VaryingPlant {
             q: p.q,
             m: p.m.map(Coefficient::Constant),
             g: unit_shapes(),
+            reflection: 0.0,
         }
     }
 }
@@ -128,6 +137,7 @@ impl VaryingPlant {
     pub fn compile(&self) -> Result<VaryingFns> {
         COMPILATIONS.with(|c| c.set(c.get() + 1));
         finite("q", self.q)?;
+        finite("reflection", self.reflection)?;
         let fns = VaryingFns {
             lambda: self.lambda.compile("lambda")?,
             mu: self.mu.compile("mu")?,
@@ -268,6 +278,7 @@ impl VaryingFamily {
             q: self.q,
             m: theta.map(Coefficient::Constant),
             g: self.g.clone(),
+            reflection: 0.0,
         }
     }
 

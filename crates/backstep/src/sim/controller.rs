@@ -2,7 +2,7 @@
 
 use super::plant::PlantState;
 use super::setup::Setup;
-use crate::control::{backstepping_u, PlantGainSource};
+use crate::control::{backstepping_u, backstepping_u_reflected, PlantGainSource};
 use crate::error::{Error, Result};
 use crate::kernel::canonical::CanonicalEstimate;
 use crate::kernel::Gains;
@@ -76,11 +76,15 @@ impl Controller for OpenLoop {
     }
 }
 
-/// Backstepping with the true m: U = ∫α(1,ξ)ψ dξ + ∫β(1,ξ)φ dξ, gains computed once.
+/// Backstepping with the true m: U = ∫α(1,ξ)ψ dξ + ∫β(1,ξ)φ dξ, gains computed once; for a
+/// plant with the proximal reflection φ(1) = ρ ψ(1) + U, U = −(ρ − ρ̃) ψ(1) + ∫α ψ + ∫β φ
+/// ([`ExactBackstepping::with_reflection`]), which keeps ρ̃ of it in the target system.
 #[derive(Debug, Clone)]
 pub struct ExactBackstepping {
     setup: Setup,
     gains: Gains,
+    /// The plant's reflection ρ and the kept part ρ̃.
+    reflection: (f64, f64),
 }
 
 impl ExactBackstepping {
@@ -92,7 +96,28 @@ impl ExactBackstepping {
         check_source_grid(&setup, source.n())?;
         let mut gains = Gains::zeros(setup.n);
         source.plant_gains(&mut gains)?;
-        Ok(Self { setup, gains })
+        Ok(Self {
+            setup,
+            gains,
+            reflection: (0.0, 0.0),
+        })
+    }
+
+    /// The law for the plant's proximal reflection ρ that keeps ρ̃ of it: the target system's
+    /// φ(1) = ρ̃ ψ(1) (ρ̃ = 0 cancels it, and then the loop is unstable for the smallest
+    /// input delay once 2|qρ| > 1; see docs/actuation.md). Both finite.
+    pub fn with_reflection(mut self, rho: f64, rho_tilde: f64) -> Result<Self> {
+        for (name, v) in [("reflection", rho), ("keep_reflection", rho_tilde)] {
+            if !v.is_finite() {
+                return Err(Error::InvalidParameter {
+                    name: name.into(),
+                    value: v,
+                    reason: "must be finite",
+                });
+            }
+        }
+        self.reflection = (rho, rho_tilde);
+        Ok(self)
     }
 
     /// The gains in use.
@@ -109,7 +134,12 @@ impl Controller for ExactBackstepping {
         Some(&self.setup)
     }
     fn control(&mut self, _t: f64, state: &PlantState) -> Result<f64> {
-        backstepping_u(&self.gains, &state.psi, &state.phi, 0.0)
+        let (rho, rho_tilde) = self.reflection;
+        if rho == 0.0 && rho_tilde == 0.0 {
+            backstepping_u(&self.gains, &state.psi, &state.phi, 0.0)
+        } else {
+            backstepping_u_reflected(&self.gains, &state.psi, &state.phi, rho, rho_tilde)
+        }
     }
 }
 

@@ -2,8 +2,12 @@
 //!
 //! ```text
 //! ψ_t + λ ψ_x = m1 ψ + m2 φ,   ψ(0,t) = q φ(0,t)
-//! φ_t − μ φ_x = m3 ψ + m4 φ,   φ(1,t) = U(t)   (held constant over a step)
+//! φ_t − μ φ_x = m3 ψ + m4 φ,   φ(1,t) = ρ ψ(1,t) + U(t)   (U held constant over a step)
 //! ```
+//!
+//! The proximal reflection ρ ([`PlantSim::with_reflection`]) is 0 unless set; then every
+//! step takes the path of φ(1) = U. With ρ ≠ 0 the outflow ψ(1) of each (predictor and
+//! corrector) stage, which does not depend on φ(1), sets φ(1) = ρ ψ(1) + U at the stage's end.
 //!
 //! With the characteristic scheme the coupling sources are treated by Heun's predictor–corrector
 //! along the characteristics (second order in time); with the upwind scheme by explicit Euler.
@@ -71,6 +75,8 @@ pub struct PlantSim {
     start: PlantState,
     /// Output injection when the stepper runs an observer.
     injection: Option<Injection>,
+    /// Proximal reflection ρ: φ(1) = ρ ψ(1) + U.
+    reflection: f64,
 }
 
 /// The couplings m_i: numbers, or values m_i(x_j) on the nodes.
@@ -167,6 +173,7 @@ impl PlantSim {
                 phi: z,
             },
             injection: None,
+            reflection: 0.0,
         }
     }
 
@@ -195,6 +202,24 @@ impl PlantSim {
     pub(crate) fn with_injection(mut self, injection: Injection) -> Self {
         self.injection = Some(injection);
         self
+    }
+
+    /// The same stepper with the proximal reflection φ(1, t) = ρ ψ(1, t) + U(t).
+    pub fn with_reflection(mut self, rho: f64) -> Result<Self> {
+        if !rho.is_finite() {
+            return Err(Error::InvalidParameter {
+                name: "reflection".into(),
+                value: rho,
+                reason: "must be finite",
+            });
+        }
+        self.reflection = rho;
+        Ok(self)
+    }
+
+    /// The proximal reflection ρ (0 unless set).
+    pub fn reflection(&self) -> f64 {
+        self.reflection
     }
 
     /// The state before the last [`PlantSim::step`].
@@ -231,7 +256,12 @@ impl PlantSim {
     fn substep(&mut self, state: &mut PlantState, u: f64, y: (f64, f64)) {
         let m = &self.m;
         let q = self.q;
+        let rho = self.reflection;
         let old = &self.old;
+        let n = old.psi.len() - 1;
+        // φ(1) = ρ ψ(1) + U at the start of the substep; at its end, first with ψ(1) of the
+        // start (provisional: it only sets node N, which the outflow ψ(1) then replaces).
+        let end_old = if rho == 0.0 { u } else { rho * old.psi[n] + u };
         let inj = self.injection.as_ref();
         let at = |y: f64| inj.map(|i| (i, y));
         sources(
@@ -249,8 +279,14 @@ impl PlantSim {
         let g_psi_old = inflow(old.phi[0], y.0);
         match self.scheme {
             Scheme::Upwind => {
-                self.phi_adv
-                    .step(&old.phi, &self.s_phi, &self.s_phi, u, u, &mut state.phi);
+                self.phi_adv.step(
+                    &old.phi,
+                    &self.s_phi,
+                    &self.s_phi,
+                    end_old,
+                    end_old,
+                    &mut state.phi,
+                );
                 self.psi_adv.step(
                     &old.psi,
                     &self.s_psi,
@@ -259,13 +295,16 @@ impl PlantSim {
                     inflow(state.phi[0], y.1),
                     &mut state.psi,
                 );
+                if rho != 0.0 {
+                    state.phi[n] = rho * state.psi[n] + u;
+                }
             }
             Scheme::Characteristic => {
                 // Predictor: sources frozen at t.
                 self.phi_adv.predict(
                     &old.phi,
                     &self.s_phi,
-                    (u, u),
+                    (end_old, end_old),
                     &mut self.phi_pred,
                     &mut self.phi_feet,
                 );
@@ -276,6 +315,13 @@ impl PlantSim {
                     &mut self.psi_pred,
                     &mut self.psi_feet,
                 );
+                let end_pred = if rho == 0.0 {
+                    u
+                } else {
+                    let end = rho * self.psi_pred[n] + u;
+                    self.phi_pred[n] = end;
+                    end
+                };
                 sources(
                     m,
                     at(y.1),
@@ -289,7 +335,7 @@ impl PlantSim {
                     &self.phi_feet,
                     &self.s_phi,
                     &self.s_phi_pred,
-                    (u, u),
+                    (end_old, end_pred),
                     &mut state.phi,
                 );
                 self.psi_adv.correct(
@@ -299,6 +345,9 @@ impl PlantSim {
                     (g_psi_old, inflow(state.phi[0], y.1)),
                     &mut state.psi,
                 );
+                if rho != 0.0 {
+                    state.phi[n] = rho * state.psi[n] + u;
+                }
             }
         }
     }
@@ -319,6 +368,10 @@ pub trait Stepper {
     fn advance(&mut self, state: &mut PlantState, u: f64) -> Result<()>;
     /// The state before the last [`Stepper::advance`].
     fn previous(&self) -> &PlantState;
+    /// The proximal reflection ρ of φ(1) = ρ ψ(1) + U (0 unless the plant has one).
+    fn reflection(&self) -> f64 {
+        0.0
+    }
     /// Called at every sample t_k with the state and the control U(t_k) about to be held
     /// (a plant that keeps records of its own, in physical units, keeps them here).
     fn record(&mut self, _t: f64, _state: &PlantState, _u: f64) -> Result<()> {
@@ -333,6 +386,9 @@ impl Stepper for PlantSim {
     }
     fn previous(&self) -> &PlantState {
         PlantSim::previous(self)
+    }
+    fn reflection(&self) -> f64 {
+        self.reflection
     }
 }
 

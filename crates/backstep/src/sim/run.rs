@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::actuator::{ActuatorConfig, DelayLine};
 use super::controller::Controller;
 use super::plant::{estimation_error, PlantSim, PlantState, Stepper};
 use super::profile::Profile;
@@ -134,7 +135,12 @@ impl SimConfig {
 
     /// [`SimConfig::plant_sim`] with the plant compiled once.
     pub fn plant_sim_with(&self, plant: &CheckedPlant) -> Result<PlantSim> {
-        PlantSim::for_checked(plant, self.n, self.dt, self.scheme)
+        let sim = PlantSim::for_checked(plant, self.n, self.dt, self.scheme)?;
+        if self.plant.reflection == 0.0 {
+            Ok(sim)
+        } else {
+            sim.with_reflection(self.plant.reflection)
+        }
     }
 
     /// The initial state.
@@ -182,6 +188,34 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// The measured growth rate: the least-squares slope of ln(‖ψ‖ + ‖φ‖) against t over the
+    /// second half of the run, t ∈ [t_end/2, t_end], with that window; samples whose norm is 0
+    /// are left out. `None` with fewer than two samples in the window.
+    pub fn growth_rate(&self) -> Option<(f64, [f64; 2])> {
+        let t_end = *self.t.last()?;
+        let t0 = *self.t.first()?;
+        let from = t0 + 0.5 * (t_end - t0);
+        let points: Vec<(f64, f64)> = self
+            .t
+            .iter()
+            .zip(&self.norm)
+            .filter(|&(&t, &v)| t >= from && v > 0.0 && v.is_finite())
+            .map(|(&t, &v)| (t, v.ln()))
+            .collect();
+        if points.len() < 2 {
+            return None;
+        }
+        let k = points.len() as f64;
+        let (mt, my) = points
+            .iter()
+            .fold((0.0, 0.0), |(a, b), (t, y)| (a + t / k, b + y / k));
+        let (stt, sty) = points.iter().fold((0.0, 0.0), |(a, b), (t, y)| {
+            (a + (t - mt) * (t - mt), b + (t - mt) * (y - my))
+        });
+        let window = [points[0].0, points[points.len() - 1].0];
+        (stt > 0.0).then(|| (sty / stt, window))
+    }
+
     /// Total seconds spent producing gains.
     pub fn kernel_seconds_total(&self) -> f64 {
         self.kernel_seconds.iter().sum()
@@ -209,6 +243,7 @@ pub struct ClosedLoop {
     plant: CheckedPlant,
     setup: Setup,
     clock: Option<KernelClock>,
+    actuator: ActuatorConfig,
 }
 
 impl ClosedLoop {
@@ -221,6 +256,7 @@ impl ClosedLoop {
             plant,
             cfg,
             clock: None,
+            actuator: ActuatorConfig::default(),
         })
     }
 
@@ -245,6 +281,24 @@ impl ClosedLoop {
     pub fn with_kernel_clock(mut self, clock: KernelClock) -> Self {
         self.clock = Some(clock);
         self
+    }
+
+    /// The loop with `actuator` between controller and plant (validated): U computed at t acts
+    /// at t + δ. The plant, the nonlinear plant's records and [`Controller::observe`] see the
+    /// delayed U; [`Trajectory::u`] keeps the computed one.
+    pub fn with_actuator(mut self, actuator: ActuatorConfig) -> Result<Self> {
+        self.actuator = actuator.check()?;
+        Ok(self)
+    }
+
+    /// The actuator between controller and plant.
+    pub fn actuator(&self) -> &ActuatorConfig {
+        &self.actuator
+    }
+
+    /// The true plant's stepper, with its proximal reflection.
+    pub fn plant_sim(&self) -> Result<PlantSim> {
+        self.cfg.plant_sim_with(&self.plant)
     }
 
     /// Run to t_final.
@@ -299,7 +353,7 @@ impl ClosedLoop {
         tr: &mut Trajectory,
         observe: &mut impl FnMut(usize, f64, &PlantState),
     ) -> Result<()> {
-        let mut plant = self.cfg.plant_sim_with(&self.plant)?;
+        let mut plant = self.plant_sim()?;
         self.march_on(
             &mut plant,
             self.cfg.initial_state(),
@@ -324,6 +378,12 @@ impl ClosedLoop {
         let n = cfg.n;
         let steps = cfg.steps();
         let mut clock_seen = 0.0;
+        let rho = plant.reflection();
+        let mut delay = if self.actuator.is_ideal() {
+            None
+        } else {
+            Some(DelayLine::new(self.actuator.delay, cfg.dt)?)
+        };
         for k in 0..=steps {
             let t = k as f64 * cfg.dt;
             let u = controller.control(t, &state)?;
@@ -333,7 +393,13 @@ impl ClosedLoop {
                     what: format!("control U = {u}"),
                 });
             }
-            state.phi[n] = u;
+            // What acts on the plant over [t_k, t_{k+1}).
+            let applied = delay.as_mut().map_or(u, |line| line.push(u));
+            state.phi[n] = if rho == 0.0 {
+                applied
+            } else {
+                rho * state.psi[n] + applied
+            };
             let [pp, ff] = inners([&state.psi, &state.phi], [(0, 0), (1, 1)]);
             let (np, nf) = (pp.sqrt(), ff.sqrt());
             if !(np + nf).is_finite() || np + nf > cfg.divergence_bound {
@@ -370,13 +436,13 @@ impl ClosedLoop {
                 tr.kappa_hat.clear();
                 tr.kappa_hat.extend_from_slice(c.kappa);
             }
-            plant.record(t, &state, u)?;
+            plant.record(t, &state, applied)?;
             observe(k, t, &state);
             if k == steps {
                 break;
             }
-            plant.advance(&mut state, u)?;
-            controller.observe(t, plant.previous(), &state, u)?;
+            plant.advance(&mut state, applied)?;
+            controller.observe(t, plant.previous(), &state, applied)?;
         }
         Ok(())
     }

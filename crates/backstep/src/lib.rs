@@ -56,8 +56,8 @@ mod simd;
 pub mod transport;
 
 pub use control::{
-    backstepping_u, backstepping_u_reflected, At, GainSource, KernelClock, NumericalGains, PlantGainSource, PlantGains,
-    Timed, VaryingGains,
+    backstepping_u, backstepping_u_reflected, At, GainSource, KernelClock, NumericalGains,
+    PlantGainSource, PlantGains, Timed, VaryingGains,
 };
 pub use error::{Error, Result};
 pub use kernel::{

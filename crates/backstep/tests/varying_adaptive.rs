@@ -36,6 +36,7 @@ fn channel() -> SimConfig {
             q: 1.0,
             m: [0.2, 0.3, 0.5, 0.4].map(Coefficient::Constant),
             g: std::array::from_fn(|_| expr("1/(1 - 0.3*x)")),
+            reflection: 0.0,
         },
         t_final: 15.0,
         ..SimConfig::default()
@@ -196,6 +197,7 @@ fn adaptive_control_converges_on_twenty_seeded_varying_plants() {
             q,
             m: theta.map(Coefficient::Constant),
             g: e.map(|e| expr(&format!("1 + {e}*x"))),
+            reflection: 0.0,
         };
         let cfg = SimConfig {
             plant: plant.clone(),

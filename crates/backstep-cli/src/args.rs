@@ -41,3 +41,19 @@ impl PlantArgs {
         self.overrides(m)?.apply(base)
     }
 }
+
+/// The plant's proximal reflection, the part of it the design keeps, and the input delay
+/// (docs/actuation.md); each one given overrides the config.
+#[derive(Debug, Clone, Copy, Default, Args)]
+pub struct ActuationArgs {
+    /// Proximal reflection ρ of the plant: φ(1) = ρ ψ(1) + U [default: the config's, else 0].
+    #[arg(long, value_name = "RHO", allow_hyphen_values = true)]
+    pub reflection: Option<f64>,
+    /// The part ρ̃ of ρ the exact law keeps: U = −(ρ − ρ̃) ψ(1) + ∫α ψ + ∫β φ [default: the
+    /// config's, else 0 = full cancellation].
+    #[arg(long, value_name = "RHO_TILDE", allow_hyphen_values = true)]
+    pub keep_reflection: Option<f64>,
+    /// Input delay δ ≥ 0: U computed at t acts at t + δ [default: the config's, else 0].
+    #[arg(long, value_name = "DELTA", allow_hyphen_values = true)]
+    pub input_delay: Option<f64>,
+}

@@ -15,7 +15,9 @@ use std::process::ExitCode;
 use clap::error::ErrorKind;
 use clap::{Parser, Subcommand};
 
-use commands::{dataset, kernel, linearize, nm, simulate, table, train, train_control_kernel};
+use commands::{
+    dataset, kernel, linearize, margin, nm, simulate, table, train, train_control_kernel,
+};
 
 /// Backstepping boundary control of 2×2 hyperbolic PDEs with numerical or neural gain kernels.
 #[derive(Debug, Parser)]
@@ -45,6 +47,9 @@ enum Command {
     Table(table::TableArgs),
     /// The linear 2×2 plant of a nonlinear model (traffic, channel) as an experiment file.
     Linearize(linearize::LinearizeArgs),
+    /// The delay robustness of the loop with a reflection at the actuated end: spectral
+    /// abscissa, delay_robust, delay_margin.
+    Margin(margin::MarginArgs),
 }
 
 /// clap's multi-line message as one line: the error with the lines that continue it (e.g. the
@@ -79,7 +84,7 @@ fn one_line(e: &clap::Error) -> String {
 
 /// `backstep SUBCOMMAND --help` for the subcommand on the command line, else `backstep --help`.
 fn help_command() -> String {
-    const SUBCOMMANDS: [&str; 7] = [
+    const SUBCOMMANDS: [&str; 8] = [
         "kernel",
         "simulate",
         "dataset",
@@ -87,6 +92,7 @@ fn help_command() -> String {
         "train-control-kernel",
         "table",
         "linearize",
+        "margin",
     ];
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().filter(|a| SUBCOMMANDS.contains(&a.as_str())) {
@@ -135,6 +141,7 @@ fn main() -> ExitCode {
         Command::TrainControlKernel(a) => train_control_kernel::run(a),
         Command::Table(a) => table::run(a),
         Command::Linearize(a) => linearize::run(a),
+        Command::Margin(a) => margin::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

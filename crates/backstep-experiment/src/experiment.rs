@@ -17,6 +17,10 @@
 //! estimator = "gradient"
 //! [proportional]        # controllers::proportional::ProportionalConfig (proportional)
 //! gain = 0.5
+//! [actuator]            # backstep::sim::ActuatorConfig: the input delay
+//! delay = 0.01
+//! [design]              # DesignConfig: the reflection the law keeps (exact)
+//! keep_reflection = 0.3
 //! ```
 //!
 //! Every field is optional; missing ones take the paper's values.
@@ -25,7 +29,7 @@ use std::path::Path;
 
 use anyhow::{anyhow, Context, Result};
 use backstep::adaptive::{AdaptiveConfig, AdaptiveOutputConfig};
-use backstep::sim::{ObserverConfig, SimConfig};
+use backstep::sim::{ActuatorConfig, ObserverConfig, SimConfig};
 use backstep::VaryingPlant;
 use backstep_neural::config::toml_error;
 use backstep_neural::GuardConfig;
@@ -56,6 +60,28 @@ pub struct Experiment {
     /// and that `--plant nonlinear` runs on.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub model: Option<ModelConfig>,
+    /// The actuator between controller and plant: the input delay `delay` (docs/actuation.md).
+    #[serde(skip_serializing_if = "ActuatorConfig::is_ideal")]
+    pub actuator: ActuatorConfig,
+    /// Options of the backstepping design: `keep_reflection` (`exact` only).
+    #[serde(skip_serializing_if = "DesignConfig::is_default")]
+    pub design: DesignConfig,
+}
+
+/// Options of the backstepping design (`[design]`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DesignConfig {
+    /// The part ρ̃ of the plant's proximal reflection ρ the law keeps: U = −(ρ − ρ̃) ψ(1) +
+    /// ∫α ψ + ∫β φ, target φ(1) = ρ̃ ψ(1); finite. Default 0 (full cancellation).
+    pub keep_reflection: f64,
+}
+
+impl DesignConfig {
+    /// Whether it is the default design (full cancellation).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 impl Experiment {
@@ -127,6 +153,13 @@ impl Experiment {
         self.guard.check()?;
         self.observer.check()?;
         self.adaptive_output.check()?;
+        self.actuator.check()?;
+        if !self.design.keep_reflection.is_finite() {
+            anyhow::bail!(
+                "keep_reflection = {} must be a finite number",
+                self.design.keep_reflection
+            );
+        }
         if let Some(m) = &self.model {
             m.check()?;
         }
@@ -154,6 +187,22 @@ mod tests {
         let e = Experiment::parse("[sim]\ndt = \"fast\"\n").unwrap_err();
         assert!(e.contains("dt = \"fast\""), "{e}");
         assert_eq!(Experiment::parse(PAPER).unwrap(), Experiment::default());
+    }
+
+    #[test]
+    fn actuator_and_design_tables_round_trip_and_stay_out_of_the_default_echo() {
+        let text = "[sim.plant]\nlambda = 1.0\nmu = 1.0\nq = 1.0\nm = [0.0, 0.0, 0.0, 0.0]\nreflection = 0.6\n[actuator]\ndelay = 0.01\n[design]\nkeep_reflection = 0.3\n";
+        let exp = Experiment::parse(text).unwrap();
+        assert_eq!(exp.sim.plant.reflection, 0.6);
+        assert_eq!(exp.actuator.delay, 0.01);
+        assert_eq!(exp.design.keep_reflection, 0.3);
+        let back = toml::to_string(&exp).unwrap();
+        assert_eq!(Experiment::parse(&back).unwrap(), exp);
+        let echo = serde_json::to_value(Experiment::default()).unwrap();
+        assert!(echo.get("actuator").is_none() && echo.get("design").is_none());
+        assert!(echo["sim"]["plant"].get("reflection").is_none());
+        let bad = Experiment::parse("[actuator]\ndelay = -1.0\n").unwrap();
+        assert!(bad.check().is_err());
     }
 
     /// 10 000 seeded cases of random bytes and of mutated valid files: the parser and the

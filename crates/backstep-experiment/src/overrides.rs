@@ -244,6 +244,12 @@ pub struct Overrides {
     pub plant_kind: Option<PlantKind>,
     /// `[model]` experiments: the relative amplitude of the initial wave.
     pub amplitude: Option<f64>,
+    /// The plant's proximal reflection ρ: φ(1) = ρ ψ(1) + U (`[sim.plant] reflection`).
+    pub reflection: Option<f64>,
+    /// `exact`: the part ρ̃ of ρ the law keeps (`[design] keep_reflection`).
+    pub keep_reflection: Option<f64>,
+    /// The input delay δ between controller and plant (`[actuator] delay`).
+    pub input_delay: Option<f64>,
 }
 
 impl Overrides {
@@ -294,6 +300,14 @@ impl Overrides {
                 None => bail!("the amplitude of the initial wave belongs to a [model] experiment, and this one has none"),
             }
         }
+        if let Some(rho) = self.reflection {
+            if exp.model.is_some() {
+                bail!("the plant of a [model] experiment is the model's linearisation, whose actuation sets its own reflection: --reflection is for the linear plants");
+            }
+            exp.sim.plant.reflection = rho;
+        }
+        exp.design.keep_reflection = self.keep_reflection.unwrap_or(exp.design.keep_reflection);
+        exp.actuator.delay = self.input_delay.unwrap_or(exp.actuator.delay);
         let sim = &mut exp.sim;
         sim.n = self.n.unwrap_or(sim.n);
         sim.dt = self.dt.unwrap_or(sim.dt);
@@ -354,6 +368,51 @@ mod tests {
             e.to_string(),
             "--seed is only read by --controller output-feedback, --controller adaptive-output-feedback and --controller adaptive-output-feedback-neural"
         );
+    }
+
+    #[test]
+    fn reflection_settings_are_refused_by_the_controllers_without_them() {
+        use crate::RunSpec;
+        let o = Overrides {
+            reflection: Some(0.6),
+            keep_reflection: Some(0.3),
+            t_final: Some(0.01),
+            ..Overrides::default()
+        };
+        let e = RunSpec::new(
+            ControllerKind::Adaptive,
+            Experiment::default(),
+            &o,
+            Spelling::Keyword,
+        )
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "keep_reflection=0.3 is only read by controller=\"exact\" (the other controllers cancel no reflection)"
+        );
+        let o = Overrides {
+            keep_reflection: None,
+            ..o
+        };
+        let e = RunSpec::new(
+            ControllerKind::Adaptive,
+            Experiment::default(),
+            &o,
+            Spelling::Flag,
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("--reflection 0.6: --controller adaptive does not support"),
+            "{e}"
+        );
+        for c in [
+            ControllerKind::Exact,
+            ControllerKind::OpenLoop,
+            ControllerKind::Proportional,
+        ] {
+            assert!(RunSpec::new(c, Experiment::default(), &o, Spelling::Flag).is_ok());
+        }
     }
 
     #[test]

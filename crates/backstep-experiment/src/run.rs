@@ -56,8 +56,9 @@ impl RunSpec {
     ) -> Result<Self> {
         overrides.check_for(controller, spelling)?;
         let experiment = overrides.applied(base)?;
+        check_reflection(controller, &experiment, spelling)?;
         // The loop checks [sim] and compiles the plant, once for the whole run.
-        let sim = ClosedLoop::new(experiment.sim.clone())?;
+        let sim = ClosedLoop::new(experiment.sim.clone())?.with_actuator(experiment.actuator)?;
         experiment.check_controllers()?;
         let mut warnings = Vec::new();
         let (t_final, horizon) = (experiment.sim.t_final, experiment.sim.horizon());
@@ -105,6 +106,43 @@ impl RunSpec {
             plant_kind,
         })
     }
+}
+
+/// Refuse a proximal reflection that `controller` does not know of, and a kept reflection
+/// outside the `exact` law.
+fn check_reflection(
+    controller: ControllerKind,
+    experiment: &Experiment,
+    spelling: Spelling,
+) -> Result<()> {
+    let given = |keyword: &str, flag: &str, v: f64| match spelling {
+        Spelling::Flag => format!("{flag} {v}"),
+        Spelling::Keyword => format!("{keyword}={v}"),
+    };
+    let rho_tilde = experiment.design.keep_reflection;
+    if rho_tilde != 0.0 && controller != ControllerKind::Exact {
+        bail!(
+            "{} is only read by {} (the other controllers cancel no reflection)",
+            given("keep_reflection", "--keep-reflection", rho_tilde),
+            spelling.setting("controller=\"exact\"", "--controller exact"),
+        );
+    }
+    let rho = experiment.sim.plant.reflection;
+    let knows = matches!(
+        controller,
+        ControllerKind::Exact | ControllerKind::OpenLoop | ControllerKind::Proportional
+    );
+    if rho != 0.0 && !knows {
+        bail!(
+            "{}: {} does not support a plant with a proximal reflection yet; use exact, proportional or open-loop",
+            given("reflection", "--reflection", rho),
+            match spelling {
+                Spelling::Flag => format!("--controller {}", controller.name()),
+                Spelling::Keyword => format!("controller=\"{}\"", controller.name()),
+            },
+        );
+    }
+    Ok(())
 }
 
 /// Samples the outputs keep by default; longer runs keep every K-th (K the smallest stride
@@ -313,6 +351,10 @@ pub struct Summary<'a> {
     norm: Vec<f64>,
     u: Vec<f64>,
     final_norm: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    growth_rate: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    growth_window: Option<[f64; 2]>,
     kernel_seconds_total: f64,
     wall_seconds: f64,
     run_seconds: f64,
@@ -494,6 +536,8 @@ impl RunResult {
             norm: pick(&tr.norm),
             u: pick(&tr.u),
             final_norm: tr.norm.last().copied().unwrap_or(f64::NAN),
+            growth_rate: tr.growth_rate().map(|g| g.0),
+            growth_window: tr.growth_rate().map(|g| g.1),
             kernel_seconds_total: tr.kernel_seconds_total(),
             wall_seconds: self.wall_seconds,
             run_seconds: self.run_seconds,

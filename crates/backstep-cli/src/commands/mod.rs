@@ -3,6 +3,7 @@
 pub mod dataset;
 pub mod kernel;
 pub mod linearize;
+pub mod margin;
 pub mod nm;
 pub mod simulate;
 pub mod table;

@@ -17,7 +17,7 @@ use backstep_experiment::{
 use backstep_neural::guard::{Fallback, GuardStep};
 use clap::Args;
 
-use crate::args::PlantArgs;
+use crate::args::{ActuationArgs, PlantArgs};
 use crate::output::{print, write_atomic, write_json, OutputDir};
 use crate::plots::simulate::{
     write_canonical_plots, write_guard_plots, write_neural_plots, write_nonlinear_plots,
@@ -40,6 +40,9 @@ pub struct SimulateArgs {
     /// True couplings m1,m2,m3,m4 of the plant; overrides the config.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub m: Option<Vec<f64>>,
+    /// Reflection at the actuated end, the part the design keeps, the input delay.
+    #[command(flatten)]
+    pub actuation: ActuationArgs,
     /// Grid intervals N (dx = 1/N, 4 ≤ N ≤ 100000: the transport schemes need 4); overrides
     /// the config.
     #[arg(long, allow_hyphen_values = true)]
@@ -142,6 +145,9 @@ impl SimulateArgs {
             save_every: self.save_every,
             plant_kind: self.plant_kind,
             amplitude: self.amplitude,
+            reflection: self.actuation.reflection,
+            keep_reflection: self.actuation.keep_reflection,
+            input_delay: self.actuation.input_delay,
         })
     }
 

@@ -6,7 +6,9 @@ use backstep::sim::ExactBackstepping;
 use super::{plant_gains, Built, ControllerDef, Held};
 use crate::RunSpec;
 
-/// Backstepping with the true plant's own gains (a source asked for no θ).
+/// Backstepping with the true plant's own gains (a source asked for no θ); for a plant with
+/// the proximal reflection ρ, U = −(ρ − ρ̃) ψ(1) + ∫α ψ + ∫β φ with `[design] keep_reflection`
+/// = ρ̃.
 #[derive(Debug, Clone, Copy)]
 pub struct Exact;
 
@@ -21,7 +23,10 @@ impl ControllerDef for Exact {
 
     fn build<'a>(&self, spec: &'a RunSpec, _held: &'a mut Held) -> Result<Built<'a>> {
         let (source, clock, gain_source) = plant_gains(&spec.sim)?;
-        let controller = ExactBackstepping::new(spec.sim.setup(), source)?;
+        let rho = spec.experiment.sim.plant.reflection;
+        let rho_tilde = spec.experiment.design.keep_reflection;
+        let controller =
+            ExactBackstepping::new(spec.sim.setup(), source)?.with_reflection(rho, rho_tilde)?;
         Ok(Built {
             controller: Box::new(controller),
             clock,

@@ -166,3 +166,90 @@ fn without_delay_full_cancellation_converges_in_finite_time() {
     let after = tr.norm[tr.t.iter().position(|&t| t >= 2.0 + 2.0 * DT).unwrap()];
     assert!(after < 1e-12, "{after}");
 }
+
+#[test]
+fn a_plant_with_varying_coefficients_reflects_at_the_actuated_end_too() {
+    // Open loop (U = 0) on λ(x) = 1 + 0.5x, μ(x) = 1.5 − 0.5x, couplings m(x): the boundary node
+    // holds φ(1) = ρ ψ(1) at every sample, and the reflection changes the run.
+    let e = |s: &str| Coefficient::Expression(s.into());
+    let plant = |rho: f64| VaryingPlant {
+        lambda: e("1 + 0.5*x"),
+        mu: e("1.5 - 0.5*x"),
+        m: [e("0.2*x"), e("0.3"), e("0.5 - 0.2*x"), e("0.1")],
+        reflection: rho,
+        ..VaryingPlant::default()
+    };
+    let cfg = |rho: f64| SimConfig {
+        plant: plant(rho),
+        t_final: 2.0,
+        ..SimConfig::default()
+    };
+    let n = cfg(0.0).n;
+    let mut worst = 0.0_f64;
+    let sim = ClosedLoop::new(cfg(0.7)).unwrap();
+    let reflected = sim
+        .run_observed(&mut backstep::sim::OpenLoop, |_, _, s| {
+            worst = worst.max((s.phi[n] - 0.7 * s.psi[n]).abs());
+        })
+        .unwrap();
+    assert_eq!(worst, 0.0);
+    let plain = ClosedLoop::new(cfg(0.0))
+        .unwrap()
+        .run(&mut backstep::sim::OpenLoop)
+        .unwrap();
+    let (a, b) = (reflected.norm.last().unwrap(), plain.norm.last().unwrap());
+    assert!((a - b).abs() > 1e-3 * b, "{a} vs {b}");
+}
+
+/// ‖ψ‖ + ‖φ‖ at t = 1 of the open loop on the paper's couplings with reflection ρ, on N
+/// intervals with dt = `cfl`/N (the characteristic scheme), from data that match both
+/// boundary conditions: ψ0 = 1, φ0 = 1 + a sin x with 1 + a sin 1 = ρ, so ψ0(0) = q φ0(0)
+/// and φ0(1) = ρ ψ0(1).
+fn open_loop_norm(n: usize, rho: f64, cfl: f64) -> f64 {
+    let cfg = SimConfig {
+        plant: VaryingPlant {
+            reflection: rho,
+            ..VaryingPlant::default()
+        },
+        n,
+        dt: cfl / n as f64,
+        t_final: 1.0,
+        psi0: backstep::sim::Profile::Constant { value: 1.0 },
+        phi0: backstep::sim::Profile::Sine {
+            amplitude: (rho - 1.0) / 1.0_f64.sin(),
+            frequency: 1.0,
+            offset: 1.0,
+        },
+        ..SimConfig::default()
+    };
+    let tr = ClosedLoop::new(cfg)
+        .unwrap()
+        .run(&mut backstep::sim::OpenLoop)
+        .unwrap();
+    *tr.norm.last().unwrap()
+}
+
+/// Observed orders log2(|v_i − v_{i+1}| / |v_{i+1} − v_{i+2}|) on N = 50·2^i.
+fn orders(rho: f64, cfl: f64) -> Vec<f64> {
+    let v: Vec<f64> = [50, 100, 200, 400, 800]
+        .map(|n| open_loop_norm(n, rho, cfl))
+        .to_vec();
+    (0..3)
+        .map(|i| ((v[i] - v[i + 1]) / (v[i + 1] - v[i + 2])).abs().log2())
+        .collect()
+}
+
+#[test]
+fn the_reflecting_plant_converges_at_second_order_under_refinement() {
+    // Measured: ρ = 0.5 at CFL 1 (two substeps of ½): 2.07, 2.06, 2.05 (ρ = 0: 2.12, 2.18,
+    // 2.20); at CFL ¼ the reflecting plant is pre-asymptotic on coarse grids: 0.57, 1.42, 1.66
+    // (ρ = 0: 1.81, 1.79, 1.81), its differences 3.6e-6, 2.4e-6, 9.0e-7, 2.9e-7.
+    for p in orders(0.5, 1.0) {
+        assert!((1.8..2.4).contains(&p), "CFL 1: observed order {p}");
+    }
+    let p = orders(0.5, 0.25);
+    assert!(
+        p[1] < p[2] && (1.5..2.5).contains(&p[2]),
+        "CFL ¼: observed orders {p:?}"
+    );
+}

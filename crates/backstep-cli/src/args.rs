@@ -6,7 +6,7 @@ use std::path::Path;
 use anyhow::Result;
 use backstep::VaryingPlant;
 use backstep_experiment::overrides::four;
-use backstep_experiment::{Experiment, PlantOverrides};
+use backstep_experiment::{ActuationOverrides, Experiment, PlantOverrides};
 use clap::Args;
 
 /// The known plant data `--lambda`, `--mu`, `--q`; each one not given keeps its base value
@@ -56,4 +56,15 @@ pub struct ActuationArgs {
     /// Input delay δ ≥ 0: U computed at t acts at t + δ [default: the config's, else 0].
     #[arg(long, value_name = "DELTA", allow_hyphen_values = true)]
     pub input_delay: Option<f64>,
+}
+
+impl ActuationArgs {
+    /// The flags as overrides of the experiment.
+    pub fn overrides(&self) -> ActuationOverrides {
+        ActuationOverrides {
+            reflection: self.reflection,
+            keep_reflection: self.keep_reflection,
+            input_delay: self.input_delay,
+        }
+    }
 }

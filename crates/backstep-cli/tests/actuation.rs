@@ -147,4 +147,12 @@ fn controllers_that_do_not_know_the_reflection_refuse_it_in_one_line() {
     );
     let out = backstep(&["simulate", "--controller", "exact", "--input-delay", "-0.1"]);
     assert_eq!(out.status.code(), Some(1));
+    let nm = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../experiments/nm-paper.toml"
+    );
+    let out = backstep(&["simulate", "--config", nm, "--input-delay", "0.01"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("n + m system does not take them"), "{err}");
 }

@@ -32,5 +32,5 @@ pub mod table;
 pub use controllers::{ControllerDef, ControllerKind};
 pub use experiment::Experiment;
 pub use nonlinear::{ModelConfig, ModelKind, PlantKind};
-pub use overrides::{Overrides, PlantOverrides, Setting, Spelling};
+pub use overrides::{ActuationOverrides, Overrides, PlantOverrides, Setting, Spelling};
 pub use run::{run, Diverged, NonlinearRun, RunResult, RunSpec, Summary};

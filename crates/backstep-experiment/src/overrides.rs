@@ -244,12 +244,39 @@ pub struct Overrides {
     pub plant_kind: Option<PlantKind>,
     /// `[model]` experiments: the relative amplitude of the initial wave.
     pub amplitude: Option<f64>,
+}
+
+/// The reflection at the actuated end, the part of it the design keeps, and the input delay,
+/// each replacing the experiment's when given (docs/actuation.md).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ActuationOverrides {
     /// The plant's proximal reflection ρ: φ(1) = ρ ψ(1) + U (`[sim.plant] reflection`).
     pub reflection: Option<f64>,
     /// `exact`: the part ρ̃ of ρ the law keeps (`[design] keep_reflection`).
     pub keep_reflection: Option<f64>,
     /// The input delay δ between controller and plant (`[actuator] delay`).
     pub input_delay: Option<f64>,
+}
+
+impl ActuationOverrides {
+    /// Whether none is given.
+    pub fn is_empty(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// `exp` with the given values applied (checked with the run, see [`crate::RunSpec::new`]);
+    /// a `[model]` experiment refuses a reflection.
+    pub fn apply(&self, mut exp: Experiment) -> Result<Experiment> {
+        if let Some(rho) = self.reflection {
+            if exp.model.is_some() {
+                bail!("the plant of a [model] experiment is the model's linearisation, whose actuation sets its own reflection: --reflection is for the linear plants");
+            }
+            exp.sim.plant.reflection = rho;
+        }
+        exp.design.keep_reflection = self.keep_reflection.unwrap_or(exp.design.keep_reflection);
+        exp.actuator.delay = self.input_delay.unwrap_or(exp.actuator.delay);
+        Ok(exp)
+    }
 }
 
 impl Overrides {
@@ -300,14 +327,6 @@ impl Overrides {
                 None => bail!("the amplitude of the initial wave belongs to a [model] experiment, and this one has none"),
             }
         }
-        if let Some(rho) = self.reflection {
-            if exp.model.is_some() {
-                bail!("the plant of a [model] experiment is the model's linearisation, whose actuation sets its own reflection: --reflection is for the linear plants");
-            }
-            exp.sim.plant.reflection = rho;
-        }
-        exp.design.keep_reflection = self.keep_reflection.unwrap_or(exp.design.keep_reflection);
-        exp.actuator.delay = self.input_delay.unwrap_or(exp.actuator.delay);
         let sim = &mut exp.sim;
         sim.n = self.n.unwrap_or(sim.n);
         sim.dt = self.dt.unwrap_or(sim.dt);
@@ -373,34 +392,28 @@ mod tests {
     #[test]
     fn reflection_settings_are_refused_by_the_controllers_without_them() {
         use crate::RunSpec;
-        let o = Overrides {
+        let a = ActuationOverrides {
             reflection: Some(0.6),
             keep_reflection: Some(0.3),
+            input_delay: None,
+        };
+        let o = Overrides {
             t_final: Some(0.01),
             ..Overrides::default()
         };
-        let e = RunSpec::new(
-            ControllerKind::Adaptive,
-            Experiment::default(),
-            &o,
-            Spelling::Keyword,
-        )
-        .unwrap_err();
+        let exp = a.apply(Experiment::default()).unwrap();
+        let e = RunSpec::new(ControllerKind::Adaptive, exp, &o, Spelling::Keyword).unwrap_err();
         assert_eq!(
             e.to_string(),
             "keep_reflection=0.3 is only read by controller=\"exact\" (the other controllers cancel no reflection)"
         );
-        let o = Overrides {
+        let a = ActuationOverrides {
             keep_reflection: None,
-            ..o
+            ..a
         };
-        let e = RunSpec::new(
-            ControllerKind::Adaptive,
-            Experiment::default(),
-            &o,
-            Spelling::Flag,
-        )
-        .unwrap_err();
+        let exp = a.apply(Experiment::default()).unwrap();
+        let e =
+            RunSpec::new(ControllerKind::Adaptive, exp.clone(), &o, Spelling::Flag).unwrap_err();
         assert!(
             e.to_string()
                 .starts_with("--reflection 0.6: --controller adaptive does not support"),
@@ -411,8 +424,9 @@ mod tests {
             ControllerKind::OpenLoop,
             ControllerKind::Proportional,
         ] {
-            assert!(RunSpec::new(c, Experiment::default(), &o, Spelling::Flag).is_ok());
+            assert!(RunSpec::new(c, exp.clone(), &o, Spelling::Flag).is_ok());
         }
+        assert!(a.apply(Experiment::traffic().unwrap()).is_err());
     }
 
     #[test]

@@ -145,15 +145,13 @@ impl SimulateArgs {
             save_every: self.save_every,
             plant_kind: self.plant_kind,
             amplitude: self.amplitude,
-            reflection: self.actuation.reflection,
-            keep_reflection: self.actuation.keep_reflection,
-            input_delay: self.actuation.input_delay,
         })
     }
 
     /// The checked run these arguments ask for.
     pub fn spec(&self) -> Result<RunSpec> {
         let base = Experiment::load_or_default(self.config.as_deref())?;
+        let base = self.actuation.overrides().apply(base)?;
         RunSpec::new(self.controller, base, &self.overrides()?, Spelling::Flag)
     }
 }

@@ -9,6 +9,7 @@
 
 mod args;
 mod arrays;
+mod batch;
 mod config;
 mod dataset;
 mod errors;
@@ -38,6 +39,8 @@ fn _backstep(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<operator::NeuralOperator>()?;
     m.add_class::<plant::Plant>()?;
     m.add_class::<nonlinear::NonlinearEpisode>()?;
+    m.add_class::<batch::EpisodeBatch>()?;
+    m.add_class::<batch::PlantBatch>()?;
     m.add("DivergedError", m.py().get_type::<errors::DivergedError>())?;
     let controllers: Vec<&str> = ControllerKind::ALL.iter().map(|c| c.name()).collect();
     m.add("CONTROLLERS", controllers)?;

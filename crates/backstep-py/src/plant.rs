@@ -58,26 +58,9 @@ impl Plant {
         scheme: Text,
         config: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let n = count("n", &n)?;
-        let (dt, scheme) = (real("dt", &dt)?, text("scheme", &scheme)?);
-        let scheme = scheme.as_str();
-        let (lam, mu, q) = crate::kernels::plant_numbers(&lam, &mu, &q)?;
-        let overrides = PlantOverrides {
-            lambda: lam,
-            mu,
-            q,
-            m: m.map(|m| four("m", m)).transpose()?,
-        };
-        let general = overrides.apply(plant(py, config)?).py()?;
-        general.check().py()?;
-        let scheme: Scheme = scheme.parse().map_err(PyValueError::new_err)?;
-        let n = backstep::grid::check_n(n).py()?;
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(PyValueError::new_err(format!(
-                "invalid parameter dt = {dt}: must be finite and > 0"
-            )));
-        }
-        let sim = PlantSim::for_plant(&general, n, dt, scheme).py()?;
+        let scheme = text("scheme", &scheme)?;
+        let (general, sim, n) = build(py, (lam, mu, q, m), &n, &dt, &scheme, config)?;
+        let dt = sim_dt(&dt)?;
         Ok(Self {
             plant: general,
             sim,
@@ -180,6 +163,44 @@ impl Plant {
             self.dt
         )
     }
+}
+
+/// The plant (lam, mu, q, m) over the config's, checked, and its stepper on N intervals with
+/// the control step dt: (plant, stepper, N).
+pub(crate) fn build(
+    py: Python<'_>,
+    (lam, mu, q, m): (Option<Real>, Option<Real>, Option<Real>, Option<Floats>),
+    n: &Int,
+    dt: &Real,
+    scheme: &str,
+    config: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(VaryingPlant, PlantSim, usize)> {
+    let n = count("n", n)?;
+    let dt = sim_dt(dt)?;
+    let (lam, mu, q) = crate::kernels::plant_numbers(&lam, &mu, &q)?;
+    let overrides = PlantOverrides {
+        lambda: lam,
+        mu,
+        q,
+        m: m.map(|m| four("m", m)).transpose()?,
+    };
+    let general = overrides.apply(plant(py, config)?).py()?;
+    general.check().py()?;
+    let scheme: Scheme = scheme.parse().map_err(PyValueError::new_err)?;
+    let n = backstep::grid::check_n(n).py()?;
+    let sim = PlantSim::for_plant(&general, n, dt, scheme).py()?;
+    Ok((general, sim, n))
+}
+
+/// The control step dt: finite and > 0.
+fn sim_dt(dt: &Real) -> PyResult<f64> {
+    let dt = real("dt", dt)?;
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "invalid parameter dt = {dt}: must be finite and > 0"
+        )));
+    }
+    Ok(dt)
 }
 
 /// U = ∫₀¹ α(1,ξ) ψ dξ + ∫₀¹ β(1,ξ) φ dξ on the grid (trapezoidal rule, φ(1) = U solved

@@ -603,3 +603,44 @@ class Plant:
     @property
     def x(self) -> Array:
         """The grid x_j = j/N."""
+
+class EpisodeBatch:
+    """K episodes of the nonlinear plant of a config's ``[model]``, advanced together (the
+    batch under :class:`backstep.vector.TrafficARZVectorEnv`); an observation row is the two
+    fields at the N + 1 grid points, one after the other."""
+
+    def __init__(self, config: Config, num_envs: int, *, sensor_noise: Optional[float] = None) -> None: ...
+    def reset(self, index: Sequence[int], amplitude: Sequence[float], seed: Sequence[int], obs: Array) -> Array:
+        """Start the episodes ``index`` (in parallel) from their waves and noise seeds, write
+        their observations into those rows of ``obs`` (K x 2(N + 1)); their deviations."""
+    def step(self, value: Sequence[float], active: Sequence[bool], obs: Array) -> Tuple[Array, Array, List[Optional[str]]]:
+        """Hold ``value[i]`` at x = L on every episode with ``active[i]`` for one control step
+        (in parallel, GIL released), its observation into row i of ``obs``: (deviation, time,
+        reason), before the step and with the reason where the plant left its physical domain."""
+    def open_loop_values(self) -> Array: ...
+    def backstepping_values(self) -> Array: ...
+    def output_feedback_values(self) -> Array: ...
+    def __len__(self) -> int: ...
+
+class PlantBatch:
+    """K copies of :class:`Plant`, advanced together (the batch under
+    :class:`backstep.vector.HyperbolicVectorEnv`)."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        lam: Optional[float] = None,
+        mu: Optional[float] = None,
+        q: Optional[float] = None,
+        m: Optional[Sequence[float]] = None,
+        n: int = 50,
+        dt: float = 0.005,
+        scheme: str = "characteristic",
+        config: Config = None,
+    ) -> None: ...
+    def reset(self, index: int, psi: npt.ArrayLike, phi: npt.ArrayLike) -> None:
+        """Set plant ``index`` to the state on the grid (length N+1 each)."""
+    def step(self, u: Sequence[float], active: Sequence[bool], state: Array) -> Tuple[Array, Array]:
+        """Hold phi(1) = ``u[i]`` on every plant with ``active[i]`` for one control step (in
+        parallel, GIL released), every state into ``state`` (K x 2 x (N + 1)): (||psi||, ||phi||)."""
+    def __len__(self) -> int: ...

@@ -298,7 +298,18 @@ class BacksteppingPolicy:
 
 ENV_ID = "backstep/Hyperbolic2x2-v0"
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="backstep.gym:HyperbolicEnv")
+    gymnasium.register(
+        id=ENV_ID, entry_point="backstep.gym:HyperbolicEnv", vector_entry_point="backstep.vector:HyperbolicVectorEnv"
+    )
 
 # The traffic environment registers itself as backstep/TrafficARZ-v0.
 import backstep.traffic  # noqa: E402,F401
+
+
+def make_vec(id: str, num_envs: int = 1, **kwargs: Any) -> "gymnasium.vector.VectorEnv":
+    """The native vector environment of ``id`` with ``num_envs`` sub-environments, each
+    ``gymnasium.make(id, **kwargs)``, stepped together in one Rust call (see
+    :mod:`backstep.vector`)."""
+    from backstep import vector
+
+    return vector.make_vec(id, num_envs=num_envs, **kwargs)

@@ -218,4 +218,6 @@ def _amplitude(name: str, value: Any) -> float:
 
 ENV_ID = "backstep/TrafficARZ-v0"
 if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="backstep.traffic:TrafficARZEnv")
+    gymnasium.register(
+        id=ENV_ID, entry_point="backstep.traffic:TrafficARZEnv", vector_entry_point="backstep.vector:TrafficARZVectorEnv"
+    )

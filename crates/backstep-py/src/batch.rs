@@ -15,7 +15,7 @@ use pyo3::prelude::*;
 use rayon::prelude::*;
 
 use crate::args::{count, real_opt, reals, text, Int, Real, Reals, Text};
-use crate::arrays::{vec1, Floats};
+use crate::arrays::{vec1, Floats, Pair1};
 use crate::errors::{is_diverged, one_line, to_py, IntoPy};
 
 /// A buffer of `rows` rows of `cols` values each (C order), as a mutable slice.
@@ -166,19 +166,15 @@ impl EpisodeBatch {
     /// Hold ``value[i]`` at x = L for one control step on every episode i with
     /// ``active[i]``, in parallel, writing its observation into row i of ``obs``. Returns
     /// (deviation, time, reason): after the step, or, where the plant left its physical
-    /// domain, before it with the reason (a string; ``None`` elsewhere), the row untouched.
-    #[allow(clippy::type_complexity)]
+    /// domain, before it with the reason (a string; ``None`` elsewhere), the row untouched:
+    /// ((deviation, time), reason).
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         value: Reals,
         active: Vec<bool>,
         mut obs: PyReadwriteArray2<'py, f64>,
-    ) -> PyResult<(
-        Bound<'py, PyArray1<f64>>,
-        Bound<'py, PyArray1<f64>>,
-        Vec<Option<String>>,
-    )> {
+    ) -> PyResult<(Pair1<'py>, Vec<Option<String>>)> {
         let (k, width) = (self.episodes.len(), self.width());
         let value = per_plant("value", &value, k)?;
         if active.len() != k {
@@ -227,7 +223,7 @@ impl EpisodeBatch {
             .into_iter()
             .collect::<anyhow::Result<Vec<_>>>()
             .map_err(to_py)?;
-        Ok((vec1(py, self.deviation.clone()), vec1(py, time), reasons))
+        Ok(((vec1(py, self.deviation.clone()), vec1(py, time)), reasons))
     }
 
     /// Each episode's open-loop value at x = L (the equilibrium outflow).
@@ -347,7 +343,7 @@ impl PlantBatch {
         u: Reals,
         active: Vec<bool>,
         mut state: PyReadwriteArray3<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    ) -> PyResult<Pair1<'py>> {
         let (k, width) = (self.plants.len(), 2 * (self.n + 1));
         let u = per_plant("u", &u, k)?;
         if active.len() != k {

@@ -613,9 +613,9 @@ class EpisodeBatch:
     def reset(self, index: Sequence[int], amplitude: Sequence[float], seed: Sequence[int], obs: Array) -> Array:
         """Start the episodes ``index`` (in parallel) from their waves and noise seeds, write
         their observations into those rows of ``obs`` (K x 2(N + 1)); their deviations."""
-    def step(self, value: Sequence[float], active: Sequence[bool], obs: Array) -> Tuple[Array, Array, List[Optional[str]]]:
+    def step(self, value: Sequence[float], active: Sequence[bool], obs: Array) -> Tuple[Tuple[Array, Array], List[Optional[str]]]:
         """Hold ``value[i]`` at x = L on every episode with ``active[i]`` for one control step
-        (in parallel, GIL released), its observation into row i of ``obs``: (deviation, time,
+        (in parallel, GIL released), its observation into row i of ``obs``: ((deviation, time),
         reason), before the step and with the reason where the plant left its physical domain."""
     def open_loop_values(self) -> Array: ...
     def backstepping_values(self) -> Array: ...

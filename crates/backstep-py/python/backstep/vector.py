@@ -170,7 +170,7 @@ class TrafficARZVectorEnv(_Batched):
         wanted = self._actions(actions, "the outlet flows in veh/s")
         q = np.clip(wanted, self.low, self.high)
         stepped = ~self._autoreset
-        deviation, time, reasons = self.batch.step(q, stepped.tolist(), self._obs)
+        (deviation, time), reasons = self.batch.step(q, stepped.tolist(), self._obs)
         failed = np.array([r is not None for r in reasons], dtype=np.bool_)
         rewards = -deviation
         terminated = failed.copy()

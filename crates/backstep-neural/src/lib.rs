@@ -39,6 +39,7 @@
 
 use std::path::{Path, PathBuf};
 
+pub mod accuracy;
 pub mod config;
 pub mod control_kernel;
 pub mod dataset;

@@ -47,7 +47,7 @@ impl NeuralObserverGains {
         let plant = plant.check()?;
         let dual = dual_known(&plant, sensor)?;
         let neural = NeuralGains::load(model_dir, &dual, n)?;
-        crate::metrics::check_recorded_accuracy(&neural, &dual.into(), model_dir)?;
+        crate::accuracy::check_recorded_accuracy(&neural, &dual.into(), model_dir)?;
         Ok(Self {
             neural,
             sensor,

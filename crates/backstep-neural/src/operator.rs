@@ -24,7 +24,7 @@ pub fn load_operator(
     n: usize,
 ) -> Result<Box<dyn KernelOperator>> {
     let neural = NeuralGains::load_family(dir, family, n)?;
-    crate::metrics::check_recorded_accuracy(&neural, family, dir)?;
+    crate::accuracy::check_recorded_accuracy(&neural, family, dir)?;
     Ok(Box::new(neural))
 }
 

@@ -19,6 +19,10 @@ times the steps left to T; no observation is ever outside the domain. ``render_m
 deviations of rho (blue) and v (red) and that of the outlet flow (the bar); the environment
 pickles with its episode (rebuilt by replaying its actions).
 
+The road is ``cells`` finite volumes (default 200); ``cells=PDECONTROLGYM_CELLS`` (51) is
+PDEControlGym's resolution, about three times faster per step (docs/python.md gives its cost
+in accuracy). :func:`backstep.gym.make_vec` runs K roads in one Rust call per step.
+
 The initial state is the benchmark's density wave rho*(1 + a sin(3 pi x / L)) at the flow q*,
 a = 0.1; with ``random_amplitude=(lo, hi)`` each reset draws a from the seeded generator.
 The baselines give the action for the current state:
@@ -52,6 +56,8 @@ Q_STAR = RHO_STAR * V_STAR
 MAX_AMPLITUDE = 1 / 3
 #: The most finite volumes.
 MAX_CELLS = 100_000
+#: PDEControlGym's resolution of the road (its traffic environment's 51 nodes), for ``cells=``.
+PDECONTROLGYM_CELLS = 51
 
 
 class TrafficARZEnv(_env.Rebuilt, gymnasium.Env):

@@ -28,7 +28,8 @@ on (the same runs, checks, messages and numbers):
 * :class:`NonlinearEpisode` -- a nonlinear plant (traffic, channel) stepped with the
   physical value at its outlet, beside the baselines' actions;
 * :mod:`backstep.gym` -- the plant as a Gymnasium environment, and
-  :mod:`backstep.traffic` the nonlinear ARZ road (``backstep/TrafficARZ-v0``) (need
+  :mod:`backstep.traffic` the nonlinear ARZ road (``backstep/TrafficARZ-v0``), and
+  :mod:`backstep.vector` K of either stepped in one Rust call (``backstep.gym.make_vec``) (need
   ``gymnasium``);
 * :mod:`backstep.scale` -- data sets, sweeps and environment rollouts as Ray tasks (needs
   ``ray``: ``pip install "backstep-pde[ray]"``).

@@ -74,6 +74,12 @@ def compare(case):
         a, b = vec.step(act), sync.step(act)
         assert data_equivalence(a, b, exact=True), (case, step, a, b)
         ended += int(np.sum(a[2] | a[3]))
+        if step == steps // 2:
+            # A partial reset: the masked sub-environment reseeded, the others untouched.
+            mask = np.arange(k) == 1
+            a = vec.reset(seed=[None, 99] + [None] * (k - 2), options={"reset_mask": mask.copy()})
+            b = sync.reset(seed=[None, 99] + [None] * (k - 2), options={"reset_mask": mask.copy()})
+            assert data_equivalence(a, b, exact=True), (case, "reset_mask", a, b)
     assert ended > 0, "no sub-environment ended: the autoreset went untested"
     return ended
 

@@ -201,3 +201,27 @@ def test_bad_actions_seeds_and_steps_before_reset_are_refused():
         vec.step(np.array([[1.0], [np.nan]]))
     with pytest.raises(ValueError, match="unknown reset options"):
         vec.reset(options={"speed": 1.0})
+
+
+def test_python_runs_while_the_batch_steps():
+    """The batch step releases the GIL: while one step of two fine roads computes (about
+    0.2 s here), the main thread counts; a step that kept the GIL would leave the count at 0."""
+    import threading
+    import time
+
+    vec = bgym.make_vec(TRAFFIC, num_envs=2, cells=6000, T=0.25)
+    vec.reset(seed=0)
+    done = threading.Event()
+
+    def work():
+        vec.step(np.full((2, 1), Q_STAR))
+        done.set()
+
+    worker = threading.Thread(target=work)
+    count = 0
+    worker.start()
+    time.sleep(0.02)  # let the worker enter the Rust call
+    while not done.is_set():
+        count += 1
+    worker.join()
+    assert count > 1000

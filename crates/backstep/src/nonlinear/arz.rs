@@ -95,7 +95,7 @@ impl Arz {
 
     /// The traffic pressure p(ρ) = v_m (ρ/ρ_m)^γ.
     pub fn p(&self, rho: f64) -> f64 {
-        self.v_m * (rho / self.rho_m).powf(self.gamma)
+        self.v_m * power(rho / self.rho_m, self.gamma)
     }
 
     /// The equilibrium speed V(ρ) = v_m − p(ρ).
@@ -105,7 +105,7 @@ impl Arz {
 
     /// The density with p(ρ) = value.
     pub fn p_inverse(&self, value: f64) -> f64 {
-        self.rho_m * (value.max(0.0) / self.v_m).powf(1.0 / self.gamma)
+        self.rho_m * power(value.max(0.0) / self.v_m, 1.0 / self.gamma)
     }
 
     /// The speed v = y/ρ + V(ρ).
@@ -299,6 +299,16 @@ impl Model for Arz {
         let mu = (a.gamma * a.p(a.rho_star) - a.v_star()) / a.length;
         let r = -1.0 / a.tau;
         Ok(PlantParams::new(lambda, mu, -mu / lambda, [r, 0.0, r, 0.0])?.into())
+    }
+}
+
+/// r^γ, with γ = 1 (the default road) as r itself: the same value to the bit (pow is exact
+/// where its result is representable), without the call that took 40 % of a road's step.
+fn power(r: f64, gamma: f64) -> f64 {
+    if gamma == 1.0 {
+        r
+    } else {
+        r.powf(gamma)
     }
 }
 

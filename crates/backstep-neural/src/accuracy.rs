@@ -55,7 +55,7 @@ pub struct Accuracy {
     pub alpha_gains: Quantiles,
     /// ‖β̂ − β‖/‖β‖ on the row x = 1.
     pub beta_gains: Quantiles,
-    /// Mean |α̃| + |β̃| over the triangle ([`Kernels::mean_abs_diff`]).
+    /// Mean |α̃| + |β̃| over the triangle ([`backstep::Kernels::mean_abs_diff`]).
     pub mean_abs_error: Quantiles,
 }
 

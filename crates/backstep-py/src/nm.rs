@@ -149,6 +149,8 @@ pub fn kernels<'py>(
         .py()?;
     let nn = intervals;
     let d = PyDict::new(py);
+    // The classical target (`backstep kernel --design minimum-time` has no keyword here yet).
+    d.set_item("design", "classical")?;
     d.set_item("n", nn)?;
     d.set_item("states_right", n)?;
     d.set_item("states_left", m)?;

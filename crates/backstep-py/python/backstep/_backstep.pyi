@@ -141,6 +141,7 @@ class NmKernelResult(TypedDict):
     """What :func:`kernels` returns for a ``config`` with an n + m ``[system]`` table (the
     JSON keys of ``backstep kernel --config FILE``); ``typing.cast`` the result to it."""
 
+    design: str
     n: int
     states_right: int
     states_left: int

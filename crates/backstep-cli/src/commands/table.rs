@@ -44,7 +44,7 @@ pub struct TableArgs {
 /// Run `backstep table`: the rows from [`backstep_experiment::table::table`], written as
 /// table.json, table.csv and table.md.
 pub fn run(args: &TableArgs) -> Result<()> {
-    let mut out = OutputDir::open(&args.out)?;
+    let out = OutputDir::open(&args.out)?;
     let base = Experiment::load_or_default(args.config.as_deref())?;
     if args.dx.is_empty() {
         anyhow::bail!("--dx needs at least one grid spacing");
@@ -79,12 +79,8 @@ pub fn run(args: &TableArgs) -> Result<()> {
             r.kernel_error_integral,
             r.numerical_final_norm,
             r.neural_final_norm,
-            match (r.guard_fallbacks, r.guard_checks) {
-                (Some(f), Some(c)) => format!("{f} of {c} checks"),
-                _ => "off".to_string(),
-            }
+            guard_cell(r.guard_fallbacks, r.guard_checks)
         );
-        let opt = |v: Option<usize>| v.map_or(String::new(), |v| v.to_string());
         let _ = writeln!(
             csv,
             "{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -98,22 +94,17 @@ pub fn run(args: &TableArgs) -> Result<()> {
             r.kernel_error_integral,
             r.numerical_final_norm,
             r.neural_final_norm,
-            opt(r.guard_checks),
-            opt(r.guard_fallbacks)
+            count_cell(r.guard_checks),
+            count_cell(r.guard_fallbacks)
         );
     }
-    out.clear_previous()?;
-    write_json(&out.file("table.json"), &rows)?;
-    write_atomic(&out.file("table.csv"), csv.as_bytes())?;
-    write_atomic(&out.file("table.md"), md.as_bytes())?;
-    out.finish("backstep table")?;
-    print(&format!("{md}wrote {}\n", args.out.display()))
+    write_tables(args, out, &rows, &csv, &md)
 }
 
 /// table.json, table.csv and table.md of the adaptive output-feedback table.
 fn write_output_feedback(
     args: &TableArgs,
-    mut out: OutputDir,
+    out: OutputDir,
     rows: &[OutputFeedbackRow],
 ) -> Result<()> {
     let mut md = String::from(
@@ -135,12 +126,8 @@ fn write_output_feedback(
             r.kernel_error_mean,
             r.numerical_final_norm,
             r.neural_final_norm,
-            match (r.guard_fallbacks, r.guard_checks) {
-                (Some(f), Some(c)) => format!("{f} of {c} checks"),
-                _ => "off".to_string(),
-            }
+            guard_cell(r.guard_fallbacks, r.guard_checks)
         );
-        let opt = |v: Option<usize>| v.map_or(String::new(), |v| v.to_string());
         let _ = writeln!(
             csv,
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -157,12 +144,36 @@ fn write_output_feedback(
             r.kernel_scale,
             r.numerical_final_norm,
             r.neural_final_norm,
-            opt(r.guard_checks),
-            opt(r.guard_fallbacks)
+            count_cell(r.guard_checks),
+            count_cell(r.guard_fallbacks)
         );
     }
+    write_tables(args, out, &rows, &csv, &md)
+}
+
+/// The guard column of table.md: "F of C checks", or "off" for an unguarded run.
+fn guard_cell(fallbacks: Option<usize>, checks: Option<usize>) -> String {
+    match (fallbacks, checks) {
+        (Some(f), Some(c)) => format!("{f} of {c} checks"),
+        _ => "off".to_string(),
+    }
+}
+
+/// A count of table.csv, empty where the run has none.
+fn count_cell(v: Option<usize>) -> String {
+    v.map_or(String::new(), |v| v.to_string())
+}
+
+/// Write table.json (the rows), table.csv and table.md into `out`, and print the Markdown.
+fn write_tables(
+    args: &TableArgs,
+    mut out: OutputDir,
+    rows: &impl serde::Serialize,
+    csv: &str,
+    md: &str,
+) -> Result<()> {
     out.clear_previous()?;
-    write_json(&out.file("table.json"), &rows)?;
+    write_json(&out.file("table.json"), rows)?;
     write_atomic(&out.file("table.csv"), csv.as_bytes())?;
     write_atomic(&out.file("table.md"), md.as_bytes())?;
     out.finish("backstep table")?;

@@ -65,6 +65,36 @@ impl ActuationArgs {
             reflection: self.reflection,
             keep_reflection: self.keep_reflection,
             input_delay: self.input_delay,
+            ..ActuationOverrides::default()
+        }
+    }
+}
+
+/// The actuator between controller and plant besides its delay: zero-order hold, saturation
+/// and rate limit (docs/actuation.md); each one given overrides the config's `[actuator]`.
+#[derive(Debug, Clone, Copy, Default, Args)]
+pub struct ActuatorArgs {
+    /// Zero-order hold of period H: U updated at the multiples of H (a whole number of steps
+    /// dt, at least one) and held between [default: the config's, else none].
+    #[arg(long, value_name = "H", allow_hyphen_values = true)]
+    pub hold: Option<f64>,
+    /// Saturation: |U| ≤ UMAX on what reaches the plant [default: the config's, else none].
+    #[arg(long, value_name = "UMAX", allow_hyphen_values = true)]
+    pub saturation: Option<f64>,
+    /// Rate limit: |dU/dt| ≤ R on what reaches the plant, per control step [default: the
+    /// config's, else none].
+    #[arg(long, value_name = "R", allow_hyphen_values = true)]
+    pub rate_limit: Option<f64>,
+}
+
+impl ActuatorArgs {
+    /// `overrides` with these flags added.
+    pub fn overrides(&self, overrides: ActuationOverrides) -> ActuationOverrides {
+        ActuationOverrides {
+            hold: self.hold,
+            saturation: self.saturation,
+            rate_limit: self.rate_limit,
+            ..overrides
         }
     }
 }

@@ -246,8 +246,9 @@ pub struct Overrides {
     pub amplitude: Option<f64>,
 }
 
-/// The reflection at the actuated end, the part of it the design keeps, and the input delay,
-/// each replacing the experiment's when given (docs/actuation.md).
+/// The reflection at the actuated end, the part of it the design keeps, and the actuator
+/// (delay, hold, rate limit, saturation), each replacing the experiment's when given
+/// (docs/actuation.md).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ActuationOverrides {
     /// The plant's proximal reflection ρ: φ(1) = ρ ψ(1) + U (`[sim.plant] reflection`).
@@ -256,6 +257,12 @@ pub struct ActuationOverrides {
     pub keep_reflection: Option<f64>,
     /// The input delay δ between controller and plant (`[actuator] delay`).
     pub input_delay: Option<f64>,
+    /// The period H of the zero-order hold (`[actuator] hold`).
+    pub hold: Option<f64>,
+    /// The bound U_max on what reaches the plant (`[actuator] saturation`).
+    pub saturation: Option<f64>,
+    /// The bound R on |dU/dt| of what reaches the plant (`[actuator] rate_limit`).
+    pub rate_limit: Option<f64>,
 }
 
 impl ActuationOverrides {
@@ -274,7 +281,11 @@ impl ActuationOverrides {
             exp.sim.plant.reflection = rho;
         }
         exp.design.keep_reflection = self.keep_reflection.unwrap_or(exp.design.keep_reflection);
-        exp.actuator.delay = self.input_delay.unwrap_or(exp.actuator.delay);
+        let a = &mut exp.actuator;
+        a.delay = self.input_delay.unwrap_or(a.delay);
+        a.hold = self.hold.unwrap_or(a.hold);
+        a.saturation = self.saturation.or(a.saturation);
+        a.rate_limit = self.rate_limit.or(a.rate_limit);
         Ok(exp)
     }
 }
@@ -395,7 +406,7 @@ mod tests {
         let a = ActuationOverrides {
             reflection: Some(0.6),
             keep_reflection: Some(0.3),
-            input_delay: None,
+            ..ActuationOverrides::default()
         };
         let o = Overrides {
             t_final: Some(0.01),

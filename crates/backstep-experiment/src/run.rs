@@ -355,6 +355,7 @@ pub struct Summary<'a> {
     growth_rate: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     growth_window: Option<[f64; 2]>,
+    actuator: ActuatorSummary,
     kernel_seconds_total: f64,
     wall_seconds: f64,
     run_seconds: f64,
@@ -414,6 +415,24 @@ impl Summary<'_> {
     pub fn insert(&mut self, key: &str, value: serde_json::Value) {
         self.extra.insert(key.to_string(), value);
     }
+}
+
+/// The `actuator` object of a summary: the settings that shape the input and what they did,
+/// as fractions of the control steps t_k, k = 0..=steps.
+#[derive(Debug, Serialize)]
+pub struct ActuatorSummary {
+    /// The input delay δ.
+    delay: f64,
+    /// The hold period H (0: none, U updated at every step).
+    hold: f64,
+    /// Steps where |U| was cut to the saturation.
+    saturated_fraction: f64,
+    /// Steps where the step of U was cut to R dt.
+    rate_limited_fraction: f64,
+    /// Updates of the held value (every step without a hold).
+    events: usize,
+    /// Shortest time between two updates (H with a periodic hold, dt without).
+    min_event_interval: Option<f64>,
 }
 
 /// The `nonlinear` object of a summary: the model and the units of its outputs.
@@ -538,6 +557,14 @@ impl RunResult {
             final_norm: tr.norm.last().copied().unwrap_or(f64::NAN),
             growth_rate: tr.growth_rate().map(|g| g.0),
             growth_window: tr.growth_rate().map(|g| g.1),
+            actuator: ActuatorSummary {
+                delay: exp.actuator.delay,
+                hold: exp.actuator.hold,
+                saturated_fraction: tr.actuator.saturated_fraction(),
+                rate_limited_fraction: tr.actuator.rate_limited_fraction(),
+                events: tr.actuator.events,
+                min_event_interval: tr.actuator.min_event_interval,
+            },
             kernel_seconds_total: tr.kernel_seconds_total(),
             wall_seconds: self.wall_seconds,
             run_seconds: self.run_seconds,

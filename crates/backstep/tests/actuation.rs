@@ -38,7 +38,10 @@ fn transport(rho: f64, t_final: f64) -> SimConfig {
 fn run(rho: f64, rho_tilde: f64, delay: f64, t_final: f64) -> backstep::sim::Trajectory {
     let sim = ClosedLoop::new(transport(rho, t_final))
         .unwrap()
-        .with_actuator(ActuatorConfig { delay })
+        .with_actuator(ActuatorConfig {
+            delay,
+            ..ActuatorConfig::default()
+        })
         .unwrap();
     let setup = sim.setup();
     let gains = setup.actual_gains(sim.plant()).unwrap();
@@ -139,7 +142,10 @@ fn the_boundary_holds_the_reflection_and_the_delayed_law() {
     let (rho, n) = (0.6, 200);
     let sim = ClosedLoop::new(transport(rho, 1.0))
         .unwrap()
-        .with_actuator(ActuatorConfig { delay: DELTA })
+        .with_actuator(ActuatorConfig {
+            delay: DELTA,
+            ..ActuatorConfig::default()
+        })
         .unwrap();
     let setup = sim.setup();
     let gains = setup.actual_gains(sim.plant()).unwrap();

@@ -11,13 +11,13 @@ use backstep::sim::Trajectory;
 use backstep::transport::Scheme;
 use backstep::GainSource;
 use backstep_experiment::{
-    run as run_experiment, ControllerKind, Experiment, NonlinearRun, Overrides, PlantKind,
-    RunResult, RunSpec, Spelling,
+    run as run_experiment, ActuationOverrides, ControllerKind, Experiment, NonlinearRun, Overrides,
+    PlantKind, RunResult, RunSpec, Spelling,
 };
 use backstep_neural::guard::{Fallback, GuardStep};
 use clap::Args;
 
-use crate::args::{ActuationArgs, PlantArgs};
+use crate::args::{ActuationArgs, ActuatorArgs, PlantArgs};
 use crate::output::{print, write_atomic, write_json, OutputDir};
 use crate::plots::simulate::{
     write_canonical_plots, write_guard_plots, write_neural_plots, write_nonlinear_plots,
@@ -43,6 +43,10 @@ pub struct SimulateArgs {
     /// Reflection at the actuated end, the part the design keeps, the input delay.
     #[command(flatten)]
     pub actuation: ActuationArgs,
+    /// The actuator's hold, saturation and rate limit (boxed: the flags of `simulate` are
+    /// many).
+    #[command(flatten)]
+    pub actuator: Box<ActuatorArgs>,
     /// Grid intervals N (dx = 1/N, 4 ≤ N ≤ 100000: the transport schemes need 4); overrides
     /// the config.
     #[arg(long, allow_hyphen_values = true)]
@@ -148,10 +152,15 @@ impl SimulateArgs {
         })
     }
 
+    /// The reflection, the kept part and the actuator flags as overrides of the experiment.
+    pub fn actuation_overrides(&self) -> ActuationOverrides {
+        self.actuator.overrides(self.actuation.overrides())
+    }
+
     /// The checked run these arguments ask for.
     pub fn spec(&self) -> Result<RunSpec> {
         let base = Experiment::load_or_default(self.config.as_deref())?;
-        let base = self.actuation.overrides().apply(base)?;
+        let base = self.actuation_overrides().apply(base)?;
         RunSpec::new(self.controller, base, &self.overrides()?, Spelling::Flag)
     }
 }

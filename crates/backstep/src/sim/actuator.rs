@@ -1,13 +1,25 @@
-//! The actuator between controller and plant: an input delay.
+//! The actuator between controller and plant: an input delay, a zero-order hold, a rate limit
+//! and a saturation, composed in that order.
 //!
 //! ```text
-//! U_applied(t) = U(t − δ),   U(t) = 0 for t < 0
+//! v(t)   = U(t − δ)                                  delay line (U = 0 for t < 0)
+//! h(t)   = v(t_j),  t_j = j H ≤ t < t_j + H           zero-order hold of period H
+//! r_k    = s_{k−1} + clamp(h_k − s_{k−1}, −R dt, R dt)   rate limit |dU/dt| ≤ R (s_{−1} = 0)
+//! s_k    = clamp(r_k, −U_max, U_max)                  saturation: what reaches the plant
 //! ```
 //!
-//! The control is computed at the samples t_k = k dt and held over each step, so the delay
-//! line lives on the control grid: with δ = (d + f) dt, d whole and 0 ≤ f < 1, the value
-//! held over [t_k, t_{k+1}) is the linear interpolation (1 − f) U_{k−d} + f U_{k−d−1}
-//! (exact when δ is a multiple of dt).
+//! The control is computed at the samples t_k = k dt and held over each step, so every stage
+//! lives on the control grid. With δ = (d + f) dt, d whole and 0 ≤ f < 1, the delay line holds
+//! the linear interpolation (1 − f) U_{k−d} + f U_{k−d−1} over [t_k, t_{k+1}) (exact when δ is
+//! a multiple of dt). The hold samples the delayed signal at the multiples of H, which must be
+//! a whole number of steps dt (H/dt within 10⁻⁹ of a whole number counts as one). The rate
+//! limiter starts from rest (U = 0 before t = 0, as the delay line does) and limits the step
+//! from what reached the plant at the previous sample, so a saturated actuator does not wind
+//! up; the saturation, being 1-Lipschitz, keeps the rate bound. The two clamps commute on the
+//! output (both clamp to intervals that meet, as |s_{k−1}| ≤ U_max), so what the counts of
+//! [`ActuatorStats`] say is which bound stopped the output from following the command: the
+//! saturation when |h_k| > U_max, the rate limit when the step to clamp(h_k, ±U_max) exceeds
+//! R dt.
 
 use std::collections::VecDeque;
 
@@ -15,34 +27,86 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
-/// Settings of the actuator (`[actuator]`). `Default` is the ideal actuator: U acts at once.
+/// Settings of the actuator (`[actuator]`). `Default` is the ideal actuator: U acts at once,
+/// at every step, unbounded.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ActuatorConfig {
     /// Input delay δ ≥ 0 (time units): U computed at t acts at t + δ. Default 0.
     pub delay: f64,
+    /// Period H of the zero-order hold: U updated at the multiples of H and held between; 0
+    /// (the default) updates at every step dt, else H ≥ dt, a whole number of steps.
+    pub hold: f64,
+    /// Saturation U_max > 0: |U| ≤ U_max on what reaches the plant. Default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub saturation: Option<f64>,
+    /// Rate limit R > 0: |U_k − U_{k−1}| ≤ R dt on what reaches the plant. Default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rate_limit: Option<f64>,
 }
 
 impl ActuatorConfig {
     /// Whether U acts at once, unchanged.
     pub fn is_ideal(&self) -> bool {
-        self.delay == 0.0
+        *self == Self::default()
     }
 
-    /// Validate: δ finite and ≥ 0.
+    /// Validate: δ finite and ≥ 0, H finite and ≥ 0, U_max and R finite and > 0.
     pub fn check(&self) -> Result<Self> {
+        let bad = |name: &str, value: f64, reason| Error::InvalidParameter {
+            name: name.into(),
+            value,
+            reason,
+        };
         if !(self.delay.is_finite() && self.delay >= 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "delay".into(),
-                value: self.delay,
-                reason: "the input delay must be a finite number ≥ 0",
-            });
+            return Err(bad(
+                "delay",
+                self.delay,
+                "the input delay must be a finite number ≥ 0",
+            ));
+        }
+        if !(self.hold.is_finite() && self.hold >= 0.0) {
+            return Err(bad(
+                "hold",
+                self.hold,
+                "the hold period must be a finite number ≥ 0 (0: no hold)",
+            ));
+        }
+        for (name, v) in [
+            ("saturation", self.saturation),
+            ("rate_limit", self.rate_limit),
+        ] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(bad(name, v, "must be a finite number > 0"));
+            }
         }
         Ok(*self)
     }
+
+    /// The hold period in whole control steps: 1 without a hold. Fails when H < dt or H/dt is
+    /// not a whole number (within 10⁻⁹ relative).
+    pub fn hold_steps(&self, dt: f64) -> Result<usize> {
+        if self.hold == 0.0 {
+            return Ok(1);
+        }
+        let steps = self.hold / dt;
+        let whole = steps.round();
+        if steps < 1.0 - WHOLE || whole > 1e8 || (steps - whole).abs() > WHOLE * steps.max(1.0) {
+            return Err(Error::InvalidParameter {
+                name: "hold".into(),
+                value: self.hold,
+                reason: if steps < 1.0 - WHOLE {
+                    "the hold period must be at least one control step dt"
+                } else {
+                    "the hold period must be a whole number of control steps dt (at most 10⁸)"
+                },
+            });
+        }
+        Ok(whole as usize)
+    }
 }
 
-/// Relative distance from a whole number of steps under which δ/dt counts as whole.
+/// Relative distance from a whole number of steps under which δ/dt or H/dt counts as whole.
 const WHOLE: f64 = 1e-9;
 
 /// The delay line U(t_k) ↦ U(t_k − δ) on the control grid of step dt.
@@ -59,7 +123,11 @@ pub struct DelayLine {
 impl DelayLine {
     /// The line for delay δ ≥ 0 and step dt > 0.
     pub fn new(delay: f64, dt: f64) -> Result<Self> {
-        ActuatorConfig { delay }.check()?;
+        ActuatorConfig {
+            delay,
+            ..ActuatorConfig::default()
+        }
+        .check()?;
         let steps = delay / dt;
         if !steps.is_finite() || steps > 1e8 {
             return Err(Error::InvalidParameter {
@@ -96,6 +164,122 @@ impl DelayLine {
     }
 }
 
+/// What the actuator did over a run: counts of control steps (samples t_k, k = 0..=steps).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ActuatorStats {
+    /// Control steps seen.
+    pub samples: usize,
+    /// Steps where the command exceeded the saturation (|h_k| > U_max).
+    pub saturated: usize,
+    /// Steps where the rate limit cut the step to the bounded command
+    /// (|clamp(h_k, ±U_max) − s_{k−1}| > R dt).
+    pub rate_limited: usize,
+    /// Updates of the held value (every step without a hold).
+    pub events: usize,
+    /// Shortest time between two updates (`None` with fewer than two).
+    pub min_event_interval: Option<f64>,
+}
+
+impl ActuatorStats {
+    /// `saturated / samples` (0 before the first sample).
+    pub fn saturated_fraction(&self) -> f64 {
+        fraction(self.saturated, self.samples)
+    }
+
+    /// `rate_limited / samples` (0 before the first sample).
+    pub fn rate_limited_fraction(&self) -> f64 {
+        fraction(self.rate_limited, self.samples)
+    }
+}
+
+fn fraction(count: usize, of: usize) -> f64 {
+    if of == 0 {
+        0.0
+    } else {
+        count as f64 / of as f64
+    }
+}
+
+/// The actuator of one run: [`ActuatorConfig`] on the control grid of step dt.
+#[derive(Debug, Clone)]
+pub struct Actuator {
+    dt: f64,
+    delay: Option<DelayLine>,
+    /// Hold period in steps (1: every step).
+    period: usize,
+    held: f64,
+    /// R dt.
+    rate_step: Option<f64>,
+    saturation: Option<f64>,
+    /// What reached the plant at the previous sample (0 before t = 0).
+    last: f64,
+    /// The step of the last update.
+    last_event: Option<usize>,
+    stats: ActuatorStats,
+}
+
+impl Actuator {
+    /// The actuator of `cfg` (validated) for control step dt > 0.
+    pub fn new(cfg: &ActuatorConfig, dt: f64) -> Result<Self> {
+        let cfg = cfg.check()?;
+        Ok(Self {
+            dt,
+            delay: (cfg.delay != 0.0)
+                .then(|| DelayLine::new(cfg.delay, dt))
+                .transpose()?,
+            period: cfg.hold_steps(dt)?,
+            held: 0.0,
+            rate_step: cfg.rate_limit.map(|r| r * dt),
+            saturation: cfg.saturation,
+            last: 0.0,
+            last_event: None,
+            stats: ActuatorStats::default(),
+        })
+    }
+
+    /// Push U(t_k), k = 0, 1, … in order, and return what acts on the plant over
+    /// [t_k, t_{k+1}); `event` is set when the held value was updated at t_k.
+    pub fn push(&mut self, k: usize, u: f64) -> (f64, bool) {
+        let v = self.delay.as_mut().map_or(u, |line| line.push(u));
+        let event = k.is_multiple_of(self.period);
+        if event {
+            self.held = v;
+            self.stats.events += 1;
+            if let Some(prev) = self.last_event {
+                let gap = (k - prev) as f64 * self.dt;
+                let min = self.stats.min_event_interval.get_or_insert(gap);
+                *min = min.min(gap);
+            }
+            self.last_event = Some(k);
+        }
+        // Saturation, then the step from the last output: the same output as the rate limit
+        // first (both clamp to intervals that meet, since |s_{k−1}| ≤ U_max), and the
+        // counts say which bound stopped the output from following the command.
+        let mut s = self.held;
+        if let Some(max) = self.saturation {
+            if s.abs() > max {
+                s = max.copysign(s);
+                self.stats.saturated += 1;
+            }
+        }
+        if let Some(step) = self.rate_step {
+            let change = s - self.last;
+            if change.abs() > step {
+                s = self.last + step.copysign(change);
+                self.stats.rate_limited += 1;
+            }
+        }
+        self.stats.samples += 1;
+        self.last = s;
+        (s, event)
+    }
+
+    /// What the actuator did so far.
+    pub fn stats(&self) -> ActuatorStats {
+        self.stats
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -114,10 +298,80 @@ mod tests {
     }
 
     #[test]
-    fn negative_and_non_finite_delays_are_refused() {
+    fn negative_and_non_finite_settings_are_refused() {
         for d in [-0.1, f64::NAN, f64::INFINITY] {
             assert!(DelayLine::new(d, 0.01).is_err());
-            assert!(ActuatorConfig { delay: d }.check().is_err());
+            let cfg = ActuatorConfig::default();
+            assert!(ActuatorConfig { delay: d, ..cfg }.check().is_err());
+            assert!(ActuatorConfig { hold: d, ..cfg }.check().is_err());
+            assert!(ActuatorConfig {
+                saturation: Some(d),
+                ..cfg
+            }
+            .check()
+            .is_err());
+            assert!(ActuatorConfig {
+                rate_limit: Some(d),
+                ..cfg
+            }
+            .check()
+            .is_err());
         }
+        let zero = ActuatorConfig {
+            saturation: Some(0.0),
+            ..ActuatorConfig::default()
+        };
+        assert!(zero.check().is_err());
+    }
+
+    #[test]
+    fn hold_is_a_whole_number_of_steps_at_least_one() {
+        let at = |hold: f64| ActuatorConfig {
+            hold,
+            ..ActuatorConfig::default()
+        };
+        assert_eq!(at(0.0).hold_steps(0.005).unwrap(), 1);
+        assert_eq!(at(0.005).hold_steps(0.005).unwrap(), 1);
+        assert_eq!(at(0.04).hold_steps(0.005).unwrap(), 8);
+        assert_eq!(at(0.1).hold_steps(0.01).unwrap(), 10);
+        let e = at(0.004).hold_steps(0.005).unwrap_err().to_string();
+        assert!(e.contains("at least one control step"), "{e}");
+        let e = at(0.0075).hold_steps(0.005).unwrap_err().to_string();
+        assert!(e.contains("whole number of control steps"), "{e}");
+    }
+
+    #[test]
+    fn hold_rate_limit_and_saturation_compose_in_order() {
+        let cfg = ActuatorConfig {
+            hold: 0.2,
+            rate_limit: Some(10.0),
+            saturation: Some(1.5),
+            ..ActuatorConfig::default()
+        };
+        // dt = 0.1: the hold keeps every other value; R dt = 1; |U| ≤ 1.5.
+        let mut a = Actuator::new(&cfg, 0.1).unwrap();
+        let u = [3.0, 9.0, -2.0, 9.0, 0.5, 9.0];
+        let out: Vec<(f64, bool)> = u.iter().enumerate().map(|(k, &u)| a.push(k, u)).collect();
+        // held: 3 3 −2 −2 0.5 0.5, saturated 1.5 1.5 −1.5 −1.5 0.5 0.5, steps of at most 1
+        // from 0: 1 1.5 0.5 −0.5 0.5 0.5.
+        let s: Vec<f64> = out.iter().map(|o| o.0).collect();
+        assert_eq!(s, [1.0, 1.5, 0.5, -0.5, 0.5, 0.5]);
+        let events: Vec<bool> = out.iter().map(|o| o.1).collect();
+        assert_eq!(events, [true, false, true, false, true, false]);
+        let st = a.stats();
+        assert_eq!((st.samples, st.events), (6, 3));
+        assert_eq!((st.rate_limited, st.saturated), (3, 4));
+        assert_eq!(st.min_event_interval, Some(2.0 * 0.1));
+    }
+
+    #[test]
+    fn the_ideal_actuator_passes_u_unchanged_at_every_step() {
+        let mut a = Actuator::new(&ActuatorConfig::default(), 0.01).unwrap();
+        for (k, u) in [1.25, -3.0, 1e6].into_iter().enumerate() {
+            assert_eq!(a.push(k, u), (u, true));
+        }
+        let st = a.stats();
+        assert_eq!((st.events, st.saturated, st.rate_limited), (3, 0, 0));
+        assert_eq!(st.min_event_interval, Some(0.01));
     }
 }

@@ -1,7 +1,8 @@
 //! Closed-loop simulation: the plant stepper, controllers, and the run loop with its records.
 //!
 //! * [`plant`] — time stepping of (ψ, φ) with a chosen [`crate::transport::Scheme`].
-//! * [`actuator`] — [`ActuatorConfig`]: the input delay between controller and plant.
+//! * [`actuator`] — [`ActuatorConfig`] and [`Actuator`]: delay, zero-order hold, rate limit and
+//!   saturation between controller and plant.
 //! * [`controller`] — the [`Controller`] trait, open loop U = 0 and exact-parameter backstepping.
 //! * [`setup`] — [`Setup`]: the known plant, grid, step and scheme a controller is built for.
 //! * [`observer`] — [`Observer`]: the plant copy with output injection from one boundary
@@ -20,7 +21,7 @@ pub mod run;
 pub mod sensor;
 pub mod setup;
 
-pub use actuator::{ActuatorConfig, DelayLine};
+pub use actuator::{Actuator, ActuatorConfig, ActuatorStats, DelayLine};
 pub use controller::{Controller, ExactBackstepping, OpenLoop};
 pub use observer::Observer;
 pub use output_feedback::{ObserverConfig, OutputFeedback};

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::actuator::{ActuatorConfig, DelayLine};
+use super::actuator::{Actuator, ActuatorConfig, ActuatorStats};
 use super::controller::Controller;
 use super::plant::{estimation_error, PlantSim, PlantState, Stepper};
 use super::profile::Profile;
@@ -182,6 +182,16 @@ pub struct Trajectory {
     /// κ̂(x_j) at the last recorded step.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub kappa_hat: Vec<f64>,
+    /// What reached the plant over [t_k, t_{k+1}) when the actuator is not ideal (delayed,
+    /// held, rate-limited, saturated U; empty for the ideal actuator, where it is `u`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub applied: Vec<f64>,
+    /// The times the held value was updated, with a hold (empty without: every t_k).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<f64>,
+    /// What the actuator did: counts of saturated and rate-limited steps, events.
+    #[serde(default)]
+    pub actuator: ActuatorStats,
     /// Seconds spent producing gains (or control kernels) at step k (empty unless the loop
     /// has a [`KernelClock`], see [`ClosedLoop::with_kernel_clock`]).
     pub kernel_seconds: Vec<f64>,
@@ -283,11 +293,13 @@ impl ClosedLoop {
         self
     }
 
-    /// The loop with `actuator` between controller and plant (validated): U computed at t acts
-    /// at t + δ. The plant, the nonlinear plant's records and [`Controller::observe`] see the
-    /// delayed U; [`Trajectory::u`] keeps the computed one.
+    /// The loop with `actuator` between controller and plant (validated against the loop's
+    /// dt): delay, hold, rate limit, saturation ([`super::actuator`]). The plant, the
+    /// nonlinear plant's records and [`Controller::observe`] see what the actuator lets
+    /// through; [`Trajectory::u`] keeps the computed U and [`Trajectory::applied`] the other.
     pub fn with_actuator(mut self, actuator: ActuatorConfig) -> Result<Self> {
-        self.actuator = actuator.check()?;
+        Actuator::new(&actuator, self.cfg.dt)?;
+        self.actuator = actuator;
         Ok(self)
     }
 
@@ -379,11 +391,9 @@ impl ClosedLoop {
         let steps = cfg.steps();
         let mut clock_seen = 0.0;
         let rho = plant.reflection();
-        let mut delay = if self.actuator.is_ideal() {
-            None
-        } else {
-            Some(DelayLine::new(self.actuator.delay, cfg.dt)?)
-        };
+        let ideal = self.actuator.is_ideal();
+        let sampled = self.actuator.hold != 0.0;
+        let mut actuator = Actuator::new(&self.actuator, cfg.dt)?;
         for k in 0..=steps {
             let t = k as f64 * cfg.dt;
             let u = controller.control(t, &state)?;
@@ -394,7 +404,14 @@ impl ClosedLoop {
                 });
             }
             // What acts on the plant over [t_k, t_{k+1}).
-            let applied = delay.as_mut().map_or(u, |line| line.push(u));
+            let (applied, event) = actuator.push(k, u);
+            tr.actuator = actuator.stats();
+            if !ideal {
+                tr.applied.push(applied);
+            }
+            if sampled && event {
+                tr.events.push(t);
+            }
             state.phi[n] = if rho == 0.0 {
                 applied
             } else {

@@ -71,7 +71,7 @@ impl ActuationArgs {
 }
 
 /// The actuator between controller and plant besides its delay: zero-order hold, saturation
-/// and rate limit (docs/actuation.md); each one given overrides the config's `[actuator]`.
+/// and rate limit, and the sensor's delay (docs/actuation.md); each one given overrides the config's `[actuator]`.
 #[derive(Debug, Clone, Copy, Default, Args)]
 pub struct ActuatorArgs {
     /// Zero-order hold of period H: U updated at the multiples of H (a whole number of steps
@@ -85,6 +85,10 @@ pub struct ActuatorArgs {
     /// config's, else none].
     #[arg(long, value_name = "R", allow_hyphen_values = true)]
     pub rate_limit: Option<f64>,
+    /// Output feedback: the measurement y taken at t reaches the observer at t + DELTA_S
+    /// [default: the config's, else 0].
+    #[arg(long, value_name = "DELTA_S", allow_hyphen_values = true)]
+    pub sensor_delay: Option<f64>,
 }
 
 impl ActuatorArgs {
@@ -94,6 +98,7 @@ impl ActuatorArgs {
             hold: self.hold,
             saturation: self.saturation,
             rate_limit: self.rate_limit,
+            sensor_delay: self.sensor_delay,
             ..overrides
         }
     }

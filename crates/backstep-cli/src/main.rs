@@ -133,7 +133,7 @@ fn main() -> ExitCode {
         },
         Command::Simulate(a) => match nm::system_of(a.config.as_deref()) {
             Ok(Some(_)) if !a.actuation_overrides().is_empty() => Err(anyhow::anyhow!(
-                "--reflection, --keep-reflection and the actuator flags (--input-delay, --hold, --saturation, --rate-limit) are for the 2×2 plant; a [system] file's n + m system does not take them"
+                "--reflection, --keep-reflection and the actuator flags (--input-delay, --hold, --saturation, --rate-limit, --sensor-delay) are for the 2×2 plant; a [system] file's n + m system does not take them"
             )),
             Ok(Some(system)) => nm::simulate(&system, a),
             Ok(None) => simulate::run(a),

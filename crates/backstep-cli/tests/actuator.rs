@@ -72,3 +72,49 @@ fn holds_that_are_not_whole_steps_and_bad_bounds_are_refused_in_one_line() {
         assert!(err.contains(says), "{flag} {value}: {err}");
     }
 }
+
+#[test]
+fn a_delayed_measurement_slows_output_feedback_and_state_feedback_refuses_it() {
+    let dir = scratch("actuator-sensor-delay");
+    let run = |delay: &str| -> Value {
+        let out_dir = dir.join(delay);
+        let out = backstep(&[
+            "simulate",
+            "--controller",
+            "output-feedback",
+            "--t-final",
+            "4",
+            "--sensor-delay",
+            delay,
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert_ok(&out);
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap()
+    };
+    let (prompt, late) = (run("0"), run("0.05"));
+    assert_eq!(late["actuator"]["sensor_delay"], 0.05);
+    let rate = |s: &Value| s["growth_rate"].as_f64().unwrap();
+    // Still converging, more slowly than with the measurement on time.
+    assert!(
+        rate(&late) < 0.0 && rate(&late) > rate(&prompt),
+        "{} {}",
+        rate(&late),
+        rate(&prompt)
+    );
+    let out = backstep(&[
+        "simulate",
+        "--controller",
+        "exact",
+        "--sensor-delay",
+        "0.01",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("--sensor-delay 0.01 is only read by the output-feedback controllers"),
+        "{err}"
+    );
+}

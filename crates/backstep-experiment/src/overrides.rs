@@ -263,6 +263,8 @@ pub struct ActuationOverrides {
     pub saturation: Option<f64>,
     /// The bound R on |dU/dt| of what reaches the plant (`[actuator] rate_limit`).
     pub rate_limit: Option<f64>,
+    /// Output feedback: the delay δ_s of the measurement (`[actuator] sensor_delay`).
+    pub sensor_delay: Option<f64>,
 }
 
 impl ActuationOverrides {
@@ -286,6 +288,7 @@ impl ActuationOverrides {
         a.hold = self.hold.unwrap_or(a.hold);
         a.saturation = self.saturation.or(a.saturation);
         a.rate_limit = self.rate_limit.or(a.rate_limit);
+        a.sensor_delay = self.sensor_delay.unwrap_or(a.sensor_delay);
         Ok(exp)
     }
 }

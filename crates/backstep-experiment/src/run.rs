@@ -108,8 +108,8 @@ impl RunSpec {
     }
 }
 
-/// Refuse a proximal reflection that `controller` does not know of, and a kept reflection
-/// outside the `exact` law.
+/// Refuse a proximal reflection that `controller` does not know of, a kept reflection
+/// outside the `exact` law, and a sensor delay for a controller without a sensor.
 fn check_reflection(
     controller: ControllerKind,
     experiment: &Experiment,
@@ -125,6 +125,27 @@ fn check_reflection(
             "{} is only read by {} (the other controllers cancel no reflection)",
             given("keep_reflection", "--keep-reflection", rho_tilde),
             spelling.setting("controller=\"exact\"", "--controller exact"),
+        );
+    }
+    let sensor_delay = experiment.actuator.sensor_delay;
+    let measures = matches!(
+        controller,
+        ControllerKind::OutputFeedback
+            | ControllerKind::AdaptiveOutputFeedback
+            | ControllerKind::AdaptiveOutputFeedbackNeural
+    );
+    if sensor_delay != 0.0 && !measures {
+        bail!(
+            "{} is only read by the output-feedback controllers ({}): {} measures the whole state",
+            given("sensor_delay", "--sensor-delay", sensor_delay),
+            match spelling {
+                Spelling::Flag => "--controller output-feedback, adaptive-output-feedback, adaptive-output-feedback-neural",
+                Spelling::Keyword => "controller=\"output-feedback\", \"adaptive-output-feedback\", \"adaptive-output-feedback-neural\"",
+            },
+            match spelling {
+                Spelling::Flag => format!("--controller {}", controller.name()),
+                Spelling::Keyword => format!("controller=\"{}\"", controller.name()),
+            },
         );
     }
     let rho = experiment.sim.plant.reflection;
@@ -423,6 +444,8 @@ impl Summary<'_> {
 pub struct ActuatorSummary {
     /// The input delay δ.
     delay: f64,
+    /// The measurement's delay δ_s (output feedback).
+    sensor_delay: f64,
     /// The hold period H (0: none, U updated at every step).
     hold: f64,
     /// Steps where |U| was cut to the saturation.
@@ -559,6 +582,7 @@ impl RunResult {
             growth_window: tr.growth_rate().map(|g| g.1),
             actuator: ActuatorSummary {
                 delay: exp.actuator.delay,
+                sensor_delay: exp.actuator.sensor_delay,
                 hold: exp.actuator.hold,
                 saturated_fraction: tr.actuator.saturated_fraction(),
                 rate_limited_fraction: tr.actuator.rate_limited_fraction(),

@@ -100,7 +100,10 @@ pub(crate) fn build<'a>(
     let controller = Loop::new(spec.sim.setup(), exp.adaptive_output, kernel)?;
     let sensor = NoisySensor::new(Sensor::AntiCollocated, exp.observer.noise, exp.observer.seed);
     Ok(Built {
-        controller: Box::new(Measured::new(controller, sensor)),
+        controller: Box::new(
+            Measured::new(controller, sensor)
+                .with_sensor_delay(exp.actuator.sensor_delay, exp.sim.dt)?,
+        ),
         clock,
         gain_source,
     })

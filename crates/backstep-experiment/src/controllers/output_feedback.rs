@@ -37,7 +37,8 @@ impl ControllerDef for OutputFeedback {
         let (source, clock, gain_source) = plant_gains(sim)?;
         let observer = ObserverSolver::for_checked(sim.plant(), exp.observer.sensor, exp.sim.n)?;
         let controller =
-            Loop::with_observer_gains(sim.setup(), sim.plant(), source, observer, &exp.observer)?;
+            Loop::with_observer_gains(sim.setup(), sim.plant(), source, observer, &exp.observer)?
+                .with_sensor_delay(exp.actuator.sensor_delay, exp.sim.dt)?;
         Ok(Built {
             controller: Box::new(controller),
             clock,

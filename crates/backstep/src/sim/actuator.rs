@@ -43,12 +43,24 @@ pub struct ActuatorConfig {
     /// Rate limit R > 0: |U_k − U_{k−1}| ≤ R dt on what reaches the plant. Default none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rate_limit: Option<f64>,
+    /// Sensor delay δ_s ≥ 0 of the output-feedback controllers: the measurement y taken at t
+    /// reaches the observer at t + δ_s ([`super::Measured::with_sensor_delay`]). Default 0.
+    pub sensor_delay: f64,
 }
 
 impl ActuatorConfig {
-    /// Whether U acts at once, unchanged.
+    /// Whether U acts at once, unchanged, and the measurement arrives at once.
     pub fn is_ideal(&self) -> bool {
         *self == Self::default()
+    }
+
+    /// Whether U acts at once, unchanged (whatever the sensor delay).
+    pub fn input_is_ideal(&self) -> bool {
+        Self {
+            sensor_delay: 0.0,
+            ..*self
+        }
+        .is_ideal()
     }
 
     /// Validate: δ finite and ≥ 0, H finite and ≥ 0, U_max and R finite and > 0.
@@ -63,6 +75,13 @@ impl ActuatorConfig {
                 "delay",
                 self.delay,
                 "the input delay must be a finite number ≥ 0",
+            ));
+        }
+        if !(self.sensor_delay.is_finite() && self.sensor_delay >= 0.0) {
+            return Err(bad(
+                "sensor_delay",
+                self.sensor_delay,
+                "the sensor delay must be a finite number ≥ 0",
             ));
         }
         if !(self.hold.is_finite() && self.hold >= 0.0) {

@@ -391,7 +391,7 @@ impl ClosedLoop {
         let steps = cfg.steps();
         let mut clock_seen = 0.0;
         let rho = plant.reflection();
-        let ideal = self.actuator.is_ideal();
+        let ideal = self.actuator.input_is_ideal();
         let sampled = self.actuator.hold != 0.0;
         let mut actuator = Actuator::new(&self.actuator, cfg.dt)?;
         for k in 0..=steps {

@@ -46,6 +46,19 @@ fn per_plant(name: &str, v: &Reals, k: usize) -> PyResult<Vec<f64>> {
     Ok(v)
 }
 
+/// Whether `e`, from a step, says the plant left its physical domain, as the single
+/// environments read it: a diverged state, or a gate discharge that no subcritical depth at
+/// the gate carries.
+fn physical_end(e: &anyhow::Error) -> bool {
+    is_diverged(e)
+        || e.chain().any(|c| {
+            matches!(
+                c.downcast_ref::<backstep::Error>(),
+                Some(backstep::Error::InvalidParameter { name, .. }) if name == "gate discharge"
+            )
+        })
+}
+
 /// ``EpisodeBatch(config, num_envs, *, sensor_noise=None)``: K episodes of the nonlinear plant
 /// of ``config``'s ``[model]``, each started by :meth:`reset` from its own wave and seed, then
 /// advanced together by :meth:`step`; an observation row is the fields at the N + 1 grid
@@ -205,7 +218,7 @@ impl EpisodeBatch {
                     if on {
                         if let Err(e) = episode.step(v) {
                             *t = before;
-                            return if is_diverged(&e) {
+                            return if physical_end(&e) {
                                 Ok(Some(one_line(&e)))
                             } else {
                                 Err(e)

@@ -3,7 +3,9 @@ Gymnasium's own SyncVectorEnv (same seeds, same next-step autoreset) bit for bit
 two threads; the batched baselines equal the single ones row by row; the registration, the
 seeding, the masks of info and the refusals."""
 
+import copy
 import os
+import pickle
 import subprocess
 import sys
 import warnings
@@ -18,9 +20,10 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
 
 import backstep.gym as bgym  # noqa: E402
 from backstep.traffic import Q_STAR  # noqa: E402
-from backstep.vector import HyperbolicVectorEnv, TrafficARZVectorEnv  # noqa: E402
+from backstep.vector import ChannelSaintVenantVectorEnv, HyperbolicVectorEnv, TrafficARZVectorEnv  # noqa: E402
 
 TRAFFIC = "backstep/TrafficARZ-v0"
+CHANNEL = "backstep/ChannelSaintVenant-v0"
 HYPERBOLIC = "backstep/Hyperbolic2x2-v0"
 
 # (id, kwargs, K, steps, policy): short episodes so that autoresets happen mid-run; random
@@ -29,6 +32,8 @@ CASES = {
     "traffic": (TRAFFIC, dict(T=2.0, cells=60, random_amplitude=(-0.2, 0.3), sensor_noise=0.05), 5, 20, "mixed"),
     # Held at the box's lowest outflow the road fills and leaves its physical domain.
     "traffic-diverges": (TRAFFIC, dict(cells=40, amplitude=0.3, random_amplitude=(0.25, 0.3)), 3, 200, "closed"),
+    # Random gate discharges above about 1.045 q choke the gate: terminated, then autoreset.
+    "channel": (CHANNEL, dict(T=1.5, cells=60, random_amplitude=(-0.15, 0.15), sensor_noise=0.05), 4, 60, "mixed"),
     "hyperbolic": (HYPERBOLIC, dict(n=20, T=0.1), 4, 50, "mixed"),
     "hyperbolic-noise": (
         HYPERBOLIC,
@@ -43,12 +48,14 @@ CASES = {
 def actions(policy, envs, vec, rng, k):
     """The actions of a step: the baselines of the vector env (checked against the single
     envs row by row) or seeded random ones, some outside the box (clipped)."""
-    space = envs.single_action_space
+    space = vec.single_action_space
     lo, hi = float(space.low[0]), float(space.high[0])
     if policy == "closed":
         return np.zeros((vec.num_envs, 1))
     if policy == "mixed" and k % 2 == 0:
         a = vec.backstepping_action()
+        if envs is None:
+            return a
         single = np.stack([e.unwrapped.backstepping_action() if hasattr(e.unwrapped, "backstepping_action")
                            else bgym.BacksteppingPolicy(e.unwrapped)(e.unwrapped._state()) for e in envs.envs])
         assert data_equivalence(a, single, exact=True)
@@ -97,7 +104,7 @@ def test_the_batch_is_the_same_bits_on_one_and_two_threads(threads):
     env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
     code = (
         "import sys; sys.path.insert(0, sys.argv[1]); import test_vector as t\n"
-        "for c in ('traffic', 'traffic-diverges', 'hyperbolic'): t.compare(c)\n"
+        "for c in ('traffic', 'traffic-diverges', 'channel', 'hyperbolic'): t.compare(c)\n"
         "print('ok')\n"
     )
     out = subprocess.run([sys.executable, "-c", code, str(Path(__file__).parent)], env=env,
@@ -225,3 +232,51 @@ def test_python_runs_while_the_batch_steps():
         count += 1
     worker.join()
     assert count > 1000
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("how", ["pickle", "deepcopy"])
+def test_a_vector_env_pickles_and_deep_copies_mid_run(case, how):
+    """A copy taken mid-run (after autoresets, a partial reset and, for some cases, a plant
+    that left its domain) goes on with the same bits as the original, the rngs included."""
+    env_id, kwargs, k, steps, policy = CASES[case]
+    vec = bgym.make_vec(env_id, num_envs=k, **kwargs)
+    vec.reset(seed=[7 * i + 1 for i in range(k)])
+    rng = np.random.default_rng(1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for step in range(steps // 2):
+            vec.step(actions(policy, None, vec, rng, 1))
+        vec.reset(seed=[None, 5] + [None] * (k - 2), options={"reset_mask": np.arange(k) == 1})
+        for step in range(steps // 4):
+            vec.step(actions(policy, None, vec, rng, 1))
+        twin = pickle.loads(pickle.dumps(vec)) if how == "pickle" else copy.deepcopy(vec)
+        assert type(twin) is type(vec) and twin.batch is not vec.batch
+        for step in range(steps):
+            act = actions(policy, None, vec, rng, step)
+            if policy == "mixed" and step % 2 == 0:
+                np.testing.assert_array_equal(twin.backstepping_action(), act)
+            a, b = vec.step(act), twin.step(act)
+            assert data_equivalence(a, b, exact=True), (case, how, step)
+        assert data_equivalence(vec.reset(seed=3), twin.reset(seed=3), exact=True)
+
+
+def test_the_channel_vector_env_is_registered_and_its_baselines_batched():
+    vec = gymnasium.make_vec(CHANNEL, num_envs=3, vectorization_mode="vector_entry_point", cells=60, T=10.0)
+    assert isinstance(vec.unwrapped, ChannelSaintVenantVectorEnv)
+    obs, info = vec.reset(seed=0)
+    assert obs.shape == (3, 102) and vec.observation_space.contains(obs)
+    kwargs = dict(cells=60, random_amplitude=(0.05, 0.15), sensor_noise=0.02)
+    v = bgym.make_vec(CHANNEL, num_envs=3, **kwargs)
+    singles = [gymnasium.make(CHANNEL, **kwargs).unwrapped for _ in range(3)]
+    v.reset(seed=[2, 7, 1])
+    for e, s in zip(singles, [2, 7, 1]):
+        e.reset(seed=s)
+    for _ in range(5):
+        for name in ("open_loop_action", "backstepping_action", "output_feedback_action"):
+            np.testing.assert_array_equal(getattr(v, name)(), np.stack([getattr(e, name)() for e in singles]))
+        act = v.open_loop_action() * 1.01
+        _, _, _, _, info = v.step(act)
+        assert (info["gate_discharge"] == act[:, 0]).all()
+        for e, a in zip(singles, act):
+            e.step(a)

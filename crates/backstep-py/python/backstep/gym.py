@@ -302,7 +302,9 @@ if ENV_ID not in gymnasium.registry:
         id=ENV_ID, entry_point="backstep.gym:HyperbolicEnv", vector_entry_point="backstep.vector:HyperbolicVectorEnv"
     )
 
-# The traffic environment registers itself as backstep/TrafficARZ-v0.
+# The nonlinear environments register themselves: backstep/TrafficARZ-v0 and
+# backstep/ChannelSaintVenant-v0.
+import backstep.channel  # noqa: E402,F401
 import backstep.traffic  # noqa: E402,F401
 
 

@@ -30,6 +30,7 @@ from gymnasium.vector.utils import batch_space
 from backstep import _env
 from backstep._backstep import EpisodeBatch, PlantBatch, backstepping_u
 from backstep.gym import BacksteppingPolicy, HyperbolicEnv
+from backstep.channel import ChannelSaintVenantEnv
 from backstep.traffic import TrafficARZEnv
 
 Seeds = Union[None, int, Sequence[Optional[int]]]
@@ -106,14 +107,19 @@ class _Batched(VectorEnv):
         return obs.copy() if self.copy else obs
 
 
-class TrafficARZVectorEnv(_Batched):
-    """K roads of :class:`backstep.traffic.TrafficARZEnv` with the same arguments (see the
+class OutletVectorEnv(_Batched):
+    """K plants of a nonlinear environment (:class:`backstep.traffic.TrafficARZEnv`,
+    :class:`backstep.channel.ChannelSaintVenantEnv`) with the same arguments (see the
     module); ``copy=False`` returns the batch's own observation array, overwritten by the
     next step. The baselines are :meth:`open_loop_action`, :meth:`backstepping_action` and
     :meth:`output_feedback_action`, (K, 1) arrays."""
 
+    #: The single environment.
+    SINGLE: Any = None
+
     def __init__(self, num_envs: int = 1, copy: bool = True, **kwargs: Any) -> None:
-        single = TrafficARZEnv(**kwargs)
+        self._kwargs = dict(num_envs=num_envs, copy=copy, **kwargs)
+        single = self.SINGLE(**kwargs)
         if single.render_mode is not None:
             raise ValueError("the vector environment does not render: use render_mode=None")
         self._setup(single, num_envs, copy)
@@ -121,9 +127,11 @@ class TrafficARZVectorEnv(_Batched):
         self.low, self.high = float(single.action_space.low[0]), float(single.action_space.high[0])
         self.batch = EpisodeBatch(single._config, self.num_envs, sensor_noise=single.sensor_noise)
         self._obs = np.zeros((self.num_envs, 2 * single.nodes), dtype=np.float64)
+        # What rebuilds each sub-environment's episode (pickling): its reset and its actions.
+        self._history: List[Optional[Tuple[Tuple[float, int], List[float]]]] = [None] * self.num_envs
 
     def _draw(self, i: int, seed: Optional[int], options: Dict[str, Any]) -> Tuple[float, int]:
-        """Sub-environment i's amplitude and noise seed, drawn as TrafficARZEnv.reset draws them."""
+        """Sub-environment i's amplitude and noise seed, drawn as the single env's reset draws them."""
         rng = self._rng(i, seed)
         s = self.single
         if "amplitude" in options:
@@ -138,18 +146,20 @@ class TrafficARZVectorEnv(_Batched):
         drawn = [self._draw(int(i), seeds[i], options) for i in rows]
         amplitudes = [a for a, _ in drawn]
         deviation = self.batch.reset([int(i) for i in rows], amplitudes, [s for _, s in drawn], self._obs)
+        for i, d in zip(rows, drawn):
+            self._history[i] = (d, [])
         return np.array(amplitudes, dtype=np.float64), deviation
 
     def reset(self, *, seed: Seeds = None, options: Optional[Dict[str, Any]] = None) -> Tuple[np.ndarray, Dict[str, Any]]:
         """Start the sub-environments' episodes (those of ``options["reset_mask"]``, else all),
-        with the options of :meth:`TrafficARZEnv.reset`."""
+        with the options of the single environment's reset."""
         options = dict(options or {})
         mask = self._mask(options)
         unknown = set(options) - {"amplitude"}
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}: use amplitude")
         if "amplitude" in options:
-            options["amplitude"] = _traffic_amplitude(options["amplitude"])
+            options["amplitude"] = self.single._amplitude("reset option amplitude", options["amplitude"])
         seeds = self._seeds(seed)
         rows = np.flatnonzero(mask)
         amplitude, deviation = self._reset_rows(rows, seeds, options)
@@ -164,19 +174,21 @@ class TrafficARZVectorEnv(_Batched):
         return self._out(self._obs), infos
 
     def step(self, actions: Any) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Dict[str, Any]]:
-        """Hold each outlet flow (veh/s, clipped to the box) over one step dt; autoreset the
+        """Hold each outlet value (clipped to the box) over one step dt; autoreset the
         sub-environments that ended at the previous step."""
         _env.require_reset(self._started)
-        wanted = self._actions(actions, "the outlet flows in veh/s")
+        wanted = self._actions(actions, f"{self.single.ACTION}, one per sub-environment")
         q = np.clip(wanted, self.low, self.high)
         stepped = ~self._autoreset
         (deviation, time), reasons = self.batch.step(q, stepped.tolist(), self._obs)
         failed = np.array([r is not None for r in reasons], dtype=np.bool_)
+        for i in np.flatnonzero(stepped & ~failed):
+            self._history[i][1].append(float(q[i]))  # type: ignore[index]
         rewards = -deviation
         terminated = failed.copy()
         truncated = stepped & ~failed & (time >= self.T - 1e-9 * self.T)
         for i in np.flatnonzero(failed):
-            # The road left its physical domain: charged its deviation until T (as the single env).
+            # The plant left its physical domain: charged its deviation until T (as the single env).
             left = max(1, int(round((self.T - time[i]) / self.dt)))
             rewards[i] = -deviation[i] * left
         infos: Dict[str, Any] = {}
@@ -186,7 +198,7 @@ class TrafficARZVectorEnv(_Batched):
             amplitude[reset], deviation[reset] = self._reset_rows(reset, [None] * self.num_envs, {})
             rewards[reset] = 0.0
         _add(infos, "deviation", deviation, np.ones(self.num_envs, dtype=np.bool_))
-        _add(infos, "outlet_flow", np.where(stepped, q, 0.0), stepped.copy())
+        _add(infos, self.single.VALUE, np.where(stepped, q, 0.0), stepped.copy())
         _add(infos, "clipped", stepped & (q != wanted), stepped.copy())
         _add(infos, "time", np.where(stepped, time, 0.0), stepped.copy())
         if reset.size:
@@ -202,7 +214,7 @@ class TrafficARZVectorEnv(_Batched):
         return np.clip(q, self.low, self.high).reshape(self.num_envs, 1)
 
     def open_loop_action(self) -> np.ndarray:
-        """Each sub-environment's equilibrium outflow q* (veh/s), (K, 1)."""
+        """Each sub-environment's equilibrium outflow, (K, 1)."""
         return self._clipped(self.batch.open_loop_values())
 
     def backstepping_action(self) -> np.ndarray:
@@ -213,11 +225,41 @@ class TrafficARZVectorEnv(_Batched):
         """Each sub-environment's backstepping on its observer's estimate, (K, 1)."""
         return self._clipped(self.batch.output_feedback_values())
 
+    def __getstate__(self) -> Dict[str, Any]:
+        # The Rust batch does not pickle: the constructor's arguments, each sub-environment's
+        # reset and actions (replayed on unpickling: the same bits) and the bookkeeping.
+        return {
+            "kwargs": self._kwargs, "history": self._history, "rngs": self._rngs,
+            "autoreset": self._autoreset, "started": self._started, "obs": self._obs,
+        }
 
-def _traffic_amplitude(a: Any) -> float:
-    from backstep.traffic import _amplitude
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        self.__init__(**state["kwargs"])  # type: ignore[misc]
+        history = state["history"]
+        rows = [i for i, h in enumerate(history) if h is not None]
+        if rows:
+            self.batch.reset(rows, [history[i][0][0] for i in rows], [history[i][0][1] for i in rows], self._obs)
+            actions = [h[1] if h is not None else [] for h in history]
+            for j in range(max(len(a) for a in actions)):
+                active = [len(a) > j for a in actions]
+                self.batch.step([a[j] if len(a) > j else 0.0 for a in actions], active, self._obs)
+        self._history = [None if h is None else (h[0], list(h[1])) for h in history]
+        self._rngs, self._started = state["rngs"], state["started"]
+        self._autoreset = state["autoreset"].copy()
+        # A row whose last step left the physical domain holds the state before it, as here.
+        self._obs[...] = state["obs"]
 
-    return _amplitude("reset option amplitude", a)
+
+class TrafficARZVectorEnv(OutletVectorEnv):
+    """K roads of :class:`backstep.traffic.TrafficARZEnv` (see :class:`OutletVectorEnv`)."""
+
+    SINGLE = TrafficARZEnv
+
+
+class ChannelSaintVenantVectorEnv(OutletVectorEnv):
+    """K reaches of :class:`backstep.channel.ChannelSaintVenantEnv` (see :class:`OutletVectorEnv`)."""
+
+    SINGLE = ChannelSaintVenantEnv
 
 
 class HyperbolicVectorEnv(_Batched):
@@ -228,6 +270,7 @@ class HyperbolicVectorEnv(_Batched):
     and :meth:`open_loop_action` (U = 0), (K, 1) arrays."""
 
     def __init__(self, num_envs: int = 1, copy: bool = True, **kwargs: Any) -> None:
+        self._kwargs = dict(num_envs=num_envs, copy=copy, **kwargs)
         single = HyperbolicEnv(**kwargs)
         if single.render_mode is not None:
             raise ValueError("the vector environment does not render: use render_mode=None")
@@ -352,16 +395,36 @@ class HyperbolicVectorEnv(_Batched):
         """U = 0 for every sub-environment, (K, 1)."""
         return np.zeros((self.num_envs, 1), dtype=np.float64)
 
+    def __getstate__(self) -> Dict[str, Any]:
+        # The Rust batch does not pickle: the constructor's arguments, the states (put back
+        # into the rebuilt batch) and the bookkeeping.
+        return {
+            "kwargs": self._kwargs, "state": self._state, "k": self._k, "last": self._last,
+            "rngs": self._rngs, "autoreset": self._autoreset, "started": self._started,
+        }
+
+    def __setstate__(self, state: Dict[str, Any]) -> None:
+        self.__init__(**state["kwargs"])  # type: ignore[misc]
+        self._state[...] = state["state"]
+        for i, s in enumerate(self._state):
+            # A state that blew up is reset at the next step before it is used.
+            if np.isfinite(s).all():
+                self.batch.reset(i, np.ascontiguousarray(s[0]), np.ascontiguousarray(s[1]))
+        self._k, self._last = state["k"].copy(), state["last"].copy()
+        self._rngs, self._started = state["rngs"], state["started"]
+        self._autoreset = state["autoreset"].copy()
+
 
 VECTOR_ENVS = {
     "backstep/TrafficARZ-v0": TrafficARZVectorEnv,
+    "backstep/ChannelSaintVenant-v0": ChannelSaintVenantVectorEnv,
     "backstep/Hyperbolic2x2-v0": HyperbolicVectorEnv,
 }
 
 
 def make_vec(id: str, num_envs: int = 1, **kwargs: Any) -> VectorEnv:
-    """The native vector environment of ``id`` (``"backstep/TrafficARZ-v0"`` or
-    ``"backstep/Hyperbolic2x2-v0"``) with ``num_envs`` sub-environments, each the single
+    """The native vector environment of ``id`` (``"backstep/TrafficARZ-v0"``,
+    ``"backstep/ChannelSaintVenant-v0"`` or ``"backstep/Hyperbolic2x2-v0"``) with ``num_envs`` sub-environments, each the single
     environment of ``gymnasium.make(id, **kwargs)``; ``copy=False`` returns the batch's own
     observation array."""
     if id not in VECTOR_ENVS:

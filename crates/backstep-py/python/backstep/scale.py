@@ -9,7 +9,8 @@ tasks (``pip install "backstep-pde[ray]"``; the rest of backstep works without R
   them) as Ray tasks, returned as a list of dicts (and a CSV): final norm, convergence time,
   guard fallbacks, m_hat(T).
 * :func:`rollouts` -- episodes of a Gymnasium environment on Ray actors, each episode seeded
-  by its index, so a rollout set is the same on any number of workers.
+  by its index, so a rollout set is the same on any number of workers; a named baseline of a
+  backstep environment runs in one batched vector environment per worker.
 
 Every function checks its arguments in the caller, with the checks of the local path
 (``backstep.dataset``, ``backstep.simulate`` and the environment's constructor), before any task
@@ -321,14 +322,18 @@ def write_csv(rows: Sequence[Mapping[str, Any]], out: Union[str, Path]) -> None:
 
 
 class _Roller:
-    """One environment on one actor."""
+    """One worker's environments: a single one for function policies, and for a named
+    baseline of a backstep environment one native vector environment per batch size, whose
+    batched baseline and step advance all its sub-environments in one call."""
 
     def __init__(self, env_id: str, env_kwargs: Mapping[str, Any]):
         import gymnasium
 
         import backstep.gym  # noqa: F401 (registers the environments)
 
+        self.env_id, self.env_kwargs = env_id, dict(env_kwargs)
         self.env = gymnasium.make(env_id, **env_kwargs)
+        self.vectors: Dict[int, Any] = {}
 
     def episode(self, seed: int, policy: Union[str, Callable[[Any, Any], Any]]) -> Dict[str, Any]:
         env = self.env
@@ -342,6 +347,41 @@ class _Roller:
             done = terminated or truncated
         return {"seed": seed, "return": total, "steps": steps}
 
+    def batch(self, seeds: Sequence[int], policy: str) -> List[Dict[str, Any]]:
+        """The episodes of ``seeds`` in one vector environment of K = len(seeds), sub-environment
+        i reset with seeds[i]: each the same bits as :meth:`episode` (the rewards summed in the
+        same order); a sub-environment whose episode has ended runs on (autoreset) unused until
+        the last one ends."""
+        import numpy as np
+
+        from backstep import vector
+
+        k = len(seeds)
+        if k not in self.vectors:
+            self.vectors[k] = vector.make_vec(self.env_id, num_envs=k, copy=False, **self.env_kwargs)
+        envs = self.vectors[k]
+        envs.reset(seed=[int(s) for s in seeds])
+        totals = [0.0] * k
+        steps = np.zeros(k, dtype=np.int64)
+        running = np.ones(k, dtype=np.bool_)
+        while running.any():
+            _, reward, terminated, truncated, _ = envs.step(getattr(envs, policy)())
+            for i in np.flatnonzero(running):
+                totals[i] += float(reward[i])
+            steps[running] += 1
+            running &= ~(terminated | truncated)
+        return [{"seed": int(s), "return": totals[i], "steps": int(steps[i])} for i, s in enumerate(seeds)]
+
+
+def _batched(env_id: str, policy: Any) -> bool:
+    """Whether the episodes run in native vector environments: a named baseline of a backstep
+    environment that its vector environment computes for all sub-environments at once."""
+    if not isinstance(policy, str):
+        return False
+    from backstep import vector
+
+    return env_id in vector.VECTOR_ENVS and callable(getattr(vector.VECTOR_ENVS[env_id], policy, None))
+
 
 def rollouts(
     env_id: str,
@@ -351,12 +391,19 @@ def rollouts(
     env_kwargs: Optional[Mapping[str, Any]] = None,
     address: Optional[str] = None,
     workers: Optional[int] = None,
+    num_envs: Optional[int] = None,
 ) -> List[Dict[str, Any]]:
     """``episodes`` episodes of ``env_id`` on ``workers`` Ray actors (default: the cluster's
     CPUs), episode k reset with seed ``seed + k``: the same list on any number of workers.
     ``policy`` is the name of a method of the environment giving the action (a baseline such as
     ``"backstepping_action"``) or a function ``policy(env, obs)``. Returns ``seed``, ``return``
     and ``steps`` per episode, in order.
+
+    A named baseline of a backstep environment runs in one native vector environment per
+    worker (:mod:`backstep.vector`): each worker takes a contiguous share of the episodes and
+    steps them ``num_envs`` at a time (default: its whole share, at most 64), the baseline and
+    the step batched in Rust; each episode is the same bits as in a single environment. A
+    function policy runs episode by episode in a single environment per worker.
 
     The episodes differ only as far as the environment draws from its seed: pass ``env_kwargs``
     that make it random (``{"random_amplitude": (0.05, 0.15)}`` for the traffic road, whose
@@ -365,14 +412,28 @@ def rollouts(
     seed = _whole("seed", seed, 0)
     if workers is not None:
         workers = _whole("workers", workers, 1)
+    if num_envs is not None:
+        num_envs = _whole("num_envs", num_envs, 1)
     env_kwargs = dict(env_kwargs or {})
     _check_rollout(env_id, policy, env_kwargs)
     ray = init(address, workers)
     count = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
     actor = ray.remote(_Roller)
     actors = [actor.remote(env_id, env_kwargs) for _ in range(min(count, max(episodes, 1)))]
-    refs = [actors[k % len(actors)].episode.remote(seed + k, policy) for k in range(episodes)]
-    return _get_all(ray, refs)
+    if not _batched(env_id, policy):
+        refs = [actors[k % len(actors)].episode.remote(seed + k, policy) for k in range(episodes)]
+        return _get_all(ray, refs)
+    share = -(-episodes // len(actors)) if episodes else 0
+    size = min(num_envs or share, share, MAX_NUM_ENVS) if share else 0
+    refs = []
+    for w, a in enumerate(actors):
+        mine = list(range(seed + w * share, seed + min((w + 1) * share, episodes)))
+        refs += [a.batch.remote(mine[j:j + size], policy) for j in range(0, len(mine), size)]
+    return [row for rows in _get_all(ray, refs) for row in rows]
+
+
+#: The most sub-environments of one worker's vector environment in :func:`rollouts`.
+MAX_NUM_ENVS = 64
 
 
 def _check_rollout(env_id: str, policy: Any, env_kwargs: Mapping[str, Any]) -> None:

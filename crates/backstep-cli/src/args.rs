@@ -89,6 +89,10 @@ pub struct ActuatorArgs {
     /// [default: the config's, else 0].
     #[arg(long, value_name = "DELTA_S", allow_hyphen_values = true)]
     pub sensor_delay: Option<f64>,
+    /// When U is updated: `periodic` (every step, or every --hold) or `event` (the dynamic
+    /// trigger, parameters in `[actuator.trigger]`) [default: the config's, else periodic].
+    #[arg(long, value_name = "KIND")]
+    pub trigger: Option<backstep::sim::TriggerKind>,
 }
 
 impl ActuatorArgs {
@@ -99,6 +103,7 @@ impl ActuatorArgs {
             saturation: self.saturation,
             rate_limit: self.rate_limit,
             sensor_delay: self.sensor_delay,
+            trigger: self.trigger,
             ..overrides
         }
     }

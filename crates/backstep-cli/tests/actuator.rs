@@ -118,3 +118,31 @@ fn a_delayed_measurement_slows_output_feedback_and_state_feedback_refuses_it() {
         "{err}"
     );
 }
+
+#[test]
+fn the_event_trigger_reports_its_updates_and_draws_them() {
+    let dir = scratch("actuator-event");
+    let s = summary(&dir, "event", &["--trigger", "event", "--plots"]);
+    let a = &s["actuator"];
+    assert_eq!(a["trigger"], "event");
+    // T = 1 of the paper's run with the default trigger: far fewer updates than the 201
+    // steps, none closer than 0.02.
+    let events = a["events"].as_u64().unwrap();
+    assert!((5..=30).contains(&events), "{a}");
+    assert!(a["min_event_interval"].as_f64().unwrap() >= 0.02, "{a}");
+    for figure in ["actuator.png", "growth.png"] {
+        assert!(dir.join("event").join(figure).is_file(), "{figure}");
+    }
+    let out = backstep(&[
+        "simulate",
+        "--controller",
+        "exact",
+        "--trigger",
+        "event",
+        "--hold",
+        "0.02",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("exclude each other"), "{err}");
+}

@@ -265,6 +265,8 @@ pub struct ActuationOverrides {
     pub rate_limit: Option<f64>,
     /// Output feedback: the delay δ_s of the measurement (`[actuator] sensor_delay`).
     pub sensor_delay: Option<f64>,
+    /// When the held value is updated (`[actuator.trigger] kind`).
+    pub trigger: Option<backstep::sim::TriggerKind>,
 }
 
 impl ActuationOverrides {
@@ -289,6 +291,7 @@ impl ActuationOverrides {
         a.saturation = self.saturation.or(a.saturation);
         a.rate_limit = self.rate_limit.or(a.rate_limit);
         a.sensor_delay = self.sensor_delay.unwrap_or(a.sensor_delay);
+        a.trigger.kind = self.trigger.unwrap_or(a.trigger.kind);
         Ok(exp)
     }
 }

@@ -448,6 +448,8 @@ pub struct ActuatorSummary {
     sensor_delay: f64,
     /// The hold period H (0: none, U updated at every step).
     hold: f64,
+    /// `periodic` or `event`.
+    trigger: &'static str,
     /// Steps where |U| was cut to the saturation.
     saturated_fraction: f64,
     /// Steps where the step of U was cut to R dt.
@@ -584,6 +586,7 @@ impl RunResult {
                 delay: exp.actuator.delay,
                 sensor_delay: exp.actuator.sensor_delay,
                 hold: exp.actuator.hold,
+                trigger: exp.actuator.trigger.kind.name(),
                 saturated_fraction: tr.actuator.saturated_fraction(),
                 rate_limited_fraction: tr.actuator.rate_limited_fraction(),
                 events: tr.actuator.events,

@@ -2,7 +2,10 @@
 //! converges to the continuous loop as H → 0, the saturation and the rate limit bound what
 //! reaches the plant.
 
-use backstep::sim::{ActuatorConfig, ClosedLoop, ExactBackstepping, SimConfig, Trajectory};
+use backstep::sim::{
+    ActuatorConfig, ClosedLoop, ExactBackstepping, SimConfig, Trajectory, TriggerConfig,
+    TriggerKind,
+};
 
 /// The exact law on the paper's plant (λ = μ = q = 1, m = (0.4, 0.6, 1, 0.8)) at N, dt, T,
 /// behind `actuator`.
@@ -147,4 +150,66 @@ fn bounds_that_are_never_reached_leave_the_run_unchanged() {
         (bounded.actuator.saturated, bounded.actuator.rate_limited),
         (0, 0)
     );
+}
+
+fn event_triggered() -> ActuatorConfig {
+    ActuatorConfig {
+        trigger: TriggerConfig {
+            kind: TriggerKind::Event,
+            ..TriggerConfig::default()
+        },
+        ..ActuatorConfig::default()
+    }
+}
+
+/// No Zeno behaviour: refining dt (and N with it) leaves the shortest time between two
+/// updates near 0.025 (5, 11 and 21 steps), far from dt; the loop converges on 39 or 40
+/// updates over T = 10 (paper's plant, the default trigger, docs/actuation.md).
+#[test]
+fn the_event_trigger_keeps_a_dwell_time_away_from_zero_as_dt_shrinks() {
+    for (n, dt) in [(50, 0.005), (100, 0.0025), (200, 0.00125)] {
+        let tr = exact(n, dt, 10.0, event_triggered());
+        let st = tr.actuator;
+        let min = st.min_event_interval.unwrap();
+        println!(
+            "N = {n}, dt = {dt}: {} events, min interval {min}, final {:.3e}",
+            st.events,
+            tr.norm.last().unwrap()
+        );
+        assert!(min >= 0.02 && min >= 4.0 * dt, "dt = {dt}: {min}");
+        assert!((30..=50).contains(&st.events), "{}", st.events);
+        assert_eq!(tr.events.len(), st.events);
+        assert_eq!(tr.events[0], 0.0);
+        assert!(tr.growth_rate().unwrap().0 < -0.5);
+        // U is held between the events.
+        let mut j = 0;
+        for k in 1..tr.t.len() {
+            if tr.events.get(j + 1) == Some(&tr.t[k]) {
+                j += 1;
+            } else {
+                assert_eq!(tr.applied[k], tr.applied[k - 1]);
+            }
+        }
+        assert_eq!(j + 1, st.events);
+    }
+}
+
+/// At the event-triggered run's final norm (5.50·10⁻³ at T = 10, 39 updates), the periodic
+/// hold that reaches it with the fewest updates needs more (docs/actuation.md).
+#[test]
+fn the_event_trigger_updates_less_often_than_periodic_sampling_at_the_same_final_norm() {
+    let (n, dt) = (50, 0.005);
+    let tr = exact(n, dt, 10.0, event_triggered());
+    let target = *tr.norm.last().unwrap();
+    let periodic = (1..=100)
+        .map(|p| exact(n, dt, 10.0, held(p as f64 * dt)))
+        .filter(|h| *h.norm.last().unwrap() <= target)
+        .map(|h| (h.actuator.events, *h.norm.last().unwrap()))
+        .min_by_key(|p| p.0)
+        .unwrap();
+    println!(
+        "event: {} updates, final {target:.4e}; periodic: {} updates, final {:.4e}",
+        tr.actuator.events, periodic.0, periodic.1
+    );
+    assert!(tr.actuator.events < periodic.0);
 }

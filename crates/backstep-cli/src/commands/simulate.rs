@@ -403,6 +403,7 @@ fn figures_of(
     if let (Some(n), Some(model)) = (r.nonlinear.as_ref(), exp.model.as_ref()) {
         write_nonlinear_plots(&args.out, model, n, tr, &mut done)?;
     }
+    crate::plots::actuator::write_actuator_plots(&args.out, &exp, tr, &mut done)?;
     bar.finish();
     Ok(())
 }

@@ -6,6 +6,7 @@
 //! [`nm`] (n + m runs) and `training`. This file holds the shared style and the atomic PNG +
 //! SVG writer.
 
+pub mod actuator;
 pub mod colour;
 mod heat;
 mod line;

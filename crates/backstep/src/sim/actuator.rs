@@ -1,5 +1,6 @@
-//! The actuator between controller and plant: an input delay, a zero-order hold, a rate limit
-//! and a saturation, composed in that order.
+//! The actuator between controller and plant: an input delay, a zero-order hold (or the
+//! dynamic event trigger, [`TriggerConfig`]), a rate limit and a saturation, composed in that
+//! order.
 //!
 //! ```text
 //! v(t)   = U(t − δ)                                  delay line (U = 0 for t < 0)
@@ -43,6 +44,10 @@ pub struct ActuatorConfig {
     /// Rate limit R > 0: |U_k − U_{k−1}| ≤ R dt on what reaches the plant. Default none.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rate_limit: Option<f64>,
+    /// When the held value is updated: periodically (every step, or at the multiples of
+    /// `hold`; the default) or by the dynamic event trigger (`[actuator.trigger]`).
+    #[serde(skip_serializing_if = "TriggerConfig::is_periodic")]
+    pub trigger: TriggerConfig,
     /// Sensor delay δ_s ≥ 0 of the output-feedback controllers: the measurement y taken at t
     /// reaches the observer at t + δ_s ([`super::Measured::with_sensor_delay`]). Default 0.
     pub sensor_delay: f64,
@@ -91,6 +96,14 @@ impl ActuatorConfig {
                 "the hold period must be a finite number ≥ 0 (0: no hold)",
             ));
         }
+        if self.trigger.kind == TriggerKind::Event && self.hold != 0.0 {
+            return Err(bad(
+                "hold",
+                self.hold,
+                "a hold and the event trigger exclude each other: the trigger decides when U is updated",
+            ));
+        }
+        self.trigger.check()?;
         for (name, v) in [
             ("saturation", self.saturation),
             ("rate_limit", self.rate_limit),
@@ -122,6 +135,156 @@ impl ActuatorConfig {
             });
         }
         Ok(whole as usize)
+    }
+}
+
+/// When the actuator's held value is updated.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TriggerKind {
+    /// At every step, or at the multiples of the hold period.
+    #[default]
+    Periodic,
+    /// When the dynamic trigger of [`TriggerConfig`] fires.
+    Event,
+}
+
+impl TriggerKind {
+    /// The name in files and flags.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Periodic => "periodic",
+            Self::Event => "event",
+        }
+    }
+}
+
+impl std::str::FromStr for TriggerKind {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "periodic" => Ok(Self::Periodic),
+            "event" => Ok(Self::Event),
+            _ => Err(format!("unknown trigger {s:?}: periodic or event")),
+        }
+    }
+}
+
+/// The dynamic event trigger (`[actuator.trigger]`) of Espitia, Girard, Marchand & Prieur
+/// (IEEE TAC 63(8), 2018, for 2×2 backstepping; after Girard, IEEE TAC 60(7), 2015), with the
+/// deviation d(t) = U(t_j) − U(t) of the held value from the law's current one:
+///
+/// ```text
+/// ṁ(t)    = −η m(t) + ρ d²(t) − β_ψ ‖ψ(·, t)‖² − β_φ ‖φ(·, t)‖²,   m(0) = m₀ < 0,
+/// t_{j+1} = inf { t > t_j : θ d²(t) ≥ −m(t) }.
+/// ```
+///
+/// The state's energy feeds the slack −m, the deviation spends it. On the control grid m is
+/// advanced by the exponential Euler step over each dt from the values at its start, and the
+/// condition is checked at every t_k (t_0 is always an event). Defaults tuned on the paper's
+/// plant (docs/actuation.md#event-triggered-updates).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TriggerConfig {
+    /// `periodic` (default) or `event`.
+    pub kind: TriggerKind,
+    /// θ > 0, the weight of d² in the condition. Default 1.
+    pub theta: f64,
+    /// η > 0, the decay rate of m. Default 1.
+    pub eta: f64,
+    /// ρ > 0, the weight of d² in ṁ. Default 1.
+    pub rho: f64,
+    /// β_ψ ≥ 0, the weight of ‖ψ‖² in ṁ. Default 0.001.
+    pub beta_psi: f64,
+    /// β_φ ≥ 0, the weight of ‖φ‖² in ṁ. Default 0.001.
+    pub beta_phi: f64,
+    /// m₀ < 0, the initial slack. Default −0.01.
+    pub m0: f64,
+}
+
+impl Default for TriggerConfig {
+    fn default() -> Self {
+        Self {
+            kind: TriggerKind::Periodic,
+            theta: 1.0,
+            eta: 1.0,
+            rho: 1.0,
+            beta_psi: 0.001,
+            beta_phi: 0.001,
+            m0: -0.01,
+        }
+    }
+}
+
+impl TriggerConfig {
+    /// Whether this is the default periodic update (then the parameters are not read).
+    pub fn is_periodic(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Validate: θ, η, ρ finite and > 0, β_ψ, β_φ finite and ≥ 0, m₀ finite and < 0.
+    pub fn check(&self) -> Result<()> {
+        let bad = |name: &str, value: f64, reason| Error::InvalidParameter {
+            name: format!("trigger.{name}"),
+            value,
+            reason,
+        };
+        for (name, v) in [("theta", self.theta), ("eta", self.eta), ("rho", self.rho)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(name, v, "must be a finite number > 0"));
+            }
+        }
+        for (name, v) in [("beta_psi", self.beta_psi), ("beta_phi", self.beta_phi)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(name, v, "must be a finite number ≥ 0"));
+            }
+        }
+        if !(self.m0.is_finite() && self.m0 < 0.0) {
+            return Err(bad("m0", self.m0, "must be a finite number < 0"));
+        }
+        Ok(())
+    }
+}
+
+/// The state of the dynamic trigger between samples.
+#[derive(Debug, Clone)]
+struct EventTrigger {
+    cfg: TriggerConfig,
+    /// e^{−η dt} and (1 − e^{−η dt})/η.
+    decay: f64,
+    gain: f64,
+    /// m(t_k).
+    m: f64,
+    /// ρ d² − β_ψ ‖ψ‖² − β_φ ‖φ‖² at the last sample.
+    drive: f64,
+}
+
+impl EventTrigger {
+    fn new(cfg: TriggerConfig, dt: f64) -> Self {
+        let decay = (-cfg.eta * dt).exp();
+        Self {
+            cfg,
+            decay,
+            gain: -(-cfg.eta * dt).exp_m1() / cfg.eta,
+            m: cfg.m0,
+            drive: 0.0,
+        }
+    }
+
+    /// Advance m to t_k (k > 0) and say whether the deviation d fires the trigger there.
+    fn fires(&mut self, k: usize, d: f64) -> bool {
+        if k == 0 {
+            return true;
+        }
+        self.m = self.decay * self.m + self.gain * self.drive;
+        self.cfg.theta * d * d >= -self.m
+    }
+
+    /// Record the values at t_k that drive m over [t_k, t_{k+1}): d after any update, and
+    /// the squared norms ‖ψ‖², ‖φ‖².
+    fn record(&mut self, d: f64, energy: [f64; 2]) {
+        self.drive =
+            self.cfg.rho * d * d - self.cfg.beta_psi * energy[0] - self.cfg.beta_phi * energy[1];
     }
 }
 
@@ -234,6 +397,8 @@ pub struct Actuator {
     last: f64,
     /// The step of the last update.
     last_event: Option<usize>,
+    /// The dynamic trigger, with `trigger = event`.
+    trigger: Option<EventTrigger>,
     stats: ActuatorStats,
 }
 
@@ -252,15 +417,31 @@ impl Actuator {
             saturation: cfg.saturation,
             last: 0.0,
             last_event: None,
+            trigger: (cfg.trigger.kind == TriggerKind::Event)
+                .then(|| EventTrigger::new(cfg.trigger, dt)),
             stats: ActuatorStats::default(),
         })
+    }
+
+    /// Whether [`Actuator::push_with`] reads the state's energy (the event trigger does).
+    pub fn reads_energy(&self) -> bool {
+        self.trigger.is_some()
     }
 
     /// Push U(t_k), k = 0, 1, … in order, and return what acts on the plant over
     /// [t_k, t_{k+1}); `event` is set when the held value was updated at t_k.
     pub fn push(&mut self, k: usize, u: f64) -> (f64, bool) {
+        self.push_with(k, u, [0.0; 2])
+    }
+
+    /// [`Actuator::push`] with the state's energy [‖ψ‖², ‖φ‖²] at t_k, which the event trigger
+    /// reads ([`Actuator::reads_energy`]).
+    pub fn push_with(&mut self, k: usize, u: f64, energy: [f64; 2]) -> (f64, bool) {
         let v = self.delay.as_mut().map_or(u, |line| line.push(u));
-        let event = k.is_multiple_of(self.period);
+        let event = match self.trigger.as_mut() {
+            Some(trigger) => trigger.fires(k, self.held - v),
+            None => k.is_multiple_of(self.period),
+        };
         if event {
             self.held = v;
             self.stats.events += 1;
@@ -270,6 +451,9 @@ impl Actuator {
                 *min = min.min(gap);
             }
             self.last_event = Some(k);
+        }
+        if let Some(trigger) = self.trigger.as_mut() {
+            trigger.record(self.held - v, energy);
         }
         // Saturation, then the step from the last output: the same output as the rate limit
         // first (both clamp to intervals that meet, since |s_{k−1}| ≤ U_max), and the
@@ -381,6 +565,84 @@ mod tests {
         assert_eq!((st.samples, st.events), (6, 3));
         assert_eq!((st.rate_limited, st.saturated), (3, 4));
         assert_eq!(st.min_event_interval, Some(2.0 * 0.1));
+    }
+
+    #[test]
+    fn bad_trigger_parameters_and_a_hold_beside_the_trigger_are_refused() {
+        let event = TriggerConfig {
+            kind: TriggerKind::Event,
+            ..TriggerConfig::default()
+        };
+        let cfg = ActuatorConfig {
+            trigger: event,
+            ..ActuatorConfig::default()
+        };
+        assert!(cfg.check().is_ok());
+        let e = ActuatorConfig { hold: 0.02, ..cfg }.check().unwrap_err();
+        assert!(e.to_string().contains("exclude each other"), "{e}");
+        for bad in [
+            TriggerConfig {
+                theta: 0.0,
+                ..event
+            },
+            TriggerConfig {
+                eta: f64::NAN,
+                ..event
+            },
+            TriggerConfig {
+                beta_psi: -1.0,
+                ..event
+            },
+            TriggerConfig { m0: 0.0, ..event },
+        ] {
+            let e = ActuatorConfig {
+                trigger: bad,
+                ..cfg
+            }
+            .check()
+            .unwrap_err();
+            assert!(e.to_string().contains("trigger."), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_trigger_fires_at_the_first_step_and_when_the_deviation_exhausts_the_slack() {
+        let cfg = ActuatorConfig {
+            trigger: TriggerConfig {
+                kind: TriggerKind::Event,
+                beta_psi: 0.0,
+                beta_phi: 0.0,
+                ..TriggerConfig::default()
+            },
+            ..ActuatorConfig::default()
+        };
+        // dt = 0.1, m₀ = −0.01, η = ρ = θ = 1: no energy feeds the slack, which decays as
+        // e^{−0.1 k} m₀; a deviation of 0.05 (d² = 0.0025) fires once −m ≤ 0.0025 + what ρ d²
+        // spends.
+        let mut a = Actuator::new(&cfg, 0.1).unwrap();
+        let mut fired = Vec::new();
+        for k in 0..40 {
+            let u = if k < 1 { 1.0 } else { 1.05 };
+            if a.push_with(k, u, [0.0; 2]).1 {
+                fired.push(k);
+            }
+        }
+        assert_eq!(fired[0], 0);
+        assert!(fired.len() >= 2 && fired[1] > 1, "{fired:?}");
+        // −m(t_k) = 0.01 e^{−0.1k} − spent ≤ 0.0025 at the firing step, > 0.0025 before.
+        let (decay, gain) = ((-0.1f64).exp(), -(-0.1f64).exp_m1());
+        let mut m = -0.01;
+        let mut k_fire = 0;
+        for k in 1..40 {
+            // Over [t_0, t_1] the deviation was 0 (the update at t_0).
+            let drive = if k == 1 { 0.0 } else { 0.0025 };
+            m = decay * m + gain * drive;
+            if 0.0025 >= -m {
+                k_fire = k;
+                break;
+            }
+        }
+        assert_eq!(fired[1], k_fire);
     }
 
     #[test]

@@ -21,7 +21,9 @@ pub mod run;
 pub mod sensor;
 pub mod setup;
 
-pub use actuator::{Actuator, ActuatorConfig, ActuatorStats, DelayLine};
+pub use actuator::{
+    Actuator, ActuatorConfig, ActuatorStats, DelayLine, TriggerConfig, TriggerKind,
+};
 pub use controller::{Controller, ExactBackstepping, OpenLoop};
 pub use observer::Observer;
 pub use output_feedback::{ObserverConfig, OutputFeedback};

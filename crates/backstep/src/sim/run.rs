@@ -152,6 +152,10 @@ impl SimConfig {
     }
 }
 
+fn actuator_reads_energy(cfg: &ActuatorConfig) -> bool {
+    cfg.trigger.kind == super::actuator::TriggerKind::Event
+}
+
 /// Per-step record of a run, sampled at t_k = k dt, k = 0..=steps.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Trajectory {
@@ -186,7 +190,8 @@ pub struct Trajectory {
     /// held, rate-limited, saturated U; empty for the ideal actuator, where it is `u`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub applied: Vec<f64>,
-    /// The times the held value was updated, with a hold (empty without: every t_k).
+    /// The times the held value was updated, with a hold or the event trigger (empty
+    /// without: every t_k).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub events: Vec<f64>,
     /// What the actuator did: counts of saturated and rate-limited steps, events.
@@ -392,7 +397,7 @@ impl ClosedLoop {
         let mut clock_seen = 0.0;
         let rho = plant.reflection();
         let ideal = self.actuator.input_is_ideal();
-        let sampled = self.actuator.hold != 0.0;
+        let sampled = self.actuator.hold != 0.0 || actuator_reads_energy(&self.actuator);
         let mut actuator = Actuator::new(&self.actuator, cfg.dt)?;
         for k in 0..=steps {
             let t = k as f64 * cfg.dt;
@@ -404,7 +409,13 @@ impl ClosedLoop {
                 });
             }
             // What acts on the plant over [t_k, t_{k+1}).
-            let (applied, event) = actuator.push(k, u);
+            let (applied, event) = if actuator.reads_energy() {
+                // ‖ψ‖², ‖φ‖² at t_k with φ(1) as the step left it.
+                let [pp, ff] = inners([&state.psi, &state.phi], [(0, 0), (1, 1)]);
+                actuator.push_with(k, u, [pp, ff])
+            } else {
+                actuator.push(k, u)
+            };
             tr.actuator = actuator.stats();
             if !ideal {
                 tr.applied.push(applied);

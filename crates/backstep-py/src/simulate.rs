@@ -1,8 +1,10 @@
 //! `backstep.simulate`: the run of `backstep simulate`, returned as numpy arrays.
 
+use backstep::sim::ActuatorConfig;
 use backstep::transport::Scheme;
 use backstep_experiment::{
-    run, ControllerKind, Overrides, PlantKind, PlantOverrides, RunResult, RunSpec, Spelling,
+    run, ActuationOverrides, ControllerKind, Experiment, Overrides, PlantKind, PlantOverrides,
+    RunResult, RunSpec, Spelling,
 };
 use backstep_neural::guard::Fallback;
 use pyo3::exceptions::PyValueError;
@@ -129,10 +131,16 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
 /// ``kernel_seconds``, ``run_seconds``, ``system``; with the states ``snapshot_u``
 /// (K, n, N+1), ``snapshot_v`` (K, m, N+1) at ``snapshot_t`` on the grid ``x``.
 ///
+/// ``reflection`` is the plant's proximal reflection ρ (φ(1) = ρ ψ(1) + U, ``--reflection``),
+/// ``keep_reflection`` the part ρ̃ the ``exact`` law keeps (``--keep-reflection``), and
+/// ``actuator`` a dict of the ``[actuator]`` table's keys (``delay``, ``hold``,
+/// ``saturation``, ``rate_limit``, ``sensor_delay``, ``trigger``: a dict of
+/// ``[actuator.trigger]``'s), each given one replacing the config's.
+///
 /// ``dry_run=True`` makes every check of the arguments and the config (the limits on memory
 /// and work included) and returns ``None`` without running.
 #[pyfunction]
-#[pyo3(signature = (controller=Text::of("adaptive"), config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=Int::of(200), guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=Flag::of(false), full_diagnostics=Flag::of(false), sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, dry_run=Flag::of(false)), text_signature = "(controller='adaptive', config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=False, full_diagnostics=False, sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, dry_run=False)")]
+#[pyo3(signature = (controller=Text::of("adaptive"), config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=Int::of(200), guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=Flag::of(false), full_diagnostics=Flag::of(false), sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, reflection=None, keep_reflection=None, actuator=None, dry_run=Flag::of(false)), text_signature = "(controller='adaptive', config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=False, full_diagnostics=False, sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, reflection=None, keep_reflection=None, actuator=None, dry_run=False)")]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -162,6 +170,9 @@ pub fn simulate<'py>(
     estimator: Option<Text>,
     plant: Option<Text>,
     amplitude: Option<Real>,
+    reflection: Option<Real>,
+    keep_reflection: Option<Real>,
+    actuator: Option<&Bound<'py, PyAny>>,
     dry_run: Flag,
 ) -> PyResult<Option<Bound<'py, PyDict>>> {
     let controller = text("controller", &controller)?;
@@ -174,6 +185,10 @@ pub fn simulate<'py>(
     let guard_tolerance = real_opt("guard_tolerance", guard_tolerance.as_ref())?;
     let sensor_noise = real_opt("sensor_noise", sensor_noise.as_ref())?;
     let amplitude = real_opt("amplitude", amplitude.as_ref())?;
+    let reflection = real_opt("reflection", reflection.as_ref())?;
+    let keep_reflection = real_opt("keep_reflection", keep_reflection.as_ref())?;
+    let actuator_shown = actuator.map(crate::args::shown);
+    let actuator = actuator.map(actuator_table).transpose()?;
     let (scheme, sensor, estimator, plant) = (
         text_opt("scheme", scheme.as_ref())?,
         text_opt("sensor", sensor.as_ref())?,
@@ -228,6 +243,9 @@ pub fn simulate<'py>(
             ("estimator", text(estimator)),
             ("plant", text(plant)),
             ("amplitude", float(amplitude)),
+            ("reflection", float(reflection)),
+            ("keep_reflection", float(keep_reflection)),
+            ("actuator", actuator_shown),
         ];
         let args = crate::nm::RunArgs {
             n,
@@ -278,7 +296,17 @@ pub fn simulate<'py>(
     };
     // The checks of a varying plant take milliseconds: without the GIL, so that dry runs on
     // several threads (backstep.scale.sweep) check in parallel.
-    let exp = experiment(py, config)?;
+    let mut exp = experiment(py, config)?;
+    if let Some(table) = &actuator {
+        exp.actuator = merged_actuator(&exp, table)?;
+    }
+    let exp = ActuationOverrides {
+        reflection,
+        keep_reflection,
+        ..ActuationOverrides::default()
+    }
+    .apply(exp)
+    .map_err(|e| PyValueError::new_err(one_line(&e)))?;
     let spec = py
         .detach(|| RunSpec::new(kind, exp, &overrides, Spelling::Keyword))
         .py()?;
@@ -318,4 +346,47 @@ pub fn simulate<'py>(
         }
         None => Ok(Some(d)),
     }
+}
+
+/// The ``actuator`` keyword as the TOML table of ``[actuator]``.
+fn actuator_table(value: &Bound<'_, PyAny>) -> PyResult<toml::Table> {
+    let d = value.cast::<PyDict>().map_err(|_| {
+        PyValueError::new_err(format!(
+            "actuator must be a dict of the [actuator] table's keys, not {}",
+            crate::args::shown(value)
+        ))
+    })?;
+    // Inside a mapping of its own, so that a bad value is named as actuator.KEY.
+    let wrapped = PyDict::new(value.py());
+    wrapped.set_item("actuator", d)?;
+    match crate::config::table(&wrapped)?.remove("actuator") {
+        Some(toml::Value::Table(t)) => Ok(t),
+        _ => Err(PyValueError::new_err("actuator must be a dict")),
+    }
+}
+
+/// The experiment's `[actuator]` with the keys of `table` replacing its own (those of
+/// `trigger` one by one; `trigger` given as a string is its `kind`).
+fn merged_actuator(exp: &Experiment, table: &toml::Table) -> PyResult<ActuatorConfig> {
+    let bad = |e: &dyn std::fmt::Display| PyValueError::new_err(format!("actuator: {e}"));
+    let mut base = toml::Table::try_from(exp.actuator).map_err(|e| bad(&e))?;
+    for (k, v) in table {
+        let v = match v {
+            toml::Value::String(kind) if k == "trigger" => toml::Value::Table(
+                toml::Table::from_iter([("kind".to_string(), toml::Value::String(kind.clone()))]),
+            ),
+            _ => v.clone(),
+        };
+        match (base.get_mut(k), &v) {
+            (Some(toml::Value::Table(old)), toml::Value::Table(new)) if k == "trigger" => {
+                old.extend(new.clone());
+            }
+            _ => {
+                base.insert(k.clone(), v);
+            }
+        }
+    }
+    toml::Value::Table(base)
+        .try_into::<ActuatorConfig>()
+        .map_err(|e| bad(&crate::config::plain(e.message())))
 }

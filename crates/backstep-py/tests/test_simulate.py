@@ -160,3 +160,102 @@ def test_adaptive_output_feedback_with_the_control_kernel_operator():
     assert "guard" not in bare and np.array_equal(bare["norm"], r["norm"])
     with pytest.raises(ValueError, match="guard_every is only read by"):
         backstep.simulate("adaptive-output-feedback", guard_every=2)
+
+
+def _cli_summary(cli, tmp_path, *argv):
+    """summary.json of ``backstep simulate ARGV`` (skips when the binary is not built)."""
+    import json
+
+    status, err = cli("simulate", *argv, "--out", str(tmp_path))
+    assert status == 0, err
+    return json.loads((tmp_path / "summary.json").read_text())
+
+
+def test_the_actuator_and_the_reflection_are_the_command_lines(cli, tmp_path):
+    """``reflection``, ``keep_reflection`` and ``actuator={...}`` run what the flags run, every
+    key but the timings equal."""
+    py = backstep.simulate(
+        "exact", t_final=2, reflection=0.3, keep_reflection=0.1,
+        actuator={"delay": 0.0125, "hold": 0.01, "saturation": 3.0, "rate_limit": 20.0},
+    )
+    ref = _cli_summary(
+        cli, tmp_path, "--controller", "exact", "--t-final", "2", "--reflection", "0.3",
+        "--keep-reflection", "0.1", "--input-delay", "0.0125", "--hold", "0.01",
+        "--saturation", "3", "--rate-limit", "20",
+    )
+    for key, want in ref.items():
+        if key in TIMINGS:
+            continue
+        if isinstance(want, list):
+            np.testing.assert_array_equal(py[key], want, err_msg=key)
+        else:
+            assert py[key] == want, key
+    a = py["actuator"]
+    assert a["delay"] == 0.0125 and a["hold"] == 0.01 and a["trigger"] == "periodic"
+    # The paper's exact law asks for |U| up to 4.1: the bound of 3 is reached.
+    assert a["saturated_fraction"] > 0
+    assert a["events"] == py["steps"] // 2 + 1 and a["min_event_interval"] == 0.01
+    assert py["config"]["sim"]["plant"]["reflection"] == 0.3
+
+
+def test_the_actuator_dict_replaces_the_configs_keys_one_by_one():
+    cfg = {"actuator": {"delay": 0.01, "trigger": {"theta": 2.0}}}
+    both = backstep.simulate("exact", cfg, t_final=1, actuator={"saturation": 2.0, "trigger": {"kind": "event"}})
+    assert both["config"]["actuator"] == {
+        "delay": 0.01, "hold": 0.0, "saturation": 2.0, "sensor_delay": 0.0,
+        "trigger": {**both["config"]["actuator"]["trigger"], "kind": "event", "theta": 2.0},
+    }
+    assert both["actuator"]["trigger"] == "event" and both["actuator"]["events"] < both["steps"] + 1
+    # The same run from the config alone, and the trigger's kind as a string.
+    whole = {"actuator": {"delay": 0.01, "saturation": 2.0, "trigger": {"kind": "event", "theta": 2.0}}}
+    np.testing.assert_array_equal(backstep.simulate("exact", whole, t_final=1)["norm"], both["norm"])
+    short = backstep.simulate("exact", t_final=1, actuator={"trigger": "event"})
+    assert short["actuator"]["trigger"] == "event"
+    # An empty dict is the ideal actuator, bit for bit.
+    np.testing.assert_array_equal(
+        backstep.simulate("exact", t_final=1, actuator={})["norm"], backstep.simulate("exact", t_final=1)["norm"]
+    )
+
+
+def test_keeping_part_of_the_reflection_restores_robustness_to_a_delay():
+    """Pure transport, rho = 0.6, delta = 2 dt at dt = dx (exact characteristics): full
+    cancellation grows (|q|(|rho| + |rho - rho~|) = 1.2 > 1), keeping 0.3 decays (0.9 < 1)."""
+    kw = dict(lam=1, mu=1, q=1, m=[0, 0, 0, 0], n=100, dt=0.01, t_final=30, scheme="upwind",
+              reflection=0.6, actuator={"delay": 0.02})
+    cancel = backstep.simulate("exact", keep_reflection=0.0, **kw)
+    keep = backstep.simulate("exact", keep_reflection=0.3, **kw)
+    assert cancel["growth_window"] == [15.0, 30.0]
+    assert cancel["growth_rate"] > 0.03 and keep["growth_rate"] < -0.03, (cancel["growth_rate"], keep["growth_rate"])
+    # Without the delay full cancellation is at zero after the travel time 2.
+    ideal = backstep.simulate("exact", **{**kw, "actuator": None, "t_final": 3})
+    assert ideal["norm"][-1] < 1e-10
+
+
+@pytest.mark.parametrize(
+    "kwargs, needle",
+    [
+        (dict(actuator={"dealy": 0.1}), "actuator: unknown field `dealy`"),
+        (dict(actuator={"delay": "long"}), "actuator: invalid type: string \"long\", expected a number"),
+        (dict(actuator=0.1), "actuator must be a dict of the [actuator] table's keys, not 0.1"),
+        (dict(actuator={"delay": -1.0}), "the input delay must be a finite number ≥ 0"),
+        (dict(actuator={"hold": 0.0075}), "whole number of control steps dt"),
+        (dict(actuator={"trigger": "sometimes"}), "unknown variant `sometimes`"),
+        (dict(actuator={"sensor_delay": 0.01}), "sensor_delay=0.01 is only read by the output-feedback controllers"),
+        (dict(reflection=float("nan")), "reflection"),
+        (dict(reflection=0.5, controller="adaptive"), "controller=\"adaptive\" does not support"),
+        (dict(keep_reflection=0.2, controller="adaptive"), "keep_reflection=0.2 is only read by controller=\"exact\""),
+    ],
+)
+def test_bad_actuation_settings_are_one_line_errors(kwargs, needle):
+    kwargs = {"controller": "exact", "t_final": 0.1, **kwargs}
+    with pytest.raises(ValueError) as info:
+        backstep.simulate(kwargs.pop("controller"), **kwargs)
+    assert needle in str(info.value) and "\n" not in str(info.value), str(info.value)
+
+
+def test_an_nm_system_refuses_the_actuation_keywords():
+    system = ROOT / "experiments" / "nm-2plus2.toml"
+    for kw, given in ((dict(reflection=0.5), "reflection=0.5"), (dict(actuator={"delay": 0.1}), "actuator={'delay': 0.1}")):
+        with pytest.raises(ValueError) as info:
+            backstep.simulate("exact", system, **kw)
+        assert f"got {given}" in str(info.value), str(info.value)

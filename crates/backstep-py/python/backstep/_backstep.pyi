@@ -80,6 +80,19 @@ class GuardReport(TypedDict):
     tolerance: float
     every: int
 
+class ActuatorReport(TypedDict):
+    """What the actuator did in a run (``summary.json``'s ``actuator``, docs/actuation.md):
+    its settings and the fractions of the control steps t_k, k = 0..steps, it cut."""
+
+    delay: float
+    sensor_delay: float
+    hold: float
+    trigger: str
+    saturated_fraction: float
+    rate_limited_fraction: float
+    events: int
+    min_event_interval: Optional[float]
+
 class Diverged(TypedDict):
     """Where a run that diverged stopped."""
 
@@ -102,6 +115,7 @@ class SimulateResult(TypedDict):
     norm: Array
     u: Array
     final_norm: float
+    actuator: ActuatorReport
     kernel_seconds_total: float
     wall_seconds: float
     run_seconds: float
@@ -136,6 +150,8 @@ class SimulateResult(TypedDict):
     guard_discrepancy: NotRequired[Array]
     fallback: NotRequired[npt.NDArray[np.str_]]
     diverged: NotRequired[Diverged]
+    growth_rate: NotRequired[float]
+    growth_window: NotRequired[List[float]]
 
 class NmKernelResult(TypedDict):
     """What :func:`kernels` returns for a ``config`` with an n + m ``[system]`` table (the
@@ -287,6 +303,9 @@ def simulate(
     estimator: Optional[str] = None,
     plant: Optional[str] = None,
     amplitude: Optional[float] = None,
+    reflection: Optional[float] = None,
+    keep_reflection: Optional[float] = None,
+    actuator: Optional[Mapping[str, Any]] = None,
     dry_run: Literal[False] = False,
 ) -> SimulateResult:
     """Run the closed loop as ``backstep simulate`` does, without writing files.
@@ -331,6 +350,18 @@ def simulate(
     output feedback) and adds ``estimator``, ``rho_hat`` and ``prediction_error`` (at each
     time of ``t``), ``theta_hat``, ``kappa_hat`` (final, on ``x``) and the true ``rho``,
     ``theta``, ``kappa``.
+
+    ``reflection`` is the plant's proximal reflection rho, phi(1) = rho psi(1) + U
+    (``--reflection``; ``exact``, ``proportional`` and ``open-loop``), ``keep_reflection`` the
+    part the ``exact`` law keeps (``--keep-reflection``), and ``actuator`` a dict of the
+    ``[actuator]`` table's keys between controller and plant (docs/actuation.md): ``delay``,
+    ``hold``, ``saturation``, ``rate_limit``, ``sensor_delay`` (output feedback) and
+    ``trigger`` (a dict of ``[actuator.trigger]``'s keys, or its ``kind``, ``"event"``), each
+    given one replacing the config's (those of ``trigger`` one by one), as the ``--input-delay``,
+    ``--hold``, ``--saturation``, ``--rate-limit``, ``--sensor-delay`` and ``--trigger`` flags
+    do. The result's ``actuator`` (:class:`ActuatorReport`) says what it did, and
+    ``growth_rate`` (over ``growth_window``) is the fitted slope of ln ``norm`` over the
+    second half of the run.
 
     Raises ``ValueError`` for bad input, ``FileNotFoundError`` for a missing model and
     :class:`DivergedError` (carrying the partial result) if the run diverges.
@@ -378,6 +409,9 @@ def simulate(
     estimator: Optional[str] = None,
     plant: Optional[str] = None,
     amplitude: Optional[float] = None,
+    reflection: Optional[float] = None,
+    keep_reflection: Optional[float] = None,
+    actuator: Optional[Mapping[str, Any]] = None,
     dry_run: Literal[True],
 ) -> None: ...
 

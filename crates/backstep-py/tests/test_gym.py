@@ -23,6 +23,7 @@ OPTION_SETS = [
     {"observation": "collocated", "scheme": "upwind", "n": 20, "T": 1.0},
     {"render_mode": "rgb_array", "n": 20, "T": 1.0, "reset_init_condition_func": bgym.paper_init},
     {"config": {"lambda": "1 + x", "mu": 2.0, "q": 1.0, "m": [0.4, 0.6, 1.0, 0.8]}, "n": 20, "T": 1.0},
+    {"delay": 0.0125, "hold": 0.01, "saturation": 2.0, "rate_limit": 50.0, "n": 20, "T": 1.0},
 ]
 
 
@@ -179,6 +180,12 @@ def test_an_action_of_another_shape_or_not_finite_is_refused(action, message):
         ({"max_control_value": 0}, ValueError, "max_control_value must be > 0, got 0.0"),
         ({"normalize": 1}, TypeError, "normalize must be True or False, got 1"),
         ({"m": [1, 2, 3]}, ValueError, "m needs exactly four values"),
+        ({"delay": -0.1}, ValueError, "delay must be >= 0, got -0.1"),
+        ({"hold": 0.0075}, ValueError, r"hold must be a whole number of steps dt = 0.005 \(at most 1e8\), got 0.0075"),
+        ({"hold": 0.001}, ValueError, r"hold must be at least one step dt = 0.005 \(0: no hold\), got 0.001"),
+        ({"saturation": 0}, ValueError, "saturation must be > 0, got 0.0"),
+        ({"rate_limit": "fast"}, TypeError, "rate_limit must be a number, got 'fast'"),
+        ({"delay": 1e7}, ValueError, "delay must be at most 1e8 steps dt"),
     ],
 )
 def test_bad_settings_are_refused_by_name(kwargs, kind, message):
@@ -191,3 +198,74 @@ def test_an_action_beyond_the_bound_is_clipped_and_said():
     env.reset(seed=0)
     assert env.step(np.array([5.0]))[4]["clipped"] and env.step(np.array([5.0]))[4]["u"] == 2.0
     assert not env.step(np.array([1.5]))[4]["clipped"]
+
+
+def run_policy(env, steps=None):
+    """The backstepping baseline's episode from the paper's state: the infos of every step."""
+    policy = bgym.BacksteppingPolicy(env)
+    obs, _ = env.reset(seed=0)
+    infos, done = [], False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        infos.append(info)
+        done = terminated or truncated or (steps is not None and len(infos) == steps)
+    return infos
+
+
+def test_the_actuator_is_the_closed_loops_bit_for_bit():
+    """The baseline through delay, hold, rate limit and saturation computes at every step the
+    U of simulate('exact', actuator=...), whose plant sees what reached the env's."""
+    settings = {"delay": 0.0125, "hold": 0.01, "saturation": 3.0, "rate_limit": 20.0}
+    ref = backstep.simulate("exact", t_final=3.0, actuator=settings)
+    env = bgym.HyperbolicEnv(T=3.0, reset_init_condition_func=bgym.paper_init, **settings)
+    infos = run_policy(env)
+    assert len(infos) == 600
+    np.testing.assert_array_equal([i["command"] for i in infos], ref["u"][:-1])
+    # The summary counts the sample at t = T too (601 in all), which acts on no step here.
+    for key, flag in (("saturated_fraction", "saturated"), ("rate_limited_fraction", "rate_limited")):
+        here = sum(i[flag] for i in infos)
+        assert here > 0 and round(ref["actuator"][key] * 601) - here in (0, 1), key
+    assert all(abs(i["u"]) <= 3.0 for i in infos)
+    assert all(abs(a["u"] - b["u"]) <= 20.0 * 0.005 * (1 + 1e-12) for a, b in zip(infos, infos[1:]))
+
+
+def test_hold_delay_and_saturation_shape_what_reaches_the_plant():
+    kw = dict(n=20, T=0.5, reset_init_condition_func=bgym.paper_init)
+    free = [i["u"] for i in run_policy(bgym.HyperbolicEnv(**kw))]
+    assert "command" not in run_policy(bgym.HyperbolicEnv(**kw), steps=1)[0]
+    held = run_policy(bgym.HyperbolicEnv(hold=0.02, **kw))
+    u, command = np.array([i["u"] for i in held]), np.array([i["command"] for i in held])
+    # U changes only every H = 4 steps, to the command of that step.
+    for k in range(len(u)):
+        assert u[k] == command[k - k % 4], k
+    assert len(set(u)) == len(u) // 4
+    # A delay of 2 steps shifts the command (U = 0 before); 1.5 steps interpolates.
+    for delay, expect in ((0.01, lambda c, k: c[k - 2] if k >= 2 else 0.0),
+                          (0.0075, lambda c, k: (0.5 * c[k - 1] if k >= 1 else 0.0) + (0.5 * c[k - 2] if k >= 2 else 0.0))):
+        infos = run_policy(bgym.HyperbolicEnv(delay=delay, **kw))
+        c = [i["command"] for i in infos]
+        np.testing.assert_array_equal([i["u"] for i in infos], [expect(c, k) for k in range(len(c))])
+    # The saturation cuts |U| to its bound and says where.
+    bound = 0.5 * max(abs(v) for v in free)
+    sat = run_policy(bgym.HyperbolicEnv(saturation=bound, **kw))
+    for i in sat:
+        assert i["saturated"] == (abs(i["command"]) > bound)
+        assert i["u"] == (np.copysign(bound, i["command"]) if i["saturated"] else i["command"])
+    assert any(i["saturated"] for i in sat)
+
+
+def test_an_actuated_env_pickles_mid_episode():
+    import pickle
+
+    env = bgym.HyperbolicEnv(n=20, T=1.0, delay=0.0125, hold=0.01, rate_limit=30.0, reset_init_condition_func=bgym.paper_init)
+    policy = bgym.BacksteppingPolicy(env)
+    obs, _ = env.reset(seed=0)
+    for _ in range(7):
+        obs, *_ = env.step(policy(obs))
+    twin = pickle.loads(pickle.dumps(env))
+    for _ in range(20):
+        a = env.step(policy(obs))
+        b = twin.step(policy(obs))
+        obs = a[0]
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[4] == b[4]

@@ -178,6 +178,8 @@ def test_an_action_outside_the_box_is_clipped_and_said():
         ({"amplitude": 0.4}, ValueError, r"amplitude must lie in \(-1/3, 1/3\)"),
         ({"sensor_noise": -1}, ValueError, "sensor_noise must be >= 0, got -1.0"),
         ({"tau": 0}, ValueError, "tau must be > 0, got 0.0"),
+        ({"hold": 0.3}, ValueError, r"hold must be a whole number of steps dt = 0.25"),
+        ({"saturation": -0.1}, ValueError, "saturation must be > 0, got -0.1"),
     ],
 )
 def test_bad_settings_are_refused_by_name(kwargs, kind, message):
@@ -235,3 +237,30 @@ def test_the_environment_ends_an_episode_that_leaves_the_physical_domain():
     assert reward == pytest.approx(-info["deviation"] * round((240.0 - info["time"]) / 0.25))
     with pytest.raises(gymnasium.error.ResetNeeded):
         env.step(np.array([Q_STAR]))
+
+
+def test_the_outlet_actuator_acts_in_veh_per_second_around_the_equilibrium():
+    """A delay of 2 steps (q* before the first action) and a saturation of 2 % of q* around
+    it: the outlet sees q* + clip(command - q*, ±0.02 q*) two steps late; a hold of 1 s
+    changes it every 4 steps; the episode replays through pickling."""
+    import pickle
+
+    rest = TrafficARZEnv(T=5.0, cells=40).open_loop_action()[0]
+    env = TrafficARZEnv(T=5.0, cells=40, delay=0.5, saturation=0.02 * Q_STAR)
+    env.reset(seed=0)
+    commands = [1.2 * Q_STAR if k % 3 else 0.9 * Q_STAR for k in range(20)]
+    infos = [env.step(np.array([c]))[4] for c in commands[:10]]
+    twin = pickle.loads(pickle.dumps(env))
+    for c in commands[10:]:
+        a, b = env.step(np.array([c])), twin.step(np.array([c]))
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[4] == b[4]
+        infos.append(a[4])
+    assert [i["command"] for i in infos] == commands
+    want = [rest] * 2 + [rest + np.copysign(0.02 * Q_STAR, c - rest) for c in commands[:-2]]
+    np.testing.assert_allclose([i["outlet_flow"] for i in infos], want, rtol=1e-15)
+    assert [i["saturated"] for i in infos] == [False] * 2 + [True] * 18
+    held = TrafficARZEnv(T=5.0, cells=40, hold=1.0)
+    held.reset(seed=0)
+    flows = [held.step(held.backstepping_action())[4]["outlet_flow"] for _ in range(12)]
+    assert all(flows[k] == flows[k - k % 4] for k in range(12)) and len(set(flows)) == 3

@@ -40,6 +40,15 @@ CASES = {
         dict(n=20, T=0.06, observation="anti-collocated", sensor_noise=0.1, normalize=True, scheme="upwind"),
         3, 40, "random",
     ),
+    # The actuator between action and plant (a delay of 1.5 steps, a hold of 2, both bounds).
+    "traffic-actuator": (
+        TRAFFIC,
+        dict(T=2.0, cells=60, random_amplitude=(-0.2, 0.3), delay=0.375, hold=0.5, saturation=0.05 * Q_STAR, rate_limit=0.1),
+        5, 20, "mixed",
+    ),
+    "hyperbolic-actuator": (
+        HYPERBOLIC, dict(n=20, T=0.1, delay=0.0075, hold=0.01, saturation=3.0, rate_limit=200.0), 4, 50, "mixed",
+    ),
     # The open loop with a low state bound: terminated, then autoreset.
     "hyperbolic-blows-up": (HYPERBOLIC, dict(n=20, T=5.0, max_state_value=20.0, max_control_value=50.0), 3, 120, "random"),
 }

@@ -119,3 +119,110 @@ def pair(name: str, value: Any) -> Tuple[float, float]:
     if lo > hi:
         raise ValueError(f"{name} must have low <= high, got {value!r}")
     return lo, hi
+
+
+#: Relative distance from a whole number of steps under which delay/dt or hold/dt counts as
+#: whole (as in the closed loop's actuator).
+WHOLE = 1e-9
+
+
+class Actuator:
+    """The closed loop's ``[actuator]`` (docs/actuation.md) between the action and the plant,
+    on the environment's control grid t_k = k dt, for ``num`` plants at once. The command's
+    deviation from ``rest`` goes through four stages, in this order: the delay line
+    (``delay`` seconds; between grid points the linear interpolation of the two neighbouring
+    commands; ``rest`` before the first step), the zero-order hold (``hold`` seconds, a whole
+    number of steps dt: the held value is updated at the multiples of ``hold`` and kept
+    between), the rate limit (``rate_limit`` per second: a step of at most ``rate_limit * dt``
+    from what reached the plant at the previous step, starting from ``rest``) and the
+    saturation (``saturation``: at most that far from ``rest``). With ``rest = 0`` these are
+    the bits of ``simulate(actuator={...})``'s actuator."""
+
+    def __init__(
+        self,
+        dt: float,
+        *,
+        delay: Any = 0.0,
+        hold: Any = 0.0,
+        saturation: Any = None,
+        rate_limit: Any = None,
+        rest: float = 0.0,
+        num: int = 1,
+    ) -> None:
+        self.delay = number("delay", delay, non_negative=True)
+        self.hold = number("hold", hold, non_negative=True)
+        self.saturation = None if saturation is None else number("saturation", saturation, positive=True)
+        self.rate_limit = None if rate_limit is None else number("rate_limit", rate_limit, positive=True)
+        steps = self.delay / dt
+        if steps > 1e8:
+            raise ValueError(f"delay must be at most 1e8 steps dt = {dt}, got {self.delay}")
+        whole, fraction = math.floor(steps), steps - math.floor(steps)
+        if fraction < WHOLE * max(steps, 1.0):
+            fraction = 0.0
+        elif 1.0 - fraction < WHOLE * max(steps, 1.0):
+            whole, fraction = whole + 1, 0.0
+        self._whole, self._fraction = int(whole), fraction
+        self.period = 1
+        if self.hold != 0.0:
+            steps = self.hold / dt
+            period = round(steps)
+            if steps < 1.0 - WHOLE:
+                raise ValueError(f"hold must be at least one step dt = {dt} (0: no hold), got {self.hold}")
+            if period > 1e8 or abs(steps - period) > WHOLE * max(steps, 1.0):
+                raise ValueError(f"hold must be a whole number of steps dt = {dt} (at most 1e8), got {self.hold}")
+            self.period = int(period)
+        self._rate_step = None if self.rate_limit is None else self.rate_limit * dt
+        self.dt, self.rest, self.num = dt, float(rest), num
+        self._past = np.zeros((num, self._whole + 2))
+        self._held = np.zeros(num)
+        self._last = np.zeros(num)
+        self._k = np.zeros(num, dtype=np.int64)
+
+    def batch(self, num: int) -> "Actuator":
+        """The same actuator for ``num`` plants, at rest."""
+        return Actuator(
+            self.dt, delay=self.delay, hold=self.hold, saturation=self.saturation,
+            rate_limit=self.rate_limit, rest=self.rest, num=num,
+        )
+
+    @property
+    def ideal(self) -> bool:
+        """Whether the command reaches the plant at once and unchanged."""
+        return self.delay == 0.0 and self.period == 1 and self.saturation is None and self.rate_limit is None
+
+    def reset(self, rows: Any = slice(None)) -> None:
+        """Put ``rows`` (default all) back to rest, as before their first step."""
+        self._past[rows] = 0.0
+        self._held[rows] = 0.0
+        self._last[rows] = 0.0
+        self._k[rows] = 0
+
+    def push(self, command: np.ndarray, rows: Any = slice(None)) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance ``rows`` (default all) by one step with the commands ``command`` (one per
+        row of ``rows``) and return what reaches their plants over the step, and whether the
+        saturation and the rate limit cut it there."""
+        d = np.asarray(command, dtype=np.float64) - self.rest
+        past = self._past[rows]
+        past[:, :-1] = past[:, 1:].copy()
+        past[:, -1] = d
+        self._past[rows] = past
+        last = past.shape[1] - 1
+        now = past[:, last - self._whole]
+        v = now if self._fraction == 0.0 else (1.0 - self._fraction) * now + self._fraction * past[:, last - 1 - self._whole]
+        k = self._k[rows]
+        held = np.where(k % self.period == 0, v, self._held[rows])
+        self._held[rows] = held
+        s = held
+        saturated = np.zeros(s.shape, dtype=np.bool_)
+        if self.saturation is not None:
+            saturated = np.abs(s) > self.saturation
+            s = np.where(saturated, np.copysign(self.saturation, s), s)
+        limited = np.zeros(s.shape, dtype=np.bool_)
+        if self._rate_step is not None:
+            before = self._last[rows]
+            change = s - before
+            limited = np.abs(change) > self._rate_step
+            s = np.where(limited, before + np.copysign(self._rate_step, change), s)
+        self._last[rows] = s
+        self._k[rows] = k + 1
+        return s + self.rest, saturated, limited

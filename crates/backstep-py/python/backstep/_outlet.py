@@ -3,8 +3,19 @@ experiment's ``[model]`` whose action is the physical value held at its outlet x
 step dt, its observation the two physical fields at ``nodes`` points, its reward the relative
 deviation -(||a - a*|| / a* + ||b - b*|| / b*) after the step, truncated at T; a step that
 would leave the plant's physical domain ends the episode (``terminated``) on the last
-physical state, charged its deviation for every step left to T, with ``info["reason"]``."""
+physical state, charged its deviation for every step left to T, with ``info["reason"]``.
 
+The options ``delay``, ``hold``, ``saturation`` and ``rate_limit`` put the closed loop's
+actuator (docs/actuation.md) between the action (clipped to its box) and the outlet, in
+physical units around the equilibrium value q*: the value asked at step k acts ``delay``
+seconds later (q* before the first action; linear between steps when not a whole number of
+dt), is updated only at the multiples of ``hold`` seconds (a whole number of steps dt) and
+held between, moves by at most ``rate_limit`` units per second and stays within
+``saturation`` of q*. ``info`` then holds what reached the outlet under the value's key,
+``info["command"]`` the action (clipped to the box) and ``info["saturated"]``,
+``info["rate_limited"]`` whether those bounds cut it."""
+
+import copy
 from typing import Any, Dict, List, Optional, Tuple
 
 import gymnasium
@@ -47,6 +58,7 @@ class OutletEnv(_env.Rebuilt, gymnasium.Env):
         random_amplitude: Any,
         sensor_noise: Any,
         render_mode: Any,
+        actuator: Dict[str, Any],
         model: Dict[str, Any],
         box: Tuple[float, float],
     ) -> None:
@@ -84,6 +96,7 @@ class OutletEnv(_env.Rebuilt, gymnasium.Env):
         self._actions: List[float] = []
         self._started = False
         self._value = self._episode.open_loop_value()
+        self.actuator = _env.Actuator(self.dt, rest=self._value, **actuator)
 
     def _amplitude(self, name: str, value: Any) -> float:
         """The relative amplitude of the initial wave, checked."""
@@ -114,13 +127,20 @@ class OutletEnv(_env.Rebuilt, gymnasium.Env):
         self._episode = self._new_episode(a, noise_seed)
         self._reset_args, self._actions, self._started = (a, noise_seed), [], True
         self._value = self._episode.open_loop_value()
+        self.actuator.reset()
         return self._obs(), {"amplitude": a, "deviation": self._episode.deviation()}
 
     def step(self, action: np.ndarray) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
-        """Hold the outlet value ``action`` (clipped to the box) over one step dt."""
+        """Hold the outlet value ``action`` (clipped to the box, then through the actuator)
+        over one step dt."""
         _env.require_reset(self._started)
         wanted = _env.action_value(action, self.action_space, self.ACTION)
-        value = float(np.clip(wanted, self.action_space.low[0], self.action_space.high[0]))
+        command = float(np.clip(wanted, self.action_space.low[0], self.action_space.high[0]))
+        value, actuated = command, {}
+        if not self.actuator.ideal:
+            applied, saturated, limited = self.actuator.push(np.array([command]))
+            value = float(applied[0])
+            actuated = {"command": command, "saturated": bool(saturated[0]), "rate_limited": bool(limited[0])}
         before = (self._obs(), self._episode.deviation(), self._episode.time)
         try:
             self._episode.step(value)
@@ -132,13 +152,13 @@ class OutletEnv(_env.Rebuilt, gymnasium.Env):
             obs, deviation, time = before
             left = max(1, int(round((self.T - time) / self.dt)))
             self._started = False
-            info = {"deviation": deviation, self.VALUE: value, "clipped": value != wanted, "time": time, "reason": str(e)}
+            info = {"deviation": deviation, self.VALUE: value, "clipped": command != wanted, "time": time, "reason": str(e), **actuated}
             return obs, -deviation * left, True, False, info
         self._actions.append(value)
         self._value = value
         deviation = self._episode.deviation()
         truncated = self._episode.time >= self.T - 1e-9 * self.T
-        info = {"deviation": deviation, self.VALUE: value, "clipped": value != wanted, "time": self._episode.time}
+        info = {"deviation": deviation, self.VALUE: value, "clipped": command != wanted, "time": self._episode.time, **actuated}
         return self._obs(), -deviation, False, truncated, info
 
     #: The info key of the value held at the outlet.
@@ -162,7 +182,7 @@ class OutletEnv(_env.Rebuilt, gymnasium.Env):
         return _env.frame(a, b, u, edge)
 
     def _snapshot(self) -> Any:
-        return {"reset": self._reset_args, "actions": list(self._actions), "started": self._started}
+        return {"reset": self._reset_args, "actions": list(self._actions), "started": self._started, "actuator": self.actuator}
 
     def _restore(self, snapshot: Any) -> None:
         a, noise_seed = snapshot["reset"]
@@ -171,6 +191,7 @@ class OutletEnv(_env.Rebuilt, gymnasium.Env):
             self._episode.step(value)
         self._reset_args, self._actions, self._started = (a, noise_seed), list(snapshot["actions"]), snapshot["started"]
         self._value = self._actions[-1] if self._actions else self._episode.open_loop_value()
+        self.actuator = copy.deepcopy(snapshot["actuator"])
 
     def _clipped(self, value: float) -> np.ndarray:
         return np.array([np.clip(value, self.action_space.low[0], self.action_space.high[0])], dtype=np.float64)

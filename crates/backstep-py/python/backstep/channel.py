@@ -69,6 +69,10 @@ class ChannelSaintVenantEnv(OutletEnv):
         random_amplitude: a pair (low, high) of admitted amplitudes to draw a from at each reset.
         sensor_noise: the inflow gauges' noise (units of the inflow velocity), >= 0.
         render_mode: ``None`` or ``"rgb_array"``.
+        delay, hold, saturation, rate_limit: the actuator between the action and the outlet
+            (see :mod:`backstep._outlet`): the input delay (s), the hold period (s, a whole
+            number of steps dt), the bound on the value's distance from the equilibrium and
+            on its rate of change (the action's units, per s for the rate).
     """
 
     ACTION = "the gate discharge in m^2/s"
@@ -84,16 +88,22 @@ class ChannelSaintVenantEnv(OutletEnv):
         random_amplitude: Optional[Tuple[float, float]] = None,
         sensor_noise: float = 0.0,
         render_mode: Optional[str] = None,
+        delay: float = 0.0,
+        hold: float = 0.0,
+        saturation: Optional[float] = None,
+        rate_limit: Optional[float] = None,
     ) -> None:
         super().__init__()
         self._args = dict(
             T=T, dt=dt, nodes=nodes, cells=cells, amplitude=amplitude, random_amplitude=random_amplitude,
             sensor_noise=sensor_noise, render_mode=render_mode,
+            delay=delay, hold=hold, saturation=saturation, rate_limit=rate_limit,
         )
         reach = {"g": G, "c_f": C_F, "length": LENGTH, "h0": H0, "h1": H1, "q": Q_STAR}
         self._setup(
             T=T, dt=dt, nodes=nodes, cells=cells, amplitude=amplitude, random_amplitude=random_amplitude,
             sensor_noise=sensor_noise, render_mode=render_mode,
+            actuator=dict(delay=delay, hold=hold, saturation=saturation, rate_limit=rate_limit),
             model={"kind": "saint-venant", "saint_venant": reach}, box=(0.8 * Q_STAR, 1.2 * Q_STAR),
         )
 

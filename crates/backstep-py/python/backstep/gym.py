@@ -13,7 +13,13 @@ must have shape (1,) and be finite; beyond ``max_control_value`` it is clipped
 PDEControlGym's hyperbolic environments, an episode is truncated at ``T`` and terminated
 early when the state leaves ``[-max_state_value, max_state_value]``; ``normalize=True``
 scales the action from [-1, 1] to ``[-max_control_value, max_control_value]``;
-``reset_init_condition_func(rng, x)`` returns the initial ``(psi, phi)``. ``render_mode`` is
+``reset_init_condition_func(rng, x)`` returns the initial ``(psi, phi)``. ``delay``, ``hold``,
+``saturation`` and ``rate_limit`` put the closed loop's actuator (``[actuator]``,
+docs/actuation.md) between the action and the plant: the U of step k acts ``delay`` later, is
+updated only at the multiples of ``hold`` (a whole number of steps dt) and held between,
+changes by at most ``rate_limit * dt`` a step and stays within ``[-saturation, saturation]``;
+``info["u"]`` is then what reached the plant, ``info["command"]`` the action's U and
+``info["saturated"]``, ``info["rate_limited"]`` whether those bounds cut it. ``render_mode`` is
 ``"rgb_array"`` (:meth:`HyperbolicEnv.render` returns a frame of psi, phi and U) or
 ``"human"`` (the same frame in a matplotlib window). Environments pickle (for subprocess
 vector environments) with their state.
@@ -27,6 +33,7 @@ Registered as ``backstep/Hyperbolic2x2-v0``::
     env = gym.make("backstep/Hyperbolic2x2-v0")
 """
 
+import copy
 from typing import Any, Callable, Dict, Optional, Sequence, Tuple
 
 try:
@@ -84,6 +91,12 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
         sensor_noise: standard deviation of Gaussian noise on the observation (seeded by
             :meth:`reset`'s seed).
         render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+        delay: input delay (time units, >= 0): the U of an action acts that much later (U = 0
+            before), linear between steps when not a whole number of dt.
+        hold: zero-order hold period (a whole number of steps dt; 0: none): U is updated at
+            its multiples only.
+        saturation: bound on |U| at the plant (beside ``max_control_value``, the action's).
+        rate_limit: bound on |dU/dt| at the plant.
     """
 
     metadata: Dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
@@ -109,6 +122,10 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
         observation: str = "full",
         sensor_noise: float = 0.0,
         render_mode: Optional[str] = None,
+        delay: float = 0.0,
+        hold: float = 0.0,
+        saturation: Optional[float] = None,
+        rate_limit: Optional[float] = None,
     ) -> None:
         super().__init__()
         self._args = dict(
@@ -116,7 +133,8 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
             max_state_value=max_state_value, max_control_value=max_control_value,
             normalize=normalize, reset_init_condition_func=reset_init_condition_func,
             config=config, observation=observation, sensor_noise=sensor_noise,
-            render_mode=render_mode,
+            render_mode=render_mode, delay=delay, hold=hold, saturation=saturation,
+            rate_limit=rate_limit,
         )
         dt = _env.number("dt", dt, positive=True)
         T = _env.number("T", T)
@@ -130,6 +148,7 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
         max_control_value = _env.number("max_control_value", max_control_value, positive=True)
         if not isinstance(normalize, (bool, np.bool_)):
             raise TypeError(f"normalize must be True or False, got {normalize!r}")
+        self.actuator = _env.Actuator(dt, delay=delay, hold=hold, saturation=saturation, rate_limit=rate_limit)
         self.observation, self.sensor_noise = observation, sensor_noise
         self.render_mode = _env.render_mode(render_mode, self.metadata)
         self.plant = Plant(lam, mu, q, None if m is None else list(m), n, dt, scheme, config=config)
@@ -206,6 +225,7 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
             np.ascontiguousarray(given["phi0"], dtype=np.float64),
         )
         self.k, self.u, self._started = 0, 0.0, True
+        self.actuator.reset()
         if self.render_mode == "human":
             self.render()
         return self._obs(), {"t": 0.0}
@@ -213,9 +233,15 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
     def step(
         self, action: np.ndarray
     ) -> Tuple[np.ndarray, float, bool, bool, Dict[str, Any]]:
-        """Hold U = action over [t, t + dt]; reward -(||psi||^2 + ||phi||^2) dt after it."""
+        """Hold U = action (through the actuator) over [t, t + dt]; reward
+        -(||psi||^2 + ||phi||^2) dt after it."""
         _env.require_reset(self._started)
-        u, clipped = self._control(action)
+        command, clipped = self._control(action)
+        u, actuated = command, {}
+        if not self.actuator.ideal:
+            applied, saturated, limited = self.actuator.push(np.array([command]))
+            u = float(applied[0])
+            actuated = {"command": command, "saturated": bool(saturated[0]), "rate_limited": bool(limited[0])}
         self.plant.step(u)
         self.k += 1
         self.u = u
@@ -228,7 +254,7 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
             energy = self.max_state_value**2 if not np.isfinite(energy) else energy
         reward = -energy * self.dt
         truncated = self.k >= self.steps and not blown
-        info = {"t": self.k * self.dt, "u": u, "clipped": clipped, "norm": self.plant.psi_norm + self.plant.phi_norm}
+        info = {"t": self.k * self.dt, "u": u, "clipped": clipped, "norm": self.plant.psi_norm + self.plant.phi_norm, **actuated}
         if self.render_mode == "human":
             self.render()
         return obs, float(reward), bool(blown), bool(truncated), info
@@ -263,11 +289,15 @@ class HyperbolicEnv(_env.Rebuilt, gymnasium.Env):
 
     def _snapshot(self) -> Any:
         # The Rust plant does not pickle: its state, to put back into the rebuilt one.
-        return {"psi": self.plant.psi, "phi": self.plant.phi, "k": self.k, "u": self.u, "started": self._started}
+        return {
+            "psi": self.plant.psi, "phi": self.plant.phi, "k": self.k, "u": self.u, "started": self._started,
+            "actuator": self.actuator,
+        }
 
     def _restore(self, snapshot: Any) -> None:
         self.plant.reset(snapshot["psi"], snapshot["phi"])
         self.k, self.u, self._started = snapshot["k"], snapshot["u"], snapshot["started"]
+        self.actuator = copy.deepcopy(snapshot["actuator"])
 
 
 class BacksteppingPolicy:

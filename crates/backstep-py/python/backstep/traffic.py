@@ -73,6 +73,10 @@ class TrafficARZEnv(OutletEnv):
         sensor_noise: the loop detector's noise (units of v*), >= 0.
         tau: relaxation time (s), > 0.
         render_mode: ``None`` or ``"rgb_array"``.
+        delay, hold, saturation, rate_limit: the actuator between the action and the outlet
+            (see :mod:`backstep._outlet`): the input delay (s), the hold period (s, a whole
+            number of steps dt), the bound on the value's distance from the equilibrium and
+            on its rate of change (the action's units, per s for the rate).
     """
 
     ACTION = "the outlet flow in veh/s"
@@ -89,16 +93,22 @@ class TrafficARZEnv(OutletEnv):
         sensor_noise: float = 0.0,
         tau: float = 60.0,
         render_mode: Optional[str] = None,
+        delay: float = 0.0,
+        hold: float = 0.0,
+        saturation: Optional[float] = None,
+        rate_limit: Optional[float] = None,
     ) -> None:
         super().__init__()
         self._args = dict(
             T=T, dt=dt, nodes=nodes, cells=cells, amplitude=amplitude, random_amplitude=random_amplitude,
             sensor_noise=sensor_noise, tau=tau, render_mode=render_mode,
+            delay=delay, hold=hold, saturation=saturation, rate_limit=rate_limit,
         )
         tau = _env.number("tau", tau, positive=True)
         self._setup(
             T=T, dt=dt, nodes=nodes, cells=cells, amplitude=amplitude, random_amplitude=random_amplitude,
             sensor_noise=sensor_noise, render_mode=render_mode,
+            actuator=dict(delay=delay, hold=hold, saturation=saturation, rate_limit=rate_limit),
             model={"kind": "arz", "arz": {"tau": tau}}, box=(0.8 * Q_STAR, 1.2 * Q_STAR),
         )
 

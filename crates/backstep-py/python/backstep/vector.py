@@ -19,6 +19,7 @@ builds it.
     envs = gym.make_vec("backstep/TrafficARZ-v0", num_envs=64, vectorization_mode="vector_entry_point")
 """
 
+import copy
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import gymnasium
@@ -34,6 +35,20 @@ from backstep.channel import ChannelSaintVenantEnv
 from backstep.traffic import TrafficARZEnv
 
 Seeds = Union[None, int, Sequence[Optional[int]]]
+
+
+def _actuate(actuator: _env.Actuator, command: np.ndarray, stepped: np.ndarray) -> Tuple[np.ndarray, Dict[str, np.ndarray]]:
+    """What reaches the plants of the ``stepped`` rows through the actuator (the command itself
+    where it is ideal) and, where it is not, the info arrays ``command``, ``saturated`` and
+    ``rate_limited``."""
+    if actuator.ideal:
+        return command, {}
+    applied = command.copy()
+    saturated = np.zeros(command.shape, dtype=np.bool_)
+    limited = np.zeros(command.shape, dtype=np.bool_)
+    if stepped.any():
+        applied[stepped], saturated[stepped], limited[stepped] = actuator.push(command[stepped], stepped)
+    return applied, {"command": command, "saturated": saturated, "rate_limited": limited}
 
 
 def _add(infos: Dict[str, Any], key: str, values: np.ndarray, mask: np.ndarray) -> None:
@@ -126,6 +141,7 @@ class OutletVectorEnv(_Batched):
         self.T, self.dt = single.T, single.dt
         self.low, self.high = float(single.action_space.low[0]), float(single.action_space.high[0])
         self.batch = EpisodeBatch(single._config, self.num_envs, sensor_noise=single.sensor_noise)
+        self.actuator = single.actuator.batch(self.num_envs)
         self._obs = np.zeros((self.num_envs, 2 * single.nodes), dtype=np.float64)
         # What rebuilds each sub-environment's episode (pickling): its reset and its actions.
         self._history: List[Optional[Tuple[Tuple[float, int], List[float]]]] = [None] * self.num_envs
@@ -148,6 +164,7 @@ class OutletVectorEnv(_Batched):
         deviation = self.batch.reset([int(i) for i in rows], amplitudes, [s for _, s in drawn], self._obs)
         for i, d in zip(rows, drawn):
             self._history[i] = (d, [])
+        self.actuator.reset(rows)
         return np.array(amplitudes, dtype=np.float64), deviation
 
     def reset(self, *, seed: Seeds = None, options: Optional[Dict[str, Any]] = None) -> Tuple[np.ndarray, Dict[str, Any]]:
@@ -178,8 +195,9 @@ class OutletVectorEnv(_Batched):
         sub-environments that ended at the previous step."""
         _env.require_reset(self._started)
         wanted = self._actions(actions, f"{self.single.ACTION}, one per sub-environment")
-        q = np.clip(wanted, self.low, self.high)
+        command = np.clip(wanted, self.low, self.high)
         stepped = ~self._autoreset
+        q, actuated = _actuate(self.actuator, command, stepped)
         (deviation, time), reasons = self.batch.step(q, stepped.tolist(), self._obs)
         failed = np.array([r is not None for r in reasons], dtype=np.bool_)
         for i in np.flatnonzero(stepped & ~failed):
@@ -199,7 +217,9 @@ class OutletVectorEnv(_Batched):
             rewards[reset] = 0.0
         _add(infos, "deviation", deviation, np.ones(self.num_envs, dtype=np.bool_))
         _add(infos, self.single.VALUE, np.where(stepped, q, 0.0), stepped.copy())
-        _add(infos, "clipped", stepped & (q != wanted), stepped.copy())
+        _add(infos, "clipped", stepped & (command != wanted), stepped.copy())
+        for key, v in actuated.items():
+            _add(infos, key, np.where(stepped, v, np.zeros_like(v)), stepped.copy())
         _add(infos, "time", np.where(stepped, time, 0.0), stepped.copy())
         if reset.size:
             _add(infos, "amplitude", amplitude, self._autoreset.copy())
@@ -231,6 +251,7 @@ class OutletVectorEnv(_Batched):
         return {
             "kwargs": self._kwargs, "history": self._history, "rngs": self._rngs,
             "autoreset": self._autoreset, "started": self._started, "obs": self._obs,
+            "actuator": self.actuator,
         }
 
     def __setstate__(self, state: Dict[str, Any]) -> None:
@@ -248,6 +269,7 @@ class OutletVectorEnv(_Batched):
         self._autoreset = state["autoreset"].copy()
         # A row whose last step left the physical domain holds the state before it, as here.
         self._obs[...] = state["obs"]
+        self.actuator = copy.deepcopy(state["actuator"])
 
 
 class TrafficARZVectorEnv(OutletVectorEnv):
@@ -281,6 +303,7 @@ class HyperbolicVectorEnv(_Batched):
             p["n"], p["dt"], p["scheme"], config=p["config"],
         )
         self.n, self.dt = single.n, single.dt
+        self.actuator = single.actuator.batch(self.num_envs)
         self.msv, self.mcv = single.max_state_value, single.max_control_value
         self._state = np.zeros((self.num_envs, 2, self.n + 1), dtype=np.float64)
         self._k = np.zeros(self.num_envs, dtype=np.int64)
@@ -313,6 +336,7 @@ class HyperbolicVectorEnv(_Batched):
             self.batch.reset(int(i), psi, phi)
             self._state[i, 0], self._state[i, 1] = psi, phi
         self._k[rows] = 0
+        self.actuator.reset(rows)
 
     def reset(self, *, seed: Seeds = None, options: Optional[Dict[str, Any]] = None) -> Tuple[np.ndarray, Dict[str, Any]]:
         """Start the sub-environments' episodes (those of ``options["reset_mask"]``, else all),
@@ -349,8 +373,9 @@ class HyperbolicVectorEnv(_Batched):
         a = self._actions(actions, "the boundary values U")
         if self.single.normalize:
             a = a * self.mcv
-        u = np.clip(a, -self.mcv, self.mcv)
+        command = np.clip(a, -self.mcv, self.mcv)
         stepped = ~self._autoreset
+        u, actuated = _actuate(self.actuator, command, stepped)
         psi_norm, phi_norm = self.batch.step(u, stepped.tolist(), self._state)
         self._k[stepped] += 1
         # Python floats, as the single environment squares them.
@@ -371,7 +396,9 @@ class HyperbolicVectorEnv(_Batched):
         every = np.ones(self.num_envs, dtype=np.bool_)
         _add(infos, "t", self._k * self.dt, every)
         _add(infos, "u", np.where(stepped, u, 0.0), stepped.copy())
-        _add(infos, "clipped", stepped & (u != a), stepped.copy())
+        _add(infos, "clipped", stepped & (command != a), stepped.copy())
+        for key, v in actuated.items():
+            _add(infos, key, np.where(stepped, v, np.zeros_like(v)), stepped.copy())
         _add(infos, "norm", np.where(stepped, psi_norm + phi_norm, 0.0), stepped.copy())
         self._autoreset = blown | truncated
         self._last = obs
@@ -401,6 +428,7 @@ class HyperbolicVectorEnv(_Batched):
         return {
             "kwargs": self._kwargs, "state": self._state, "k": self._k, "last": self._last,
             "rngs": self._rngs, "autoreset": self._autoreset, "started": self._started,
+            "actuator": self.actuator,
         }
 
     def __setstate__(self, state: Dict[str, Any]) -> None:
@@ -413,6 +441,7 @@ class HyperbolicVectorEnv(_Batched):
         self._k, self._last = state["k"].copy(), state["last"].copy()
         self._rngs, self._started = state["rngs"], state["started"]
         self._autoreset = state["autoreset"].copy()
+        self.actuator = copy.deepcopy(state["actuator"])
 
 
 VECTOR_ENVS = {

@@ -27,6 +27,7 @@ import numpy as np
 import backstep.gym as bgym
 
 try:
+    import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 except ImportError as e:  # pragma: no cover - the example's extra
@@ -116,7 +117,9 @@ def main() -> None:
     p.add_argument("--chunks", type=int, default=10, help="evaluations along the training (the learning curve)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--figure", default=None, help="where to write the learning curve (PNG)")
+    p.add_argument("--torch-threads", type=int, default=1, help="torch's threads (the rest run the environment)")
     args = p.parse_args()
+    torch.set_num_threads(args.torch_threads)
     kwargs = dict(cells=args.cells, random_amplitude=(0.05, 0.15))
 
     train = Adapter(bgym.make_vec(ENV, num_envs=args.num_envs, **kwargs))
@@ -175,7 +178,7 @@ def main() -> None:
         ax.set_xlabel("training steps")
         ax.set_ylabel(f"mean return over {args.episodes} seeded episodes")
         ax.set_title(f"PPO on backstep/TrafficARZ-v0 ({args.cells} cells)")
-        ax.legend()
+        ax.legend(loc="center right")
         fig.tight_layout()
         fig.savefig(args.figure, dpi=120)
         print(f"\nlearning curve: {args.figure}")

@@ -308,8 +308,18 @@ fn power(r: f64, gamma: f64) -> f64 {
     if gamma == 1.0 {
         r
     } else {
-        r.powf(gamma)
+        general_power(r, gamma)
     }
+}
+
+/// r^γ for γ ≠ 1, out of line: the optimiser treats `powf` as free of side effects and, once
+/// `power` is inlined, may compute it before the test of γ and select the result without a
+/// branch (as it did in the Python extension's release build: every call paid for `pow`). A
+/// call to a function of its own is not moved ahead of the branch.
+#[inline(never)]
+#[cold]
+fn general_power(r: f64, gamma: f64) -> f64 {
+    r.powf(gamma)
 }
 
 #[cfg(test)]

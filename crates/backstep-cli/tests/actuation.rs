@@ -156,3 +156,36 @@ fn controllers_that_do_not_know_the_reflection_refuse_it_in_one_line() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("n + m system does not take them"), "{err}");
 }
+
+#[test]
+fn a_model_reports_the_reflection_its_outlet_actuation_implies() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let run = |config: &str, extra: &[&str]| -> Value {
+        let path = format!("{root}/../../experiments/{config}");
+        let mut args = vec!["margin", "--config", &path, "--format", "json"];
+        args.extend(extra);
+        let out = backstep(&args);
+        assert_ok(&out);
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    // The road holds the outlet flow: ρ = v*/(v* − ρ* p'(ρ*)) = 10/(10 − 30); q = −2 at the
+    // inlet, so γ = 2 |q ρ| = 2 and τ = 75 s.
+    let v = run("traffic-arz.toml", &[]);
+    let rho = v["reflection"].as_f64().unwrap();
+    assert!((rho + 0.5).abs() < 1e-7, "{v}");
+    assert!((v["gamma"].as_f64().unwrap() - 2.0).abs() < 1e-6, "{v}");
+    assert_eq!(v["delay_robust"], false);
+    let note = v["note"].as_str().unwrap();
+    assert!(
+        note.starts_with("the outlet's physical value held"),
+        "{note}"
+    );
+    // The gate holds its discharge: ρ = −(1 + Fr)/(1 − Fr) at the gate's Froude number 0.68.
+    let v = run("channel-saint-venant.toml", &[]);
+    let rho = v["reflection"].as_f64().unwrap();
+    assert!(rho < -5.0 && rho > -5.5, "{v}");
+    // A given --reflection replaces the implied one.
+    let v = run("traffic-arz.toml", &["--reflection", "0"]);
+    assert_eq!(v["gamma"].as_f64().unwrap(), 0.0);
+    assert!(!v["note"].as_str().unwrap().contains("outlet"), "{v}");
+}

@@ -186,6 +186,14 @@ impl ModelConfig {
         Ok(self.model().linearization()?)
     }
 
+    /// The proximal reflection ρ that holding the outlet's physical value implies for the
+    /// linearisation (φ(L) = ρ ψ(L) at a held value, [`Model::implied_reflection`]): the ρ
+    /// an actuator meets that holds or delays the physical value (docs/actuation.md).
+    pub fn implied_reflection(&self) -> Result<f64> {
+        self.check()?;
+        Ok(self.model().implied_reflection()?)
+    }
+
     /// The length L of the model (m).
     pub fn length(&self) -> f64 {
         self.model().length()

@@ -161,3 +161,39 @@ fn a_loop_grid_of_fewer_than_four_intervals_is_refused() {
     );
     assert!(road_plant(0.1, 4).is_ok());
 }
+
+#[test]
+fn holding_the_outlet_value_implies_the_reflection_of_its_characteristics() {
+    // The road: a flow ρv held at q* and w = v + p(ρ) carried out of the road give
+    // ρ* δv + v* δρ = 0 and δw = δv + p'(ρ*) δρ, so δv/δw = v*/(v* − ρ* p'(ρ*)), with
+    // ψ = δw/v* and φ = δv/v*.
+    for gamma in [1.0, 2.0] {
+        let arz = Arz {
+            gamma,
+            ..Arz::default()
+        }
+        .check()
+        .unwrap();
+        let (rho, v) = (arz.rho_star, arz.v_star());
+        let dp = gamma * arz.p(rho) / rho;
+        let want = v / (v - rho * dp);
+        let got = arz.implied_reflection().unwrap();
+        // To the root finder's tolerance in the congested density (2·10⁻⁶ at γ = 2).
+        assert!(
+            (got - want).abs() < 1e-5 * want.abs(),
+            "γ = {gamma}: {got} against {want}"
+        );
+    }
+    // The preset: ρ* p'(ρ*) = 30 m/s against v* = 10 m/s.
+    assert!((road().implied_reflection().unwrap() + 0.5).abs() < 1e-6);
+    // The gate: a discharge HV held and R₊ = V + 2√(gH) carried out give
+    // δR₋/δR₊ = −(1 + Fr)/(1 − Fr) at the gate's Froude number (ψ, φ = δR₊, δR₋ over one scale).
+    let sv = SaintVenant::default().check().unwrap();
+    let fr = sv.froude(sv.equilibrium(sv.length())[0]);
+    let want = -(1.0 + fr) / (1.0 - fr);
+    let got = sv.implied_reflection().unwrap();
+    assert!(
+        (got - want).abs() < 1e-6 * want.abs(),
+        "{got} against {want} (Fr = {fr})"
+    );
+}

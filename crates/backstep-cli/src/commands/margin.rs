@@ -81,7 +81,13 @@ pub fn run(args: &MarginArgs) -> Result<()> {
     let exp = Experiment::load_or_default(args.config.as_deref())?;
     let mut plant = args.plant.overrides(None)?.apply(exp.sim.plant.clone())?;
     let a = &args.actuation;
-    plant.reflection = a.reflection.unwrap_or(plant.reflection);
+    // A [model]'s linear plant has φ(1) = U; the reflection is the one its outlet's physical
+    // actuation implies when the value is held or delayed.
+    let implied = match (&exp.model, a.reflection) {
+        (Some(model), None) => Some(model.implied_reflection()?),
+        _ => None,
+    };
+    plant.reflection = a.reflection.or(implied).unwrap_or(plant.reflection);
     let rho_tilde = a.keep_reflection.unwrap_or(exp.design.keep_reflection);
     let delta = match a.input_delay {
         Some(d) => Some(d),
@@ -110,6 +116,10 @@ pub fn run(args: &MarginArgs) -> Result<()> {
         format!("stable for every delay: |q| (|ρ| + |ρ − ρ̃|) = {gamma:.6} < 1 keeps the principal part's roots left of ln({gamma:.6})/τ whatever δ (the distributed couplings are not part of it)")
     } else {
         format!("no delay margin: |q| (|ρ| + |ρ − ρ̃|) = {gamma:.6} ≥ 1, so arbitrarily small delays destabilise the loop (abscissa → ln({gamma:.6})/τ as δ → 0); keep more of the reflection (--keep-reflection)")
+    };
+    let note = match implied {
+        Some(rho) => format!("the outlet's physical value held (or delayed) implies φ(1) = ρ ψ(1) + U with ρ = {rho:.6}, and the principal part leaves out the linearisation's couplings m1..m4; {note}"),
+        None => note,
     };
     let out = Margin {
         spectral_abscissa,

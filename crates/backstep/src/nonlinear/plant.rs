@@ -40,6 +40,57 @@ pub trait Model: BalanceLaw {
     fn outside_regime(&self, u: State) -> Option<String>;
     /// The linear plant in (ψ, φ) on ξ ∈ [0, 1]: λ, μ, q and m1..m4.
     fn linearization(&self) -> Result<VaryingPlant>;
+
+    /// The proximal reflection ρ that holding the physical value at x = L implies for the
+    /// linearisation: with the value at its equilibrium ([`Model::outflow`]), a wave ψ(L)
+    /// reaching the outlet leaves φ(L) = ρ ψ(L) there, to first order. The linear plant's
+    /// φ(L) = U hides it (the continuous actuation recomputes the value from U at every stage);
+    /// an actuator that holds or delays the physical value between updates meets it. Central
+    /// differences about U*(L) of the ghost state that [`BalanceLaw::prescribed`] gives for an
+    /// interior state whose φ is unchanged.
+    fn implied_reflection(&self) -> Result<f64> {
+        let star = self.equilibrium(self.length());
+        let value = self.outflow();
+        let reference = self.prescribed(Side::Right, star, value)?;
+        let h = [
+            1e-4 * star[0].abs().max(1e-3),
+            1e-4 * star[1].abs().max(1e-3),
+        ];
+        let shifted = |c: usize, s: f64| {
+            let mut u = star;
+            u[c] += s * h[c];
+            u
+        };
+        let phi = |u: State| self.riemann_about(u, star)[1];
+        // d = (a h0, b h1) with a ∂φ/∂u0 h0 + b ∂φ/∂u1 h1 = 0: the interior's φ stays put.
+        let (d0, d1) = (
+            phi(shifted(0, 1.0)) - phi(shifted(0, -1.0)),
+            phi(shifted(1, 1.0)) - phi(shifted(1, -1.0)),
+        );
+        let scale = d0.abs().max(d1.abs());
+        if scale == 0.0 || !scale.is_finite() {
+            return Err(Error::InvalidParameter {
+                name: "implied reflection".into(),
+                value: scale,
+                reason: "the outlet state's φ does not depend on the state",
+            });
+        }
+        let (a, b) = (d1 / scale, -d0 / scale);
+        let ghost = |s: f64| -> Result<[f64; 2]> {
+            let u = [star[0] + s * a * h[0], star[1] + s * b * h[1]];
+            Ok(self.riemann_about(self.prescribed(Side::Right, u, value)?, reference))
+        };
+        let (plus, minus) = (ghost(1.0)?, ghost(-1.0)?);
+        let (dpsi, dphi) = (plus[0] - minus[0], plus[1] - minus[1]);
+        if dpsi == 0.0 || !dpsi.is_finite() {
+            return Err(Error::InvalidParameter {
+                name: "implied reflection".into(),
+                value: dpsi,
+                reason: "no outgoing wave reaches the outlet",
+            });
+        }
+        Ok(dphi / dpsi)
+    }
 }
 
 /// What the nonlinear plant records at each sample t_k, in physical units.

@@ -126,16 +126,16 @@ fn main() -> ExitCode {
     };
     let result = match &cli.command {
         // A file with a [system] table is an n + m system, run by its own commands.
-        Command::Kernel(a) => match nm::system_of(a.config.as_deref()) {
-            Ok(Some(system)) => nm::kernel(&system, a),
+        Command::Kernel(a) => match nm::nm_file(a.config.as_deref()) {
+            Ok(Some(file)) => nm::kernel(&file, a),
             Ok(None) => kernel::run(a),
             Err(e) => Err(e),
         },
-        Command::Simulate(a) => match nm::system_of(a.config.as_deref()) {
+        Command::Simulate(a) => match nm::nm_file(a.config.as_deref()) {
             Ok(Some(_)) if !a.actuation_overrides().is_empty() => Err(anyhow::anyhow!(
                 "--reflection, --keep-reflection and the actuator flags (--input-delay, --hold, --saturation, --rate-limit, --sensor-delay) are for the 2×2 plant; a [system] file's n + m system does not take them"
             )),
-            Ok(Some(system)) => nm::simulate(&system, a),
+            Ok(Some(file)) => nm::simulate(&file, a),
             Ok(None) => simulate::run(a),
             Err(e) => Err(e),
         },

@@ -441,7 +441,7 @@ impl KernelDataset {
 /// Put the metadata entries of a serialised file in key order, so that the same data set
 /// always has the same bytes. The writer emits them in hash-map order: `written` is that
 /// JSON object, `sorted` the same entries; both have the same length.
-fn sorted_metadata(bytes: &mut [u8], written: &str, sorted: &BTreeMap<String, String>) {
+pub(crate) fn sorted_metadata(bytes: &mut [u8], written: &str, sorted: &BTreeMap<String, String>) {
     let sorted = serde_json::to_string(sorted).expect("metadata serialises");
     let header_len = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
     let header = &mut bytes[8..8 + header_len];
@@ -454,7 +454,7 @@ fn sorted_metadata(bytes: &mut [u8], written: &str, sorted: &BTreeMap<String, St
 }
 
 /// Read an F64 tensor of the given shape.
-fn read_f64(
+pub(crate) fn read_f64(
     st: &SafeTensors<'_>,
     name: &str,
     shape: &[usize],

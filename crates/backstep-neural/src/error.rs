@@ -120,6 +120,22 @@ pub enum Error {
         /// The loss value.
         loss: f64,
     },
+    /// The kernel solver of an n + m family failed for one sample of a data set.
+    #[error("sample {index}, θ = {theta:?}")]
+    NmSample {
+        /// Index of the sample in the data set.
+        index: usize,
+        /// Its multipliers.
+        theta: Vec<f64>,
+        /// The solver's error.
+        source: Box<backstep_nm::Error>,
+    },
+    /// An n + m family, its data or its operator do not fit together or with the request.
+    #[error("{0}")]
+    Family(String),
+    /// The n + m crate rejected an input.
+    #[error(transparent)]
+    Nm(#[from] backstep_nm::Error),
     /// The core crate rejected an input (plant parameters, grid size, buffer lengths).
     #[error(transparent)]
     Core(#[from] backstep::Error),

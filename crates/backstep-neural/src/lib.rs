@@ -51,6 +51,7 @@ mod io;
 #[cfg_attr(not(feature = "train"), allow(dead_code))]
 mod linalg;
 pub mod metrics;
+pub mod nm;
 #[cfg(feature = "train")]
 pub mod model;
 pub mod observer_gains;

@@ -11,7 +11,7 @@
 //! state, so the closed loop reaches zero in finite time.
 
 use crate::error::{Error, Result};
-use crate::kernel::NmKernels;
+use crate::kernel::{Gains, NmKernels};
 use crate::sim::invert;
 pub use crate::sim::Controller;
 use crate::system::System;
@@ -53,29 +53,15 @@ impl ExactBackstepping {
     /// The feedback of solved kernels; it runs on their grid. Errors: gains that are not
     /// finite, or I − (h/2) L(1, 1) singular.
     pub fn new(kernels: &NmKernels) -> Result<Self> {
-        let (n, m, nn) = (kernels.n(), kernels.m(), kernels.intervals());
-        let mut k = Vec::with_capacity(m * n);
-        for i in 0..m {
-            for l in 0..n {
-                k.push(kernels.k_row(i, l).to_vec());
-            }
-        }
-        let mut l = Vec::with_capacity(m * m);
-        for i in 0..m {
-            for j in 0..m {
-                l.push(kernels.l_row(i, j).to_vec());
-            }
-        }
-        for (name, rows, cols) in [("K", &k, n), ("L", &l, m)] {
-            for (idx, row) in rows.iter().enumerate() {
-                if let Some(p) = row.iter().position(|g| !g.is_finite()) {
-                    return Err(Error::NonFinite {
-                        what: format!("gain {name}_{}{}(1, ξ)", idx / cols + 1, idx % cols + 1),
-                        detail: format!(" at ξ = {}", p as f64 / nn as f64),
-                    });
-                }
-            }
-        }
+        Self::from_gains(&kernels.gains())
+    }
+
+    /// The feedback of gains K(1, ·), L(1, ·) from any source (the solver, an operator); it
+    /// runs on their grid. Errors as [`Self::new`].
+    pub fn from_gains(gains: &Gains) -> Result<Self> {
+        let (n, m, nn) = (gains.n, gains.m, gains.intervals);
+        gains.check_finite()?;
+        let (k, l) = (gains.k.clone(), gains.l.clone());
         let h = 1.0 / nn as f64;
         let mut end = vec![0.0; m * m];
         for i in 0..m {

@@ -27,7 +27,7 @@ pub mod system;
 
 pub use control::{Controller, ExactBackstepping, OpenLoop};
 pub use error::{Error, Result};
-pub use kernel::{Design, KernelSolver, NmKernels};
+pub use kernel::{Design, Gains, KernelSolver, NmKernels};
 pub use observer::{dual_config, dual_system, ObserverGains, ObserverStepper};
 pub use output_feedback::OutputFeedback;
 pub use sim::{run, run_from, SimConfig, Simulator, State, Trajectory};

@@ -67,6 +67,19 @@ pub struct MergeArgs {
 fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     check_out_is_new(&args.files, &args.out)?;
+    if args.files.first().is_some_and(|f| crate::commands::nm_neural::is_nm_data(f)) {
+        let data = crate::commands::nm_neural::load_data(&args.files)?;
+        data.save(&args.out)
+            .with_context(|| format!("writing {}", args.out.display()))?;
+        eprintln!(
+            "merged {} files into {} samples of n + m gains in {} in {:.2} s",
+            args.files.len(),
+            data.len(),
+            args.out.display(),
+            start.elapsed().as_secs_f64()
+        );
+        return Ok(());
+    }
     let data = merge_files(&args.files)?;
     data.save(&args.out)
         .with_context(|| format!("writing {}", args.out.display()))?;
@@ -87,6 +100,9 @@ pub fn run(args: &DatasetArgs) -> anyhow::Result<()> {
         return merge(m);
     }
     let out = args.out.as_ref().context("--out is required")?;
+    if let Some(file) = crate::commands::nm::nm_file(args.config.as_deref())? {
+        return crate::commands::nm_neural::dataset(&file, args, out);
+    }
     let plant = args.plant.plant(args.config.as_deref(), None)?;
     let config = family_dataset(
         &plant,

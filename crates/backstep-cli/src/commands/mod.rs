@@ -5,6 +5,7 @@ pub mod kernel;
 pub mod linearize;
 pub mod margin;
 pub mod nm;
+pub mod nm_neural;
 pub mod simulate;
 pub mod table;
 pub mod train;

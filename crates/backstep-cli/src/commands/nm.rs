@@ -9,6 +9,7 @@ use anyhow::{bail, Context, Result};
 use backstep::kernel::Sensor;
 use backstep_nm::sim::{self, RunSummary, SimConfig};
 use backstep_nm::{Design, KernelSolver, ObserverGains, System, SystemConfig};
+use backstep_neural::nm::{FamilyConfig, NmFamily, NmTrainConfig};
 use serde::Serialize;
 
 use super::kernel::{Format, KernelArgs, KernelDesign};
@@ -16,8 +17,29 @@ use super::simulate::SimulateArgs;
 use crate::output::{write_atomic, write_json, OutputDir};
 use crate::plots;
 
-/// The file's n + m system when it has a `[system]` table (the file then holds nothing else).
-pub fn system_of(config: Option<&Path>) -> Result<Option<System>> {
+/// An experiment file with a `[system]` table: the n + m system of the run, and the plant
+/// family when the file has a `[family]` table (the system is then its member
+/// `[family] theta`, default all multipliers 1) with the `[train]` settings of its operator.
+pub struct NmFile {
+    /// The system a run or a kernel report uses.
+    pub system: System,
+    /// The `[family]`, if any.
+    pub family: Option<NmFamily>,
+    /// The `[train]` table, if any.
+    #[cfg_attr(not(feature = "train"), allow(dead_code))]
+    pub train: Option<NmTrainConfig>,
+}
+
+impl NmFile {
+    /// The member θ of the run (`[family] theta`, default all 1); `None` without a family.
+    pub fn theta(&self) -> Option<Vec<f64>> {
+        self.family.as_ref().map(NmFamily::theta)
+    }
+}
+
+/// The file's n + m system when it has a `[system]` table (the file then holds only
+/// `[system]`, `[family]` and `[train]`).
+pub fn nm_file(config: Option<&Path>) -> Result<Option<NmFile>> {
     let Some(path) = config else {
         return Ok(None);
     };
@@ -30,16 +52,44 @@ pub fn system_of(config: Option<&Path>) -> Result<Option<System>> {
     let Some(system) = table.remove("system") else {
         return Ok(None);
     };
+    let family = table.remove("family");
+    let train = table.remove("train");
     if let Some(other) = table.keys().next() {
         bail!(
-            "{}: an n + m experiment file holds only the [system] table, not [{other}]",
+            "{}: an n + m experiment file holds only the [system], [family] and [train] tables, not [{other}]",
             path.display()
         );
     }
     let config: SystemConfig = system.try_into().map_err(|e: toml::de::Error| {
         anyhow::anyhow!("{}: [system]: {}", path.display(), e.message())
     })?;
-    Ok(Some(System::new(&config)?))
+    let train: Option<NmTrainConfig> = train
+        .map(|t| {
+            t.try_into().map_err(|e: toml::de::Error| {
+                anyhow::anyhow!("{}: [train]: {}", path.display(), e.message())
+            })
+        })
+        .transpose()?;
+    let Some(family) = family else {
+        if train.is_some() {
+            bail!("{}: [train] needs a [family] table (the plants the operator is trained for)", path.display());
+        }
+        return Ok(Some(NmFile {
+            system: System::new(&config)?,
+            family: None,
+            train: None,
+        }));
+    };
+    let family: FamilyConfig = family.try_into().map_err(|e: toml::de::Error| {
+        anyhow::anyhow!("{}: [family]: {}", path.display(), e.message())
+    })?;
+    let family = NmFamily::new(config, family)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(Some(NmFile {
+        system: family.member(&family.theta())?,
+        family: Some(family),
+        train,
+    }))
 }
 
 /// The gains (and with `--full` the kernels) of an n + m system.
@@ -76,12 +126,7 @@ fn refuse_2x2_flags(args: &KernelArgs) -> Result<()> {
         (args.plant.q.is_some(), "--q"),
         (args.m.is_some(), "--m"),
         (args.canonical, "--canonical"),
-        (args.model.is_some(), "--model"),
         (args.allow_extrapolation, "--allow-extrapolation"),
-        (
-            args.source != backstep_experiment::report::Source::Numerical,
-            "--source neural",
-        ),
     ];
     if let Some((_, flag)) = used.iter().find(|(on, _)| *on) {
         bail!("{flag} is a setting of the 2×2 plant; an n + m [system] is set in its file");
@@ -154,8 +199,16 @@ fn observer(system: &System, args: &KernelArgs) -> Result<()> {
 }
 
 /// `backstep kernel --config FILE` for an n + m system.
-pub fn kernel(system: &System, args: &KernelArgs) -> Result<()> {
+pub fn kernel(file: &NmFile, args: &KernelArgs) -> Result<()> {
     refuse_2x2_flags(args)?;
+    let system = &file.system;
+    let neural = args.source == backstep_experiment::report::Source::Neural;
+    if neural && (args.observer.is_some() || args.full) {
+        bail!("--source neural gives the gains K(1, ·), L(1, ·) of the control law (no --observer, no --full)");
+    }
+    if !neural && args.model.is_some() {
+        bail!("--model is read with --source neural");
+    }
     if args.observer.is_some() {
         if args.design != KernelDesign::Classical {
             bail!("--design is read for the control kernels; the observer has one design (no --design with --observer)");
@@ -167,6 +220,9 @@ pub fn kernel(system: &System, args: &KernelArgs) -> Result<()> {
         KernelDesign::Classical => Design::Classical,
         KernelDesign::MinimumTime => Design::MinimumTime,
     };
+    if neural {
+        return super::nm_neural::kernel(file, args, design);
+    }
     let solver = KernelSolver::new(system, nn)?.with_design(design);
     let start = Instant::now();
     let kernels = solver.solve()?;
@@ -260,6 +316,11 @@ pub fn kernel(system: &System, args: &KernelArgs) -> Result<()> {
 /// `summary.json` of an n + m run: the library's scalar keys and the records.
 #[derive(Serialize)]
 struct NmSummary<'a> {
+    /// Where the controller's gains came from: `numerical` (the solver) or `neural`.
+    gains: &'static str,
+    /// `--gains neural`: what the guard did and the operator's error against the solver.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    guard: Option<super::nm_neural::NeuralGainsReport>,
     #[serde(flatten)]
     summary: RunSummary<'a>,
     t: &'a [f64],
@@ -274,7 +335,8 @@ struct NmSummary<'a> {
 
 /// `backstep simulate --config FILE` for an n + m system: `summary.json`, `trajectory.csv`
 /// and with `--plots` the figures of [`plots::nm`].
-pub fn simulate(system: &System, args: &SimulateArgs) -> Result<()> {
+pub fn simulate(file: &NmFile, args: &SimulateArgs) -> Result<()> {
+    let system = &file.system;
     let refused = [
         (args.plant.lambda.is_some(), "--lambda"),
         (args.plant.mu.is_some(), "--mu"),
@@ -293,8 +355,15 @@ pub fn simulate(system: &System, args: &SimulateArgs) -> Result<()> {
         config = config.with_snapshots(plots::nm::snapshot_every(steps));
     }
     let start = Instant::now();
-    let mut controller = backstep_nm::controllers::by_name(system, args.controller.name(), nn)
-        .map_err(|e| anyhow::anyhow!("--{e}"))?;
+    let neural = args.gains == backstep_experiment::report::Source::Neural;
+    let (mut controller, guard) = if neural {
+        let (c, guard) = super::nm_neural::neural_controller(file, args, nn)?;
+        (c, guard)
+    } else {
+        let c = backstep_nm::controllers::by_name(system, args.controller.name(), nn)
+            .map_err(|e| anyhow::anyhow!("--{e}"))?;
+        (c, None)
+    };
     let kernel_seconds = start.elapsed().as_secs_f64();
     let run_start = Instant::now();
     let trajectory = sim::run(system, &config, controller.as_mut())?;
@@ -309,6 +378,8 @@ pub fn simulate(system: &System, args: &SimulateArgs) -> Result<()> {
     );
     let convergence_time = summary.convergence_time;
     let summary = NmSummary {
+        gains: if neural { "neural" } else { "numerical" },
+        guard,
         summary,
         t: &trajectory.t,
         norm: &trajectory.norm,

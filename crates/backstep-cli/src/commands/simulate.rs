@@ -72,6 +72,11 @@ pub struct SimulateArgs {
     /// Trained operator folder for `adaptive-neural` (default: the bundled models/deeponet).
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// n + m [system] with exact or minimum-time: the gains from the solver (numerical) or
+    /// from the family's trained operator (neural; --model, default the bundled
+    /// models/nm-deeponet; guarded like adaptive-neural unless --no-guard).
+    #[arg(long, value_enum, default_value_t = backstep_experiment::report::Source::Numerical)]
+    pub gains: backstep_experiment::report::Source,
     /// adaptive-neural: use the operator unchecked, without fallback ([guard] enabled = false).
     #[arg(long)]
     pub no_guard: bool,
@@ -168,6 +173,9 @@ impl SimulateArgs {
 /// Run `backstep simulate`.
 pub fn run(args: &SimulateArgs) -> Result<()> {
     let process = Instant::now();
+    if args.gains == backstep_experiment::report::Source::Neural {
+        anyhow::bail!("--gains neural is for an n + m [system] file; the 2×2 plant's operator runs with --controller adaptive-neural");
+    }
     let mut out = OutputDir::open(&args.out)?;
     let spec = args.spec()?;
     for w in &spec.warnings {

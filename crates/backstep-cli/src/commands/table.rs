@@ -39,11 +39,21 @@ pub struct TableArgs {
     /// --model, default the bundled models/deeponet-control-kernel).
     #[arg(long, default_value = "adaptive", value_parser = ["adaptive", "adaptive-output-feedback"])]
     pub controller: String,
+    /// An n + m family (--config with [system] and [family]): the grids of its kernel-time
+    /// table.
+    #[arg(long, value_delimiter = ',', default_value = "64,128,256,512", allow_hyphen_values = true)]
+    pub n: Vec<usize>,
 }
 
 /// Run `backstep table`: the rows from [`backstep_experiment::table::table`], written as
 /// table.json, table.csv and table.md.
 pub fn run(args: &TableArgs) -> Result<()> {
+    if let Some(file) = crate::commands::nm::nm_file(args.config.as_deref())? {
+        if args.n.is_empty() || args.n.iter().any(|&n| !(4..=backstep_nm::kernel::MAX_N).contains(&n)) {
+            anyhow::bail!("--n needs grids with 4 ≤ N ≤ {}", backstep_nm::kernel::MAX_N);
+        }
+        return crate::commands::nm_neural::table(&file, args.model.as_deref(), &args.n, &args.out);
+    }
     let out = OutputDir::open(&args.out)?;
     let base = Experiment::load_or_default(args.config.as_deref())?;
     if args.dx.is_empty() {

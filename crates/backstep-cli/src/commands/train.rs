@@ -34,6 +34,10 @@ pub struct TrainArgs {
     /// Do not train: fit the head (--head-data) on the model already in --out.
     #[arg(long)]
     pub head_only: bool,
+    /// An n + m family (--config with [system] and [family]): also train the DeepONet with an
+    /// MLP trunk on the same data and write both test errors to architectures.json and .md.
+    #[arg(long)]
+    pub compare: bool,
 }
 
 /// Refuse to overwrite a model folder unless asked to; `--head-only` needs a model there and
@@ -96,6 +100,12 @@ mod with_burn {
 
     /// Train the DeepONet, save it, and report its accuracy on a fresh test set.
     pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+        if let Some(file) = crate::commands::nm::nm_file(Some(&args.config))? {
+            return crate::commands::nm_neural::train(&file, args);
+        }
+        if args.compare {
+            anyhow::bail!("--compare is for an n + m family (--config with [system] and [family])");
+        }
         check_out(args)?;
         let data_config = if args.head_only {
             backstep_neural::ModelInfo::load(&args.out)?.dataset

@@ -98,9 +98,75 @@ impl NmKernels {
         &self.l(i, j)[tri(nn, 0)..]
     }
 
+    /// The gains, the row x = 1 of every entry.
+    pub fn gains(&self) -> Gains {
+        let (n, m) = (self.n, self.m);
+        Gains {
+            n,
+            m,
+            intervals: self.intervals,
+            k: (0..m * n).map(|e| self.k_row(e / n, e % n).to_vec()).collect(),
+            l: (0..m * m).map(|e| self.l_row(e / m, e % m).to_vec()).collect(),
+        }
+    }
+
     /// Row k (ξ_0..ξ_k) of a packed triangle.
     pub fn triangle_row(tri_values: &[f64], k: usize) -> &[f64] {
         &tri_values[tri(k, 0)..tri(k, k) + 1]
+    }
+}
+
+/// The gains K_iℓ(1, ξ_k), L_ij(1, ξ_k) of a feedback on the grid ξ_k = k/N: the row x = 1
+/// of the kernels, from the solver ([`NmKernels::gains`]) or from an operator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gains {
+    /// n (columns of K).
+    pub n: usize,
+    /// m (rows of K and L).
+    pub m: usize,
+    /// N, the intervals of the grid.
+    pub intervals: usize,
+    /// K_iℓ(1, ξ_0..ξ_N) at index i·n + ℓ.
+    pub k: Vec<Vec<f64>>,
+    /// L_ij(1, ξ_0..ξ_N) at index i·m + j.
+    pub l: Vec<Vec<f64>>,
+}
+
+impl Gains {
+    /// All gains zero.
+    pub fn zeros(n: usize, m: usize, intervals: usize) -> Self {
+        Gains {
+            n,
+            m,
+            intervals,
+            k: vec![vec![0.0; intervals + 1]; m * n],
+            l: vec![vec![0.0; intervals + 1]; m * m],
+        }
+    }
+
+    /// The rows K_11, …, K_mn, L_11, …, L_mm one after the other.
+    pub fn rows(&self) -> impl Iterator<Item = &Vec<f64>> {
+        self.k.iter().chain(&self.l)
+    }
+
+    /// The rows, mutable, in the order of [`Self::rows`].
+    pub fn rows_mut(&mut self) -> impl Iterator<Item = &mut Vec<f64>> {
+        self.k.iter_mut().chain(&mut self.l)
+    }
+
+    /// [`Error::NonFinite`] naming the first gain that is not finite.
+    pub fn check_finite(&self) -> Result<()> {
+        for (name, rows, cols) in [("K", &self.k, self.n), ("L", &self.l, self.m)] {
+            for (idx, row) in rows.iter().enumerate() {
+                if let Some(p) = row.iter().position(|g| !g.is_finite()) {
+                    return Err(Error::NonFinite {
+                        what: format!("gain {name}_{}{}(1, ξ)", idx / cols + 1, idx % cols + 1),
+                        detail: format!(" at ξ = {}", p as f64 / self.intervals as f64),
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 }
 

@@ -30,7 +30,7 @@
 
 mod march;
 
-pub use march::{Design, KernelSolver, NmKernels, MAX_N};
+pub use march::{Design, Gains, KernelSolver, NmKernels, MAX_N};
 
 #[cfg(test)]
 mod tests;

@@ -1,4 +1,4 @@
-//! The trained operators bundled with backstep, embedded in the library (about 1.8 MB).
+//! The trained operators bundled with backstep, embedded in the library (about 2.7 MB).
 //!
 //! The loaders read model folders, so [`extract`] writes a model's files into a folder of a
 //! cache ([`cache_root`]) on first use; a folder already there with the same files is reused.
@@ -33,6 +33,7 @@ pub const MODELS: &[(&str, &[File])] = &[
     files!("deeponet-control-kernel": "config.json", "model.safetensors", "accuracy.json", "README.md"),
     files!("deeponet-observer": "config.json", "model.safetensors", "head.safetensors", "accuracy.json", "README.md"),
     files!("deeponet-varying": "config.json", "model.safetensors", "head.safetensors", "accuracy.json", "README.md"),
+    files!("nm-deeponet": "config.json", "model.safetensors", "accuracy.json", "README.md"),
 ];
 
 /// The files of the bundled model `name`.

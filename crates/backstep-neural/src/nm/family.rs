@@ -229,14 +229,18 @@ impl NmFamily {
     }
 
     /// Where the gains jump on x = 1: L_ij(1, ·) for j > i at ξ = μ_j/μ_i (the characteristic
-    /// through the origin); the other gains are continuous on [0, 1). Index as
-    /// [`backstep_nm::Gains::rows`].
+    /// through the origin); L_ij(1, ·) for j < i at ξ = 1 (zero on [0, 1), its diagonal value
+    /// at ξ = 1 alone); the gains of K are continuous. Index as [`backstep_nm::Gains::rows`].
     pub fn jumps(&self) -> Vec<Option<f64>> {
         let (n, m) = (self.n, self.m);
         let mut out = vec![None; m * n];
         for i in 0..m {
             for j in 0..m {
-                out.push((j > i).then(|| self.mu[j] / self.mu[i]));
+                out.push(match j.cmp(&i) {
+                    std::cmp::Ordering::Greater => Some(self.mu[j] / self.mu[i]),
+                    std::cmp::Ordering::Less => Some(1.0),
+                    std::cmp::Ordering::Equal => None,
+                });
             }
         }
         out

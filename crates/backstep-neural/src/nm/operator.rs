@@ -178,9 +178,10 @@ impl Restriction {
                 let a = t.floor() as usize;
                 let b = a + 1;
                 let xi = j as f64 / n as f64;
+                // A jump on b itself also splits (a, b): the value at b is the one above it.
                 let split = jump.filter(|&s| {
                     let (xa, xb) = (a as f64 / n_train as f64, b as f64 / n_train as f64);
-                    xa < s && s < xb
+                    xa < s && s <= xb
                 });
                 let (p, q) = match split {
                     // ξ below the jump: extrapolate from a − 1, a; on or above: from b, b + 1

@@ -51,9 +51,9 @@ mod io;
 #[cfg_attr(not(feature = "train"), allow(dead_code))]
 mod linalg;
 pub mod metrics;
-pub mod nm;
 #[cfg(feature = "train")]
 pub mod model;
+pub mod nm;
 pub mod observer_gains;
 pub mod operator;
 mod silu;

@@ -102,7 +102,10 @@ fn the_discrepancy_is_bounded_by_the_true_error_plus_the_coarse_error() {
         let hat = op.gains(&theta, n_coarse).unwrap();
         let coarse = solve_gains(op.family(), &theta, n_coarse).unwrap();
         let bound = gains_error(&hat, &truth) + gains_error(&coarse, &truth);
-        assert!(d <= bound * (1.0 + 1e-9), "discrepancy {d:e} > bound {bound:e}");
+        assert!(
+            d <= bound * (1.0 + 1e-9),
+            "discrepancy {d:e} > bound {bound:e}"
+        );
     }
 }
 

@@ -67,7 +67,11 @@ pub struct MergeArgs {
 fn merge(args: &MergeArgs) -> anyhow::Result<()> {
     let start = Instant::now();
     check_out_is_new(&args.files, &args.out)?;
-    if args.files.first().is_some_and(|f| crate::commands::nm_neural::is_nm_data(f)) {
+    if args
+        .files
+        .first()
+        .is_some_and(|f| crate::commands::nm_neural::is_nm_data(f))
+    {
         let data = crate::commands::nm_neural::load_data(&args.files)?;
         data.save(&args.out)
             .with_context(|| format!("writing {}", args.out.display()))?;

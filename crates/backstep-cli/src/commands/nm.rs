@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use backstep::kernel::Sensor;
+use backstep_neural::nm::{FamilyConfig, NmFamily, NmTrainConfig};
 use backstep_nm::sim::{self, RunSummary, SimConfig};
 use backstep_nm::{Design, KernelSolver, ObserverGains, System, SystemConfig};
-use backstep_neural::nm::{FamilyConfig, NmFamily, NmTrainConfig};
 use serde::Serialize;
 
 use super::kernel::{Format, KernelArgs, KernelDesign};
@@ -72,7 +72,10 @@ pub fn nm_file(config: Option<&Path>) -> Result<Option<NmFile>> {
         .transpose()?;
     let Some(family) = family else {
         if train.is_some() {
-            bail!("{}: [train] needs a [family] table (the plants the operator is trained for)", path.display());
+            bail!(
+                "{}: [train] needs a [family] table (the plants the operator is trained for)",
+                path.display()
+            );
         }
         return Ok(Some(NmFile {
             system: System::new(&config)?,
@@ -83,8 +86,8 @@ pub fn nm_file(config: Option<&Path>) -> Result<Option<NmFile>> {
     let family: FamilyConfig = family.try_into().map_err(|e: toml::de::Error| {
         anyhow::anyhow!("{}: [family]: {}", path.display(), e.message())
     })?;
-    let family = NmFamily::new(config, family)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let family =
+        NmFamily::new(config, family).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(Some(NmFile {
         system: family.member(&family.theta())?,
         family: Some(family),

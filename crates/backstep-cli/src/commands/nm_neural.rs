@@ -15,7 +15,10 @@ use super::nm::NmFile;
 
 /// The operator folder: `--model`, else the bundled 2 + 2 operator.
 pub fn model_dir(model: Option<&Path>) -> PathBuf {
-    model.map_or_else(|| backstep_neural::bundled_model_dir(NM_MODEL), Path::to_path_buf)
+    model.map_or_else(
+        || backstep_neural::bundled_model_dir(NM_MODEL),
+        Path::to_path_buf,
+    )
 }
 
 fn design_name(d: Design) -> &'static str {
@@ -32,15 +35,16 @@ pub fn operator_for(
     dir: &Path,
     design: Design,
 ) -> Result<(NmGainOperator, Vec<f64>)> {
-    let op = load_checked(dir).with_context(|| format!("loading the operator in {}", dir.display()))?;
+    let op =
+        load_checked(dir).with_context(|| format!("loading the operator in {}", dir.display()))?;
     let base = |c: &backstep_nm::SystemConfig| backstep_nm::SystemConfig {
         initial: None,
         ..c.clone()
     };
-    let file_base = file
-        .family
-        .as_ref()
-        .map_or_else(|| file.system.config().clone(), |f| f.system_config().clone());
+    let file_base = file.family.as_ref().map_or_else(
+        || file.system.config().clone(),
+        |f| f.system_config().clone(),
+    );
     if base(&file_base) != base(op.family().system_config()) {
         bail!(
             "{} was trained for another [system]; train an operator for this file: backstep dataset --config FILE --out DATA && backstep train --config FILE --data DATA --out DIR",
@@ -100,8 +104,12 @@ pub fn kernel(file: &NmFile, args: &KernelArgs, design: Design) -> Result<()> {
                 states_left: m,
                 theta: &theta,
                 xi,
-                k_row: (0..m).map(|i| gains.k[i * n..(i + 1) * n].to_vec()).collect(),
-                l_row: (0..m).map(|i| gains.l[i * m..(i + 1) * m].to_vec()).collect(),
+                k_row: (0..m)
+                    .map(|i| gains.k[i * n..(i + 1) * n].to_vec())
+                    .collect(),
+                l_row: (0..m)
+                    .map(|i| gains.l[i * m..(i + 1) * m].to_vec())
+                    .collect(),
                 solve_seconds,
             };
             format!("{}\n", serde_json::to_string(&report)?)
@@ -135,7 +143,11 @@ pub fn dataset(file: &NmFile, args: &super::dataset::DatasetArgs, out: &Path) ->
     let Some(family) = &file.family else {
         bail!("a data set of an n + m system needs a [family] table (the multipliers' box: low, high)");
     };
-    if args.m_bar != 4.0 || args.plant.lambda.is_some() || args.plant.mu.is_some() || args.plant.q.is_some() {
+    if args.m_bar != 4.0
+        || args.plant.lambda.is_some()
+        || args.plant.mu.is_some()
+        || args.plant.q.is_some()
+    {
         bail!("--m-bar, --lambda, --mu and --q are settings of the 2×2 plant; an n + m family is set in its file ([family] low, high)");
     }
     let config = backstep_neural::nm::NmDataConfig {
@@ -190,7 +202,10 @@ pub fn is_nm_data(path: &Path) -> bool {
 pub fn train(file: &NmFile, args: &super::train::TrainArgs) -> Result<()> {
     use backstep_neural::nm::train::{pod_row, train, train_mlp_trunk};
     let Some(family) = &file.family else {
-        bail!("training an n + m operator needs a [family] table in {}", args.config.display());
+        bail!(
+            "training an n + m operator needs a [family] table in {}",
+            args.config.display()
+        );
     };
     if args.head_only || args.head_data.is_some() || args.branch_epochs.is_some() {
         bail!("--head-only, --head-data and --branch-epochs are settings of the 2×2 operator");
@@ -202,8 +217,13 @@ pub fn train(file: &NmFile, args: &super::train::TrainArgs) -> Result<()> {
         ..f.clone()
     };
     let same = |a: &backstep_nm::SystemConfig, b: &backstep_nm::SystemConfig| {
-        backstep_nm::SystemConfig { initial: None, ..a.clone() }
-            == backstep_nm::SystemConfig { initial: None, ..b.clone() }
+        backstep_nm::SystemConfig {
+            initial: None,
+            ..a.clone()
+        } == backstep_nm::SystemConfig {
+            initial: None,
+            ..b.clone()
+        }
     };
     if !same(&data.config.system, family.system_config())
         || strip(&data.config.family) != strip(family.config())
@@ -238,7 +258,10 @@ pub fn train(file: &NmFile, args: &super::train::TrainArgs) -> Result<()> {
         trained.accuracy.samples
     );
     for g in &trained.accuracy.grids {
-        eprintln!("  N = {:4}: {:.3e} / {:.3e} / {:.3e}", g.n, g.median, g.p95, g.max);
+        eprintln!(
+            "  N = {:4}: {:.3e} / {:.3e} / {:.3e}",
+            g.n, g.median, g.p95, g.max
+        );
     }
     if args.compare {
         let bar = crate::progress::Bar::shown(
@@ -289,11 +312,16 @@ pub fn neural_controller(
     file: &NmFile,
     args: &super::simulate::SimulateArgs,
     nn: usize,
-) -> Result<(Box<dyn backstep_nm::control::Controller>, Option<NeuralGainsReport>)> {
+) -> Result<(
+    Box<dyn backstep_nm::control::Controller>,
+    Option<NeuralGainsReport>,
+)> {
     let design = match args.controller.name() {
         "exact" => Design::Classical,
         "minimum-time" => Design::MinimumTime,
-        other => bail!("--gains neural is read by the exact and minimum-time controllers, not by {other}"),
+        other => bail!(
+            "--gains neural is read by the exact and minimum-time controllers, not by {other}"
+        ),
     };
     let dir = model_dir(args.model.as_deref());
     let (op, theta) = operator_for(file, &dir, design)?;
@@ -304,7 +332,9 @@ pub fn neural_controller(
         (op.gains(&theta, nn)?, None)
     } else {
         let config = backstep_neural::GuardConfig {
-            n_coarse: args.guard_n_coarse.unwrap_or(backstep_neural::guard::DEFAULT_N_COARSE),
+            n_coarse: args
+                .guard_n_coarse
+                .unwrap_or(backstep_neural::guard::DEFAULT_N_COARSE),
             tolerance: args.guard_tolerance,
             ..Default::default()
         };
@@ -413,7 +443,10 @@ fn timed(min: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
 pub fn table(file: &NmFile, model: Option<&Path>, grids: &[usize], out: &Path) -> Result<()> {
     use backstep_neural::nm::{gains_error, solve_gains, GuardedNmGains, NmAccuracy};
     let dir = model_dir(model);
-    let design = file.family.as_ref().map_or(Design::Classical, |f| f.design());
+    let design = file
+        .family
+        .as_ref()
+        .map_or(Design::Classical, |f| f.design());
     let (mut op, theta) = operator_for(file, &dir, design)?;
     let family = op.family().clone();
     let claim = NmAccuracy::load(&dir)?.claim();
@@ -422,7 +455,11 @@ pub fn table(file: &NmFile, model: Option<&Path>, grids: &[usize], out: &Path) -
     for &n in grids {
         bar.inc(|| format!("N = {n}"));
         let exact = solve_gains(&family, &theta, n)?;
-        let solve_seconds = timed(3, || solve_gains(&family, &theta, n).map(drop).map_err(Into::into))?;
+        let solve_seconds = timed(3, || {
+            solve_gains(&family, &theta, n)
+                .map(drop)
+                .map_err(Into::into)
+        })?;
         let operator_seconds = timed(20, || op.gains(&theta, n).map(drop).map_err(Into::into))?;
         let mut guarded = GuardedNmGains::new(op.clone(), Default::default(), claim)?;
         let guarded_seconds = timed(5, || guarded.gains(&theta, n).map(drop).map_err(Into::into))?;
@@ -512,6 +549,88 @@ pub fn table(file: &NmFile, model: Option<&Path>, grids: &[usize], out: &Path) -
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     crate::output::write_json(&out.join("table.json"), &table)?;
     crate::output::write_atomic(&out.join("table.md"), md.as_bytes())?;
+    side_by_side(out, &solver, &neural, table.closed_loop[0].controller)?;
     print!("{md}");
+    Ok(())
+}
+
+/// `closed_loop_norm.png` and `closed_loop_control.png` (with their SVGs): the closed loop
+/// with the solver's gains (solid) and the operator's (dashed), on one chart each.
+fn side_by_side(
+    out: &Path,
+    solver: &backstep_nm::Trajectory,
+    neural: &backstep_nm::Trajectory,
+    controller: &str,
+) -> Result<()> {
+    use crate::plots::{line_plot, Dash, LinePlot, Series};
+    let curve =
+        |name: String, tr: &backstep_nm::Trajectory, y: &dyn Fn(usize) -> f64, colour, dashed| {
+            let s = Series::solid(
+                name,
+                (0..tr.t.len()).map(|k| (tr.t[k], y(k))).collect(),
+                colour,
+            );
+            if dashed {
+                s.stroked(Dash::Dashed, 2)
+            } else {
+                s
+            }
+        };
+    let norm = |tr: &backstep_nm::Trajectory, source: &str, dashed| {
+        curve(
+            format!("‖(u, v)‖, {source}"),
+            tr,
+            &|k| tr.norm[k],
+            if dashed { 1 } else { 0 },
+            dashed,
+        )
+    };
+    line_plot(
+        out,
+        "closed_loop_norm",
+        &LinePlot {
+            title: format!("‖(u, v)‖, {controller}: solver and operator gains"),
+            x_label: "t".into(),
+            y_label: "L² norm".into(),
+            log_y: true,
+            integer_x: false,
+            series: vec![
+                norm(solver, "solver", false),
+                norm(neural, "operator", true),
+            ],
+        },
+    )?;
+    let m = solver.control.first().map_or(0, Vec::len);
+    let mut controls = Vec::with_capacity(2 * m);
+    for j in 0..m {
+        controls.push(curve(
+            format!("U{}, solver", j + 1),
+            solver,
+            &|k| solver.control[k][j],
+            j,
+            false,
+        ));
+        controls.push(curve(
+            format!("U{}, operator", j + 1),
+            neural,
+            &|k| neural.control[k][j],
+            j,
+            true,
+        ));
+    }
+    line_plot(
+        out,
+        "closed_loop_control",
+        &LinePlot {
+            title: format!(
+                "Boundary controls, {controller}: solver (solid) and operator (dashed) gains"
+            ),
+            x_label: "t".into(),
+            y_label: "U".into(),
+            log_y: false,
+            integer_x: false,
+            series: controls,
+        },
+    )?;
     Ok(())
 }

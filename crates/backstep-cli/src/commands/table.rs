@@ -41,7 +41,12 @@ pub struct TableArgs {
     pub controller: String,
     /// An n + m family (--config with [system] and [family]): the grids of its kernel-time
     /// table.
-    #[arg(long, value_delimiter = ',', default_value = "64,128,256,512", allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "64,128,256,512",
+        allow_hyphen_values = true
+    )]
     pub n: Vec<usize>,
 }
 
@@ -49,8 +54,16 @@ pub struct TableArgs {
 /// table.json, table.csv and table.md.
 pub fn run(args: &TableArgs) -> Result<()> {
     if let Some(file) = crate::commands::nm::nm_file(args.config.as_deref())? {
-        if args.n.is_empty() || args.n.iter().any(|&n| !(4..=backstep_nm::kernel::MAX_N).contains(&n)) {
-            anyhow::bail!("--n needs grids with 4 ≤ N ≤ {}", backstep_nm::kernel::MAX_N);
+        if args.n.is_empty()
+            || args
+                .n
+                .iter()
+                .any(|&n| !(4..=backstep_nm::kernel::MAX_N).contains(&n))
+        {
+            anyhow::bail!(
+                "--n needs grids with 4 ≤ N ≤ {}",
+                backstep_nm::kernel::MAX_N
+            );
         }
         return crate::commands::nm_neural::table(&file, args.model.as_deref(), &args.n, &args.out);
     }

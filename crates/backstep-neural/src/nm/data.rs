@@ -57,7 +57,9 @@ impl NmDataConfig {
             )));
         }
         if self.samples == 0 {
-            return Err(Error::Family("samples = 0: a data set needs at least one sample".into()));
+            return Err(Error::Family(
+                "samples = 0: a data set needs at least one sample".into(),
+            ));
         }
         Ok(family)
     }
@@ -153,11 +155,7 @@ impl NmDataset {
 
     /// p, multipliers per sample.
     pub fn p(&self) -> usize {
-        self.config
-            .family()
-            .map(|f| f.len())
-            .unwrap_or(1)
-            .max(1)
+        self.config.family().map(|f| f.len()).unwrap_or(1).max(1)
     }
 
     /// Values per sample: rows × (N + 1).
@@ -181,7 +179,11 @@ impl NmDataset {
     /// in the metadata, in key order (the same data always give the same bytes).
     pub fn to_bytes(&self) -> Result<Vec<u8>> {
         let family = self.config.check()?;
-        let (s, p, w) = (self.len(), family.len(), family.rows() * (self.config.n + 1));
+        let (s, p, w) = (
+            self.len(),
+            family.len(),
+            family.rows() * (self.config.n + 1),
+        );
         let bytes_of = |v: &[f64]| -> Vec<u8> { v.iter().flat_map(|a| a.to_le_bytes()).collect() };
         let buffers = [
             ("theta", bytes_of(&self.theta), vec![s, p]),
@@ -239,7 +241,9 @@ impl NmDataset {
             SafeTensors::read_metadata(bytes).map_err(|e| format!("not safetensors: {e}"))?;
         let meta = header.metadata().as_ref().ok_or("no metadata")?;
         if meta.get("format").map(String::as_str) != Some(NM_DATASET_FORMAT) {
-            return Err(format!("format is not {NM_DATASET_FORMAT} (an n + m data set)"));
+            return Err(format!(
+                "format is not {NM_DATASET_FORMAT} (an n + m data set)"
+            ));
         }
         let config: NmDataConfig =
             serde_json::from_str(meta.get("config").ok_or("no config in metadata")?)
@@ -248,7 +252,8 @@ impl NmDataset {
         let shard = match meta.get("shard") {
             Some(text) => {
                 let sh: Shard = text.parse().map_err(|e| format!("shard: {e}"))?;
-                sh.check(config.samples).map_err(|e| format!("shard: {e}"))?;
+                sh.check(config.samples)
+                    .map_err(|e| format!("shard: {e}"))?;
                 Some(sh)
             }
             None => None,
@@ -369,6 +374,9 @@ mod tests {
             .iter()
             .map(|&i| NmDataset::generate(&config, Some(Shard::new(i, 3).unwrap()), &bar).unwrap())
             .collect();
-        assert!(NmDataset::merge(parts).unwrap_err().to_string().contains("every shard"));
+        assert!(NmDataset::merge(parts)
+            .unwrap_err()
+            .to_string()
+            .contains("every shard"));
     }
 }

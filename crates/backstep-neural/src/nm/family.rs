@@ -287,7 +287,10 @@ impl NmFamily {
         }
         let mut c = self.system.clone();
         for (&(block, i, j), &t) in self.entries.iter().zip(theta) {
-            let rows = block.of(&mut c).as_mut().expect("entries come from present blocks");
+            let rows = block
+                .of(&mut c)
+                .as_mut()
+                .expect("entries come from present blocks");
             let e = &mut rows[i][j];
             *e = match e {
                 Coefficient::Constant(v) => Coefficient::Constant(t * *v),

@@ -80,13 +80,19 @@ impl NmTrainConfig {
             return bad("modes, width, epochs and batch_size must be ≥ 1".into());
         }
         if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
-            return bad(format!("learning_rate = {}: must be > 0", self.learning_rate));
+            return bad(format!(
+                "learning_rate = {}: must be > 0",
+                self.learning_rate
+            ));
         }
         if self.lr_step_epochs == 0 || !(self.lr_gamma > 0.0 && self.lr_gamma <= 1.0) {
             return bad("lr_step_epochs ≥ 1 and 0 < lr_gamma ≤ 1 are needed".into());
         }
         if !(self.test_fraction > 0.0 && self.test_fraction < 1.0) {
-            return bad(format!("test_fraction = {}: must lie in (0, 1)", self.test_fraction));
+            return bad(format!(
+                "test_fraction = {}: must lie in (0, 1)",
+                self.test_fraction
+            ));
         }
         Ok(())
     }

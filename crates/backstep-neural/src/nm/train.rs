@@ -26,8 +26,7 @@ use serde::Serialize;
 use super::data::NmDataset;
 use super::guard::NmAccuracy;
 use super::operator::{
-    gains_error, NmGainOperator, NmOperatorInfo, NmTrainConfig, NmTrainSummary,
-    NM_OPERATOR_FORMAT,
+    gains_error, NmGainOperator, NmOperatorInfo, NmTrainConfig, NmTrainSummary, NM_OPERATOR_FORMAT,
 };
 use crate::config::Activation;
 use crate::error::{Error, Result};
@@ -185,12 +184,19 @@ fn prepare(data: &NmDataset, train: &[usize], modes: usize) -> Result<Prepared> 
     }
     let scale = (train
         .iter()
-        .map(|&s| coef[s * modes..(s + 1) * modes].iter().map(|c| c * c).sum::<f64>())
+        .map(|&s| {
+            coef[s * modes..(s + 1) * modes]
+                .iter()
+                .map(|c| c * c)
+                .sum::<f64>()
+        })
         .sum::<f64>()
         / (t * modes) as f64)
         .sqrt();
     if !(scale > 0.0) {
-        return Err(Error::Family("every training sample has the same gains".into()));
+        return Err(Error::Family(
+            "every training sample has the same gains".into(),
+        ));
     }
     let mut basis = vec![0.0; d * modes];
     for j in 0..d {
@@ -259,7 +265,11 @@ pub fn train(
         ));
     }
     let family = data.config.family()?;
-    let (train_idx, test_idx) = split_indices(data.len(), config.test_fraction, data.config.seed ^ config.seed)?;
+    let (train_idx, test_idx) = split_indices(
+        data.len(),
+        config.test_fraction,
+        data.config.seed ^ config.seed,
+    )?;
     let prep = prepare(data, &train_idx, config.modes)?;
     let (p_in, w) = (family.len(), config.width);
     let modes = prep.target.len() / data.len();
@@ -311,7 +321,12 @@ pub fn train(
         },
     };
     let op = NmGainOperator::from_parts(info.clone(), &weights)?;
-    let accuracy = NmAccuracy::measure(&op, ACCURACY_SAMPLES, accuracy_grids, &ProgressBar::hidden())?;
+    let accuracy = NmAccuracy::measure(
+        &op,
+        ACCURACY_SAMPLES,
+        accuracy_grids,
+        &ProgressBar::hidden(),
+    )?;
     Ok(TrainedNmOperator {
         info,
         weights,
@@ -354,7 +369,12 @@ fn safetensors_bytes(branch: &Mlp, prep: &Prepared, modes: usize) -> Result<Vec<
     let f64_bytes = |v: &[f64]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
     let d = prep.mean.len();
     tensors.push(("mean".into(), Dtype::F64, vec![d], f64_bytes(&prep.mean)));
-    tensors.push(("basis".into(), Dtype::F64, vec![d, modes], f64_bytes(&prep.basis)));
+    tensors.push((
+        "basis".into(),
+        Dtype::F64,
+        vec![d, modes],
+        f64_bytes(&prep.basis),
+    ));
     let views = tensors
         .iter()
         .map(|(name, dtype, shape, bytes)| {
@@ -391,7 +411,11 @@ fn quantiles(mut e: Vec<f64>) -> (f64, f64, f64) {
 /// The test-set errors of a trained POD-DeepONet (the same split as [`train`]).
 pub fn pod_row(data: &NmDataset, trained: &TrainedNmOperator) -> Result<ArchitectureRow> {
     let config = &trained.info.train;
-    let (_, test_idx) = split_indices(data.len(), config.test_fraction, data.config.seed ^ config.seed)?;
+    let (_, test_idx) = split_indices(
+        data.len(),
+        config.test_fraction,
+        data.config.seed ^ config.seed,
+    )?;
     let mut op = trained.operator()?;
     let family = op.family().clone();
     let n = data.config.n;
@@ -426,7 +450,11 @@ pub fn train_mlp_trunk(
 ) -> Result<ArchitectureRow> {
     config.check()?;
     let family = data.config.family()?;
-    let (train_idx, test_idx) = split_indices(data.len(), config.test_fraction, data.config.seed ^ config.seed)?;
+    let (train_idx, test_idx) = split_indices(
+        data.len(),
+        config.test_fraction,
+        data.config.seed ^ config.seed,
+    )?;
     let n = data.config.n;
     let (rows_per, points) = (family.rows(), n + 1);
     let d = rows_per * points;

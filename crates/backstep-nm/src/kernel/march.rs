@@ -105,8 +105,12 @@ impl NmKernels {
             n,
             m,
             intervals: self.intervals,
-            k: (0..m * n).map(|e| self.k_row(e / n, e % n).to_vec()).collect(),
-            l: (0..m * m).map(|e| self.l_row(e / m, e % m).to_vec()).collect(),
+            k: (0..m * n)
+                .map(|e| self.k_row(e / n, e % n).to_vec())
+                .collect(),
+            l: (0..m * m)
+                .map(|e| self.l_row(e / m, e % m).to_vec())
+                .collect(),
         }
     }
 

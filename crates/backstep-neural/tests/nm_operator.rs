@@ -119,7 +119,7 @@ fn a_failing_check_and_the_outside_of_the_box_give_the_solvers_bits() {
         n_coarse: 64,
         ..GuardConfig::default()
     };
-    let mut strict = GuardedNmGains::new(op.clone(), config.clone(), 1e-12).unwrap();
+    let mut strict = GuardedNmGains::new(op.clone(), config, 1e-12).unwrap();
     let got = strict.gains(&theta, 128).unwrap();
     let d = strict.steps()[0].discrepancy.unwrap();
     assert!(d > 1e-12, "discrepancy {d:e}");

@@ -143,7 +143,7 @@ pub fn load_checked(dir: &Path) -> Result<NmGainOperator> {
     let n = op.info().n;
     let error = gains_error(&op.gains(&centre, n)?, &solve_gains(&family, &centre, n)?);
     let allowed = 3.0 * acc.grids[0].p95 + 0.01;
-    if !(error <= allowed) {
+    if error.is_nan() || error > allowed {
         return Err(Error::Family(format!(
             "{}: its gains are {:.1} % off the solver's at the centre of its box, where its accuracy.json allows at most {:.1} %: restore the folder or retrain the model",
             dir.display(),

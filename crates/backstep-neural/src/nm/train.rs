@@ -193,7 +193,7 @@ fn prepare(data: &NmDataset, train: &[usize], modes: usize) -> Result<Prepared> 
         .sum::<f64>()
         / (t * modes) as f64)
         .sqrt();
-    if !(scale > 0.0) {
+    if scale.is_nan() || scale <= 0.0 {
         return Err(Error::Family(
             "every training sample has the same gains".into(),
         ));

@@ -133,6 +133,14 @@ pub enum Error {
     /// An n + m family, its data or its operator do not fit together or with the request.
     #[error("{0}")]
     Family(String),
+    /// A step failed (`what`: "loading the operator in DIR"), with its cause.
+    #[error("{what}")]
+    Step {
+        /// The step.
+        what: String,
+        /// Why it failed.
+        source: Box<Error>,
+    },
     /// The n + m crate rejected an input.
     #[error(transparent)]
     Nm(#[from] backstep_nm::Error),

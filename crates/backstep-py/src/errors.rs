@@ -39,7 +39,13 @@ pub fn to_py(e: anyhow::Error) -> PyErr {
         return DivergedError::new_err(msg);
     }
     for cause in e.chain() {
-        if let Some(n) = cause.downcast_ref::<backstep_neural::Error>() {
+        // A step's cause (`Error::Step`) comes boxed.
+        let neural = cause.downcast_ref::<backstep_neural::Error>().or_else(|| {
+            cause
+                .downcast_ref::<Box<backstep_neural::Error>>()
+                .map(|b| &**b)
+        });
+        if let Some(n) = neural {
             match n {
                 backstep_neural::Error::ModelNotFound { .. } => {
                     return PyFileNotFoundError::new_err(msg)

@@ -66,19 +66,18 @@ pub fn kernels<'py>(
     );
     let source = text("source", &source)?;
     let source = source.as_str();
-    if let Some(system) = crate::nm::system_of(py, config)? {
+    if let Some(input) = crate::nm::system_of(py, config)? {
         let refused = [
             ("lam", lam.map(|v| format!("{v:?}"))),
             ("mu", mu.map(|v| format!("{v:?}"))),
             ("q", q.map(|v| format!("{v:?}"))),
             ("m", m.map(|Floats(v)| format!("{v:?}"))),
-            ("model", model.map(|p| format!("'{}'", p.display()))),
             (
                 "allow_extrapolation",
                 allow_extrapolation.then(|| "True".into()),
             ),
         ];
-        return crate::nm::kernels(py, system, n, full, source, &refused);
+        return crate::nm::kernels(py, input, n, full, source, model, &refused);
     }
     let plant = overridden_plant(py, config, lam, mu, q, m)?;
     let source = source_of(source, &model)?;

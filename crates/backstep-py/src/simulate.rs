@@ -129,7 +129,12 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
 /// ``states_right``, ``states_left``, ``dt``, ``steps``, ``t`` (S,), ``norm`` (S,), ``U``
 /// (S, m), ``convergence_time`` (None when the run has not converged), ``t_F``,
 /// ``kernel_seconds``, ``run_seconds``, ``system``; with the states ``snapshot_u``
-/// (K, n, N+1), ``snapshot_v`` (K, m, N+1) at ``snapshot_t`` on the grid ``x``.
+/// (K, n, N+1), ``snapshot_v`` (K, m, N+1) at ``snapshot_t`` on the grid ``x``, and
+/// ``gains``. ``gains="neural"`` (exact or minimum-time, a config with a ``[family]``) runs
+/// the closed loop with the gain operator's gains in ``model`` (default the bundled
+/// ``nm-deeponet``), guarded unless ``guard=False`` (``guard_n_coarse``,
+/// ``guard_tolerance``), and adds ``guard``: ``model``, ``theta``, ``guarded``, ``report``,
+/// ``gains_error``, ``gains_seconds``, as ``backstep simulate --gains neural`` writes.
 ///
 /// ``reflection`` is the plant's proximal reflection ρ (φ(1) = ρ ψ(1) + U, ``--reflection``),
 /// ``keep_reflection`` the part ρ̃ the ``exact`` law keeps (``--keep-reflection``), and
@@ -140,7 +145,7 @@ fn result<'py>(py: Python<'py>, r: &RunResult, snaps: Snapshots) -> PyResult<Bou
 /// ``dry_run=True`` makes every check of the arguments and the config (the limits on memory
 /// and work included) and returns ``None`` without running.
 #[pyfunction]
-#[pyo3(signature = (controller=Text::of("adaptive"), config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=Int::of(200), guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=Flag::of(false), full_diagnostics=Flag::of(false), sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, reflection=None, keep_reflection=None, actuator=None, dry_run=Flag::of(false)), text_signature = "(controller='adaptive', config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, allow_extrapolation=False, full_diagnostics=False, sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, reflection=None, keep_reflection=None, actuator=None, dry_run=False)")]
+#[pyo3(signature = (controller=Text::of("adaptive"), config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=Int::of(200), guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, gains=None, allow_extrapolation=Flag::of(false), full_diagnostics=Flag::of(false), sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, reflection=None, keep_reflection=None, actuator=None, dry_run=Flag::of(false)), text_signature = "(controller='adaptive', config=None, *, lam=None, mu=None, q=None, m=None, n=None, dt=None, t_final=None, scheme=None, max_steps=None, model=None, snapshots=200, guard=None, guard_every=None, guard_n_coarse=None, guard_tolerance=None, gains=None, allow_extrapolation=False, full_diagnostics=False, sensor=None, sensor_noise=None, seed=None, save_every=None, estimator=None, plant=None, amplitude=None, reflection=None, keep_reflection=None, actuator=None, dry_run=False)")]
 #[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
@@ -161,6 +166,7 @@ pub fn simulate<'py>(
     guard_every: Option<Int>,
     guard_n_coarse: Option<Int>,
     guard_tolerance: Option<Real>,
+    gains: Option<Text>,
     allow_extrapolation: Flag,
     full_diagnostics: Flag,
     sensor: Option<Text>,
@@ -215,7 +221,8 @@ pub fn simulate<'py>(
     );
     let snapshots = count("snapshots", &snapshots)?;
     let model = path_opt("model", model.as_ref())?;
-    if let Some(system) = crate::nm::system_of(py, config)? {
+    let gains = text_opt("gains", gains.as_ref())?;
+    if let Some(input) = crate::nm::system_of(py, config)? {
         let float = |v: Option<f64>| v.map(|v| format!("{v:?}"));
         let text = |v: Option<&str>| v.map(|v| format!("'{v}'"));
         let whole = |v: Option<usize>| v.map(|v| v.to_string());
@@ -226,14 +233,7 @@ pub fn simulate<'py>(
             ("q", float(q)),
             ("m", m.map(|Floats(v)| format!("{v:?}"))),
             ("scheme", text(scheme)),
-            ("model", model.map(|p| format!("'{}'", p.display()))),
-            (
-                "guard",
-                guard.map(|g| if g { "True" } else { "False" }.to_string()),
-            ),
             ("guard_every", whole(guard_every)),
-            ("guard_n_coarse", whole(guard_n_coarse)),
-            ("guard_tolerance", float(guard_tolerance)),
             ("allow_extrapolation", flag(allow_extrapolation)),
             ("full_diagnostics", flag(full_diagnostics)),
             ("sensor", text(sensor)),
@@ -253,8 +253,22 @@ pub fn simulate<'py>(
             t_final,
             max_steps,
             snapshots,
+            gains: gains.unwrap_or_else(|| "numerical".into()),
+            model,
+            guard,
+            guard_n_coarse,
+            guard_tolerance,
         };
-        return crate::nm::simulate(py, system, controller, args, &refused, dry_run);
+        return crate::nm::simulate(py, input, controller, args, &refused, dry_run);
+    }
+    match gains.as_deref() {
+        None | Some("numerical") => {}
+        Some("neural") => return Err(PyValueError::new_err(
+            "gains=\"neural\" is for an n + m [system] config (the gain operator of its [family]); the 2×2 plant's operator runs with controller=\"adaptive-neural\"",
+        )),
+        Some(other) => return Err(PyValueError::new_err(format!(
+            "gains must be \"numerical\" or \"neural\" (an n + m [system] config), got \"{other}\""
+        ))),
     }
     let save_every = count_opt("save_every", save_every.as_ref())?;
     let seed = seed.map(|s| seed_of("seed", &s)).transpose()?;

@@ -156,7 +156,8 @@ BAD = {**SYSTEM, "sigma_pm": [[0.5], [0.3]]}
         ({"system": {**SYSTEM, "sigma_mm": [0.3, 0.8]}}, "system.sigma_mm"),
         ({"system": {**SYSTEM, "mu": [0.7, 1.5]}}, "mu[2]"),
         ({"system": {**SYSTEM, "sigma": 1}}, "unknown field `sigma`"),
-        ({"system": SYSTEM, "sim": {"n": 10}}, 'holds only the "system" table, not "sim"'),
+        ({"system": SYSTEM, "sim": {"n": 10}},
+         'holds only the "system" and "family" tables, not "sim"'),
         ({"system": [1, 2]}, "system must be a table"),
     ],
 )
@@ -174,8 +175,8 @@ def test_a_bad_config_dict_names_the_field(config, message):
     [
         (lambda c: backstep.kernels(config=c, lam=2), "lam is not read for an n + m [system]"),
         (lambda c: backstep.kernels(config=c, m=[1, 2, 3, 4]), "got m=[1.0, 2.0, 3.0, 4.0]"),
-        (lambda c: backstep.kernels(config=c, source="neural"),
-         'source must be "numerical" for an n + m [system]'),
+        (lambda c: backstep.kernels(config=c, source="operator"),
+         'source must be "numerical" (the marching solver) or "neural"'),
         (lambda c: backstep.kernels(config=c, n=1), "the kernel grid needs 2 ≤ n ≤ 8192"),
         (lambda c: backstep.kernels(config=c, n=9000, full=True), "n = 9000"),
         (lambda c: backstep.kernels(config=ONE_PLUS_THREE, n=8000, full=True),

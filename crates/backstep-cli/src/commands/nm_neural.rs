@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use backstep_neural::nm::{guard::load_checked, NmGainOperator, NM_MODEL};
+use backstep_neural::nm::{design_name, NmGainOperator};
 use backstep_nm::Design;
 use serde::Serialize;
 
@@ -15,17 +15,16 @@ use super::nm::NmFile;
 
 /// The operator folder: `--model`, else the bundled 2 + 2 operator.
 pub fn model_dir(model: Option<&Path>) -> PathBuf {
-    model.map_or_else(
-        || backstep_neural::bundled_model_dir(NM_MODEL),
-        Path::to_path_buf,
-    )
+    backstep_neural::nm::model_dir(model)
 }
 
-fn design_name(d: Design) -> &'static str {
-    match d {
-        Design::Classical => "classical",
-        Design::MinimumTime => "minimum-time",
-    }
+/// The file's base `[system]` (the family's, or the file's own) and member θ.
+fn request_of(file: &NmFile) -> (&backstep_nm::SystemConfig, Option<Vec<f64>>) {
+    let system = file
+        .family
+        .as_ref()
+        .map_or_else(|| file.system.config(), |f| f.system_config());
+    (system, file.theta())
 }
 
 /// The operator in `dir`, checked against its own accuracy and against the file: the same
@@ -35,35 +34,10 @@ pub fn operator_for(
     dir: &Path,
     design: Design,
 ) -> Result<(NmGainOperator, Vec<f64>)> {
-    let op =
-        load_checked(dir).with_context(|| format!("loading the operator in {}", dir.display()))?;
-    let base = |c: &backstep_nm::SystemConfig| backstep_nm::SystemConfig {
-        initial: None,
-        ..c.clone()
-    };
-    let file_base = file.family.as_ref().map_or_else(
-        || file.system.config().clone(),
-        |f| f.system_config().clone(),
-    );
-    if base(&file_base) != base(op.family().system_config()) {
-        bail!(
-            "{} was trained for another [system]; train an operator for this file: backstep dataset --config FILE --out DATA && backstep train --config FILE --data DATA --out DIR",
-            dir.display()
-        );
-    }
-    let trained = op.family().design();
-    if trained != design {
-        bail!(
-            "{} gives the {} design's gains, and this needs the {} design's: give an operator trained with [family] design = \"{}\"",
-            dir.display(),
-            design_name(trained),
-            design_name(design),
-            design_name(design)
-        );
-    }
-    let theta = file.theta().unwrap_or_else(|| vec![1.0; op.family().len()]);
-    op.family().check_theta(&theta)?;
-    Ok((op, theta))
+    let (system, theta) = request_of(file);
+    Ok(backstep_neural::nm::operator_for(
+        system, theta, dir, design,
+    )?)
 }
 
 /// `backstep kernel --config FILE --source neural`: the keys of the solver's report, from
@@ -289,22 +263,7 @@ pub fn train(file: &NmFile, args: &super::train::TrainArgs) -> Result<()> {
 }
 
 /// What `simulate --gains neural` reports of its gains (`guard` in `summary.json`).
-#[derive(Debug, Clone, Serialize)]
-pub struct NeuralGainsReport {
-    /// The operator folder.
-    pub model: String,
-    /// The member θ.
-    pub theta: Vec<f64>,
-    /// Whether the gains were checked against a coarse solve.
-    pub guarded: bool,
-    /// The guard's report (checks, fallbacks, discrepancy, tolerance), when guarded.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub report: Option<backstep_neural::GuardReport>,
-    /// Relative L² error of the gains used against the solver's on the run's grid.
-    pub gains_error: f64,
-    /// Seconds to produce the gains (operator, and guard when guarded).
-    pub gains_seconds: f64,
-}
+pub use backstep_neural::nm::NeuralGainsReport;
 
 /// The exact or minimum-time feedback with the operator's gains (guarded unless
 /// `--no-guard`), and its report.
@@ -323,38 +282,23 @@ pub fn neural_controller(
             "--gains neural is read by the exact and minimum-time controllers, not by {other}"
         ),
     };
-    let dir = model_dir(args.model.as_deref());
-    let (op, theta) = operator_for(file, &dir, design)?;
-    let family = op.family().clone();
-    let start = Instant::now();
-    let (gains, report) = if args.no_guard {
-        let mut op = op;
-        (op.gains(&theta, nn)?, None)
-    } else {
-        let config = backstep_neural::GuardConfig {
-            n_coarse: args
-                .guard_n_coarse
-                .unwrap_or(backstep_neural::guard::DEFAULT_N_COARSE),
-            tolerance: args.guard_tolerance,
-            ..Default::default()
-        };
-        config.check()?;
-        let claim = backstep_neural::nm::NmAccuracy::load(&dir)?.claim();
-        let tolerance = config.tolerance.unwrap_or(claim);
-        let mut guarded = backstep_neural::nm::GuardedNmGains::new(op, config, tolerance)?;
-        let g = guarded.gains(&theta, nn)?;
-        (g, Some(guarded.report()))
-    };
-    let gains_seconds = start.elapsed().as_secs_f64();
-    let exact = backstep_neural::nm::solve_gains(&family, &theta, nn)?;
-    let report = NeuralGainsReport {
-        model: dir.display().to_string(),
-        gains_error: backstep_neural::nm::gains_error(&gains, &exact),
-        theta,
-        guarded: report.is_some(),
-        report,
-        gains_seconds,
-    };
+    let (system, theta) = request_of(file);
+    let guard = (!args.no_guard).then(|| backstep_neural::GuardConfig {
+        n_coarse: args
+            .guard_n_coarse
+            .unwrap_or(backstep_neural::guard::DEFAULT_N_COARSE),
+        tolerance: args.guard_tolerance,
+        ..Default::default()
+    });
+    let (gains, report) =
+        backstep_neural::nm::neural_gains(backstep_neural::nm::NeuralGainsRequest {
+            system,
+            theta,
+            model: args.model.as_deref(),
+            design,
+            n: nn,
+            guard,
+        })?;
     Ok((
         Box::new(backstep_nm::ExactBackstepping::from_gains(&gains)?),
         Some(report),

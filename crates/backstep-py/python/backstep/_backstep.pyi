@@ -167,6 +167,24 @@ class NmKernelResult(TypedDict):
     solve_seconds: float
     k: NotRequired[Array]
     l: NotRequired[Array]
+    source: NotRequired[str]
+    model: NotRequired[str]
+    theta: NotRequired[Array]
+
+class NmGuard(TypedDict):
+    """``guard`` of :class:`NmSimulateResult` with ``gains="neural"`` (``guard`` of
+    ``backstep simulate --gains neural``'s ``summary.json``): the operator folder, the member
+    theta, whether the gains were checked against a coarse solve, the guard's report
+    (``checks``, ``fallbacks``, ``domain_fallbacks``, ``max_discrepancy``, ...; when guarded),
+    the relative L2 error of the gains used against the solver's on the run's grid and the
+    seconds they took."""
+
+    model: str
+    theta: List[float]
+    guarded: bool
+    report: NotRequired[Dict[str, Any]]
+    gains_error: float
+    gains_seconds: float
 
 class NmSimulateResult(TypedDict):
     """What :func:`simulate` returns for a ``config`` with an n + m ``[system]`` table (the
@@ -192,6 +210,8 @@ class NmSimulateResult(TypedDict):
     snapshot_t: Array
     snapshot_u: Array
     snapshot_v: Array
+    gains: str
+    guard: NotRequired[NmGuard]
 
 class DatasetResult(TypedDict):
     """What :func:`dataset` and :func:`merge_datasets` return."""
@@ -239,9 +259,18 @@ def kernels(
     ``states_left`` (m), ``xi`` (N+1), ``k_row`` (m, n, N+1) ``= K_il(1, xi_j)``, ``l_row``
     (m, m, N+1) ``= L_ij(1, xi_k)``, ``solve_seconds``; with ``full=True`` also ``k``
     (m, n, N+1, N+1) and ``l`` (m, m, N+1, N+1), ``k[i, l, a, b] = K_il(x_a, xi_b)``, NaN above
-    the diagonal. ``lam``, ``mu``, ``q``, ``m``, ``model``, ``allow_extrapolation`` and
-    ``source="neural"`` are refused for one (``ValueError``, as are a shape that does not fit
-    n, m and a field that does not read, each named).
+    the diagonal, of the ``[family]``'s design (classical without one). ``lam``, ``mu``,
+    ``q``, ``m`` and ``allow_extrapolation`` are refused for one (``ValueError``, as are a
+    shape that does not fit n, m and a field that does not read, each named).
+
+    ``source="neural"`` for such a config (with a ``[family]`` table, as
+    ``experiments/nm-family.toml``, or ``{"system": {...}, "family": {"low": ..., "high": ...,
+    "theta": [...]}}``) evaluates the n + m gain operator in ``model`` (default the bundled
+    ``nm-deeponet``) at the member ``[family] theta`` (default all 1), as ``backstep kernel
+    --source neural`` does: the same keys (no ``full``) with ``source``, ``model`` and
+    ``theta``. A theta outside the operator's box, an operator trained for another
+    ``[system]`` or design, and a folder that does not reproduce its ``accuracy.json`` raise
+    ``ValueError``; a missing folder ``FileNotFoundError``.
     """
 
 def observer_gains(
@@ -294,6 +323,7 @@ def simulate(
     guard_every: Optional[int] = None,
     guard_n_coarse: Optional[int] = None,
     guard_tolerance: Optional[float] = None,
+    gains: Optional[str] = None,
     allow_extrapolation: bool = False,
     full_diagnostics: bool = False,
     sensor: Optional[str] = None,
@@ -375,7 +405,13 @@ def simulate(
     from which the norm stays below 1e-3 of its initial value; ``None`` if never),
     ``t_F``, ``kernel_seconds``, ``run_seconds``, ``system`` -- and ``snapshot_u``
     (K, n, N+1), ``snapshot_v`` (K, m, N+1) at the times ``snapshot_t`` on the grid ``x``.
-    The 2x2 keywords (``lam``, ``scheme``, ``guard``, ``sensor``, ...) are refused for one.
+    The 2x2 keywords (``lam``, ``scheme``, ``guard_every``, ``sensor``, ...) are refused for
+    one. The result's ``gains`` says where the feedback's gains came from: ``"numerical"``
+    (the solver, default) or, with ``gains="neural"`` (``exact`` or ``minimum-time``), the
+    n + m gain operator in ``model`` (default the bundled ``nm-deeponet``) at the member
+    ``[family] theta``, guarded unless ``guard=False`` (``guard_n_coarse``,
+    ``guard_tolerance``), as ``backstep simulate --gains neural`` runs; ``guard``
+    (:class:`NmGuard`) then holds what its ``summary.json``'s ``guard`` does.
 
     ``dry_run=True`` makes every check of the arguments and the config (the limits on memory
     and work included) and returns ``None`` without running.
@@ -400,6 +436,7 @@ def simulate(
     guard_every: Optional[int] = None,
     guard_n_coarse: Optional[int] = None,
     guard_tolerance: Optional[float] = None,
+    gains: Optional[str] = None,
     allow_extrapolation: bool = False,
     full_diagnostics: bool = False,
     sensor: Optional[str] = None,

@@ -112,7 +112,7 @@ fn n_plus_m_files_refuse_what_they_do_not_read_in_one_line() {
         ),
         (
             "[system]\nlambda = [1.0]\nmu = [1.0]\n[sim]\nn = 4\n",
-            "only the [system] table",
+            "holds only the [system], [family] and [train] tables, not [sim]",
         ),
         (
             "[system]\nlambda = [1.0]\nmu = [1.0]\nsigma_pq = [[1.0]]\n",

@@ -100,13 +100,14 @@ mod with_burn {
 
     /// Train the DeepONet, save it, and report its accuracy on a fresh test set.
     pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+        // The output folder first: before any file is read.
+        check_out(args)?;
         if let Some(file) = crate::commands::nm::nm_file(Some(&args.config))? {
             return crate::commands::nm_neural::train(&file, args);
         }
         if args.compare {
             anyhow::bail!("--compare is for an n + m family (--config with [system] and [family])");
         }
-        check_out(args)?;
         let data_config = if args.head_only {
             backstep_neural::ModelInfo::load(&args.out)?.dataset
         } else {

@@ -17,7 +17,6 @@ use std::path::Path;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use indicatif::ProgressBar;
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -35,32 +34,14 @@ use super::operator::{
 use crate::error::{Error, Result};
 use crate::io;
 use crate::store::{weights_path, CONFIG_FILE};
+use crate::train::batch::gather_rows as rows;
 use crate::train::curve::{loss_curve_csv, EpochRecord};
+use crate::train::mlp::Mlp;
 use crate::train::phase::{LoopState, Phase};
 use crate::train::split_indices;
 
 /// Samples of the fresh set `accuracy.json` is measured on.
 pub const ACCURACY_SAMPLES: usize = 1000;
-
-/// The branch as a burn module: three dense layers.
-#[derive(Module, Debug)]
-struct Branch {
-    layers: Vec<Linear>,
-}
-
-impl Branch {
-    fn forward(&self, x: Tensor<2>, act: crate::config::Activation) -> Tensor<2> {
-        let last = self.layers.len() - 1;
-        let mut h = x;
-        for (k, layer) in self.layers.iter().enumerate() {
-            h = layer.forward(h);
-            if k < last {
-                h = act.forward(h);
-            }
-        }
-        h
-    }
-}
 
 /// A trained control-kernel operator: its files' contents.
 #[derive(Debug, Clone)]
@@ -91,7 +72,7 @@ impl TrainedControlKernel {
     }
 }
 
-/// Branch inputs, targets and the POD basis of a data set.
+/// Mlp inputs, targets and the POD basis of a data set.
 struct Prepared {
     /// `[samples][S + 1]`.
     input: Vec<f32>,
@@ -182,15 +163,6 @@ fn prepare(data: &ControlKernelData, train: &[usize]) -> Result<Prepared> {
     })
 }
 
-/// Rows `idx` of the row-major `v` with `width` columns, as a tensor.
-fn rows(v: &[f32], width: usize, idx: &[usize], device: &Device) -> Tensor<2> {
-    let d: Vec<f32> = idx
-        .iter()
-        .flat_map(|&s| v[s * width..(s + 1) * width].iter().copied())
-        .collect();
-    Tensor::from_data(TensorData::new(d, [idx.len(), width]), device)
-}
-
 /// Train the operator of `config`, advancing `progress` once per epoch.
 pub fn train(config: &ControlKernelConfig, progress: &ProgressBar) -> Result<TrainedControlKernel> {
     let data = ControlKernelData::generate(config)?;
@@ -202,13 +174,10 @@ pub fn train(config: &ControlKernelConfig, progress: &ProgressBar) -> Result<Tra
     plain.seed(config.seed);
     let device = plain.clone().autodiff();
     device.seed(config.seed);
-    let lin = |i, o| LinearConfig::new(i, o).init(&device);
-    let branch = Branch {
-        layers: vec![lin(s + 1, w), lin(w, w), lin(w, p + 1)],
-    };
+    let branch = Mlp::new(&[s + 1, w, w, p + 1], &device);
     let parameters = branch.num_params();
     let act = config.activation;
-    let loss = |b: &Branch, idx: &[usize], device: &Device| -> Tensor<1> {
+    let loss = |b: &Mlp, idx: &[usize], device: &Device| -> Tensor<1> {
         let x = rows(&prep.input, s + 1, idx, device);
         let y = rows(&prep.target, p + 1, idx, device);
         let d = b.forward(x, act) - y;
@@ -275,11 +244,7 @@ pub fn train(config: &ControlKernelConfig, progress: &ProgressBar) -> Result<Tra
 }
 
 /// The branch's layers `[out, in]` as F32 (as trained) and the basis as F64.
-fn safetensors_bytes(
-    branch: &Branch,
-    basis: &[f64],
-    config: &ControlKernelConfig,
-) -> Result<Vec<u8>> {
+fn safetensors_bytes(branch: &Mlp, basis: &[f64], config: &ControlKernelConfig) -> Result<Vec<u8>> {
     let mut tensors: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
     for (k, layer) in branch.layers.iter().enumerate() {
         let data = |t: Tensor<2>| t.into_data().try_to_vec::<f32>();

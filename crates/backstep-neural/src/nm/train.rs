@@ -13,7 +13,6 @@ use std::path::Path;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use indicatif::ProgressBar;
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -28,45 +27,17 @@ use super::guard::NmAccuracy;
 use super::operator::{
     gains_error, NmGainOperator, NmOperatorInfo, NmTrainConfig, NmTrainSummary, NM_OPERATOR_FORMAT,
 };
-use crate::config::Activation;
 use crate::error::{Error, Result};
 use crate::io;
 use crate::store::{weights_path, CONFIG_FILE};
+use crate::train::batch::gather_rows as rows;
 use crate::train::curve::{loss_curve_csv, EpochRecord};
+use crate::train::mlp::Mlp;
 use crate::train::phase::{LoopState, Phase};
 use crate::train::split_indices;
 
 /// Fresh samples per grid of `accuracy.json`.
 pub const ACCURACY_SAMPLES: usize = 200;
-
-/// An MLP as a burn module.
-#[derive(Module, Debug)]
-struct Mlp {
-    layers: Vec<Linear>,
-}
-
-impl Mlp {
-    fn new(sizes: &[usize], device: &Device) -> Self {
-        Mlp {
-            layers: sizes
-                .windows(2)
-                .map(|w| LinearConfig::new(w[0], w[1]).init(device))
-                .collect(),
-        }
-    }
-
-    fn forward(&self, x: Tensor<2>, act: Activation) -> Tensor<2> {
-        let last = self.layers.len() - 1;
-        let mut h = x;
-        for (k, layer) in self.layers.iter().enumerate() {
-            h = layer.forward(h);
-            if k < last {
-                h = act.forward(h);
-            }
-        }
-        h
-    }
-}
 
 /// A trained operator: its files' contents.
 #[derive(Debug, Clone)]
@@ -212,15 +183,6 @@ fn prepare(data: &NmDataset, train: &[usize], modes: usize) -> Result<Prepared> 
         scale,
         pod_residual: if total > 0.0 { 1.0 - kept / total } else { 0.0 },
     })
-}
-
-/// Rows `idx` of the row-major `v` with `width` columns, as a tensor.
-fn rows(v: &[f32], width: usize, idx: &[usize], device: &Device) -> Tensor<2> {
-    let d: Vec<f32> = idx
-        .iter()
-        .flat_map(|&s| v[s * width..(s + 1) * width].iter().copied())
-        .collect();
-    Tensor::from_data(TensorData::new(d, [idx.len(), width]), device)
 }
 
 fn loop_state<'a>(

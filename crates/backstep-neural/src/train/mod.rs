@@ -22,10 +22,11 @@ use indicatif::ProgressBar;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-mod batch;
+pub(crate) mod batch;
 pub mod curve;
 pub mod head;
 mod loss;
+pub(crate) mod mlp;
 pub(crate) mod phase;
 mod projection;
 pub mod split;

@@ -346,41 +346,24 @@ impl KernelDataset {
         let s = self.len();
         let p = self.points();
         let m_flat: Vec<f64> = self.m.iter().flatten().copied().collect();
-        let bytes_of = |v: &[f64]| -> Vec<u8> { v.iter().flat_map(|a| a.to_le_bytes()).collect() };
-        let buffers = [
-            ("m", bytes_of(&m_flat), vec![s, 4]),
-            ("alpha", bytes_of(&self.alpha), vec![s, p]),
-            ("beta", bytes_of(&self.beta), vec![s, p]),
-            ("x", bytes_of(&x), vec![p]),
-            ("xi", bytes_of(&xi), vec![p]),
-        ];
-        let serialise = |e: safetensors::SafeTensorError| Error::InvalidConfig {
+        let config = serde_json::to_string(&self.config).expect("config serialises");
+        f64_safetensors(
+            &[
+                ("m", &m_flat, vec![s, 4]),
+                ("alpha", &self.alpha, vec![s, p]),
+                ("beta", &self.beta, vec![s, p]),
+                ("x", &x, vec![p]),
+                ("xi", &xi, vec![p]),
+            ],
+            DATASET_FORMAT,
+            config,
+            self.shard,
+        )
+        .map_err(|e| Error::InvalidConfig {
             name: "data",
             value: e.to_string(),
             reason: "must serialise as safetensors",
-        };
-        let views = buffers
-            .iter()
-            .map(|(name, data, shape)| {
-                safetensors::tensor::TensorView::new(Dtype::F64, shape.clone(), data)
-                    .map(|v| (*name, v))
-            })
-            .collect::<std::result::Result<Vec<_>, _>>()
-            .map_err(serialise)?;
-        let mut meta = BTreeMap::new();
-        meta.insert("format".to_string(), DATASET_FORMAT.to_string());
-        meta.insert(
-            "config".to_string(),
-            serde_json::to_string(&self.config).expect("config serialises"),
-        );
-        if let Some(sh) = self.shard {
-            meta.insert("shard".to_string(), sh.to_string());
-        }
-        let hashed: HashMap<String, String> = meta.clone().into_iter().collect();
-        let written = serde_json::to_string(&hashed).expect("metadata serialises");
-        let mut bytes = safetensors::serialize(views, Some(hashed)).map_err(serialise)?;
-        sorted_metadata(&mut bytes, &written, &meta);
-        Ok(bytes)
+        })
     }
 
     /// Write the data set as safetensors, atomically.
@@ -436,6 +419,39 @@ impl KernelDataset {
         data.check().map_err(|e| e.to_string())?;
         Ok(data)
     }
+}
+
+/// A data set file's bytes: each `(name, values, shape)` as an F64 tensor, and the metadata
+/// `format`, `config` (JSON) and, for a shard, `shard`, in key order ([`sorted_metadata`]).
+pub(crate) fn f64_safetensors(
+    tensors: &[(&str, &[f64], Vec<usize>)],
+    format: &str,
+    config: String,
+    shard: Option<Shard>,
+) -> std::result::Result<Vec<u8>, safetensors::SafeTensorError> {
+    let buffers: Vec<Vec<u8>> = tensors
+        .iter()
+        .map(|(_, v, _)| v.iter().flat_map(|a| a.to_le_bytes()).collect())
+        .collect();
+    let views = tensors
+        .iter()
+        .zip(&buffers)
+        .map(|((name, _, shape), data)| {
+            safetensors::tensor::TensorView::new(Dtype::F64, shape.clone(), data)
+                .map(|v| (*name, v))
+        })
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let mut meta = BTreeMap::new();
+    meta.insert("format".to_string(), format.to_string());
+    meta.insert("config".to_string(), config);
+    if let Some(sh) = shard {
+        meta.insert("shard".to_string(), sh.to_string());
+    }
+    let hashed: HashMap<String, String> = meta.clone().into_iter().collect();
+    let written = serde_json::to_string(&hashed).expect("metadata serialises");
+    let mut bytes = safetensors::serialize(views, Some(hashed))?;
+    sorted_metadata(&mut bytes, &written, &meta);
+    Ok(bytes)
 }
 
 /// Put the metadata entries of a serialised file in key order, so that the same data set

@@ -5,7 +5,6 @@
 //! positioned at sample s, so shard I/N holds exactly the samples the whole set holds at the
 //! same indices, and the shards merged are the whole set's bytes.
 
-use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use backstep_nm::{Gains, KernelSolver};
@@ -13,11 +12,11 @@ use indicatif::ProgressBar;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use safetensors::{Dtype, SafeTensors};
+use safetensors::SafeTensors;
 use serde::{Deserialize, Serialize};
 
 use super::family::{FamilyConfig, NmFamily};
-use crate::dataset::{read_f64, sorted_metadata, Shard};
+use crate::dataset::{f64_safetensors, read_f64, Shard};
 use crate::error::{Error, Result};
 use crate::io;
 
@@ -184,34 +183,17 @@ impl NmDataset {
             family.len(),
             family.rows() * (self.config.n + 1),
         );
-        let bytes_of = |v: &[f64]| -> Vec<u8> { v.iter().flat_map(|a| a.to_le_bytes()).collect() };
-        let buffers = [
-            ("theta", bytes_of(&self.theta), vec![s, p]),
-            ("gains", bytes_of(&self.gains), vec![s, w]),
-        ];
-        let serialise = |e: safetensors::SafeTensorError| Error::Family(format!("data set: {e}"));
-        let views = buffers
-            .iter()
-            .map(|(name, data, shape)| {
-                safetensors::tensor::TensorView::new(Dtype::F64, shape.clone(), data)
-                    .map(|v| (*name, v))
-            })
-            .collect::<std::result::Result<Vec<_>, _>>()
-            .map_err(serialise)?;
-        let mut meta = BTreeMap::new();
-        meta.insert("format".to_string(), NM_DATASET_FORMAT.to_string());
-        meta.insert(
-            "config".to_string(),
-            serde_json::to_string(&self.config).expect("config serialises"),
-        );
-        if let Some(sh) = self.shard {
-            meta.insert("shard".to_string(), sh.to_string());
-        }
-        let hashed: HashMap<String, String> = meta.clone().into_iter().collect();
-        let written = serde_json::to_string(&hashed).expect("metadata serialises");
-        let mut bytes = safetensors::serialize(views, Some(hashed)).map_err(serialise)?;
-        sorted_metadata(&mut bytes, &written, &meta);
-        Ok(bytes)
+        let config = serde_json::to_string(&self.config).expect("config serialises");
+        f64_safetensors(
+            &[
+                ("theta", &self.theta, vec![s, p]),
+                ("gains", &self.gains, vec![s, w]),
+            ],
+            NM_DATASET_FORMAT,
+            config,
+            self.shard,
+        )
+        .map_err(|e| Error::Family(format!("data set: {e}")))
     }
 
     /// Write atomically.

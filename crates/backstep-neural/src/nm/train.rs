@@ -28,13 +28,11 @@ use super::operator::{
     gains_error, NmGainOperator, NmOperatorInfo, NmTrainConfig, NmTrainSummary, NM_OPERATOR_FORMAT,
 };
 use crate::error::{Error, Result};
-use crate::io;
-use crate::store::{weights_path, CONFIG_FILE};
 use crate::train::batch::gather_rows as rows;
-use crate::train::curve::{loss_curve_csv, EpochRecord};
+use crate::train::curve::EpochRecord;
 use crate::train::mlp::Mlp;
 use crate::train::phase::{LoopState, Phase};
-use crate::train::split_indices;
+use crate::train::{save_model_files, split_indices};
 
 /// Fresh samples per grid of `accuracy.json`.
 pub const ACCURACY_SAMPLES: usize = 200;
@@ -56,14 +54,7 @@ impl TrainedNmOperator {
     /// Write `config.json`, `model.safetensors`, `loss_curve.csv` and `accuracy.json` into
     /// `dir` (created if needed), each atomically.
     pub fn save(&self, dir: &Path) -> Result<()> {
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        io::write_atomic(&weights_path(dir), &self.weights)?;
-        let json = serde_json::to_vec_pretty(&self.info).expect("model info serialises");
-        io::write_atomic(&dir.join(CONFIG_FILE), &json)?;
-        io::write_atomic(
-            &dir.join("loss_curve.csv"),
-            loss_curve_csv(&self.curve).as_bytes(),
-        )?;
+        save_model_files(dir, &self.weights, &self.info, &self.curve)?;
         self.accuracy.save(dir)
     }
 

@@ -168,6 +168,24 @@ pub fn train(
     Ok(TrainedModel { model, info, curve })
 }
 
+/// Write a trained POD operator's `model.safetensors` (`weights`), `config.json` (`info`)
+/// and `loss_curve.csv` (`curve`) into `dir` (created if needed), each atomically.
+pub(crate) fn save_model_files(
+    dir: &std::path::Path,
+    weights: &[u8],
+    info: &impl serde::Serialize,
+    curve: &[EpochRecord],
+) -> crate::error::Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| crate::error::Error::io(dir, e))?;
+    crate::io::write_atomic(&crate::store::weights_path(dir), weights)?;
+    let json = serde_json::to_vec_pretty(info).expect("model info serialises");
+    crate::io::write_atomic(&dir.join(crate::store::CONFIG_FILE), &json)?;
+    crate::io::write_atomic(
+        &dir.join("loss_curve.csv"),
+        loss_curve_csv(curve).as_bytes(),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

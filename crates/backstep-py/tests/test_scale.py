@@ -51,7 +51,10 @@ def test_vector_environments_are_seeded():
 
     for make, kwargs in ((HyperbolicEnv, {"n": 20, "T": 0.5}), (TrafficARZEnv, {"T": 2.0, "random_amplitude": (0.05, 0.15)})):
         fns = [lambda: make(**kwargs) for _ in range(2)]
-        for vector in (gymnasium.vector.SyncVectorEnv(fns), gymnasium.vector.AsyncVectorEnv(fns)):
+        # Workers spawned, not forked: by now this process runs rayon's threads, and a fork of a
+        # threaded process may leave a worker dead on arrival.
+        asynchronous = gymnasium.vector.AsyncVectorEnv(fns, context="spawn")
+        for vector in (gymnasium.vector.SyncVectorEnv(fns), asynchronous):
             a, _ = vector.reset(seed=11)
             b, _ = vector.reset(seed=11)
             assert np.array_equal(a, b)
